@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.24)
+project(arsim VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+# The CUDA backend is on when nvcc is found; the CPU backend compiles the same
+# cuda/ sources with the host compiler and Thrust's OpenMP backend.
+include(CheckLanguage)
+check_language(CUDA)
+if(CMAKE_CUDA_COMPILER)
+  set(_arsim_cuda_default ON)
+else()
+  set(_arsim_cuda_default OFF)
+endif()
+option(ARSIM_CUDA "Build the CUDA backend (otherwise the CPU/OpenMP backend)" ${_arsim_cuda_default})
+option(ARSIM_BUILD_TESTS "Build the tests" ON)
+option(ARSIM_BUILD_BENCHMARKS "Build the benchmarks" ON)
+
+find_package(OpenMP REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PNG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
+pkg_check_modules(FREENECT REQUIRED libfreenect)
+find_package(Threads REQUIRED)
+
+if(ARSIM_CUDA)
+  # sm_90 machine code for the H100/H200 plus PTX that newer and other GPUs JIT.
+  if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+    set(CMAKE_CUDA_ARCHITECTURES "90-real;80-virtual")
+  endif()
+  enable_language(CUDA)
+  set(CMAKE_CUDA_STANDARD 17)
+  set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+  find_package(CUDAToolkit REQUIRED)
+else()
+  # Thrust from the CUDA toolkit's CCCL if present, else Debian's libthrust-dev.
+  find_path(ARSIM_THRUST_INCLUDE thrust/version.h
+    HINTS /usr/local/cuda/include/cccl /usr/local/cuda/include ${CUDAToolkit_ROOT}/include/cccl
+    PATHS /usr/include)
+  if(NOT ARSIM_THRUST_INCLUDE)
+    message(FATAL_ERROR "Thrust not found: install the CUDA toolkit or Debian's libthrust-dev")
+  endif()
+  message(STATUS "arsim: CPU backend, Thrust from ${ARSIM_THRUST_INCLUDE}")
+endif()
+
+include(cmake/ArsimKernels.cmake)
+
+add_subdirectory(cuda)
+add_subdirectory(server)
+
+if(ARSIM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

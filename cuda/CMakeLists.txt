@@ -1,0 +1,15 @@
+# Kernels: written once, compiled for the configured backend.
+arsim_kernel_library(arsim_kernels
+  core/backend.cu
+  fusion/preprocess.cu
+  fusion/icp.cu
+  fusion/dense_volume.cu
+  fusion/marching_cubes_table.cpp
+  synthetic/render.cu
+  synthetic/room.cpp
+)
+
+# The KinectFusion pipeline: host orchestration of the kernels (Eigen solves the
+# 6x6 ICP systems here, never in device code).
+add_library(arsim_fusion STATIC fusion/kinfu.cpp)
+target_link_libraries(arsim_fusion PUBLIC arsim_kernels Eigen3::Eigen)

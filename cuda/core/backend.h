@@ -1,0 +1,29 @@
+#pragma once
+// Host-side view of the kernel backend: memory, copies, synchronisation and a
+// description of where kernels run. Nothing here needs nvcc or Thrust, so any
+// host translation unit may include it.
+#include <cstddef>
+#include <string>
+
+namespace arsim::backend {
+
+// "cuda" or "cpu-openmp".
+const char* name();
+// Human-readable device description, e.g. "NVIDIA H100 80GB HBM3 (sm_90)" or
+// "CPU, OpenMP, 2 threads".
+std::string device_description();
+// True when kernels can actually run (always on the CPU backend; on the CUDA
+// backend only when a device is present).
+bool device_available();
+
+void* allocate(std::size_t bytes);
+void release(void* p) noexcept;
+void copy_to_device(void* dst, const void* src, std::size_t bytes);
+void copy_to_host(void* dst, const void* src, std::size_t bytes);
+void copy_device_to_device(void* dst, const void* src, std::size_t bytes);
+void fill_bytes(void* dst, int value, std::size_t bytes);
+// Waits until every launched kernel has finished (a no-op on the CPU, where
+// launches are synchronous). Stage timers call it before reading the clock.
+void synchronize();
+
+}  // namespace arsim::backend

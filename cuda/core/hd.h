@@ -1,0 +1,16 @@
+#pragma once
+// One kernel, two backends: device code is written once as plain C++ functions
+// and functors marked ARSIM_HD. Under nvcc they become __host__ __device__ and
+// run on the GPU; under the host compiler the macro vanishes and Thrust's OpenMP
+// backend runs the very same code on the CPU threads.
+#if defined(__CUDACC__)
+#define ARSIM_HD __host__ __device__
+#define ARSIM_DEVICE_LAMBDA __host__ __device__
+#else
+#define ARSIM_HD
+#define ARSIM_DEVICE_LAMBDA
+#endif
+
+#if defined(__CUDACC__) && !defined(ARSIM_BACKEND_CPU)
+#define ARSIM_BACKEND_CUDA 1
+#endif

@@ -1,0 +1,77 @@
+#pragma once
+// The launch helpers every kernel goes through. Include only from .cu files:
+// they are compiled by nvcc for the GPU, or by the host compiler with Thrust's
+// OpenMP backend for the CPU, and the code below is the same for both.
+#include <thrust/execution_policy.h>
+#include <thrust/for_each.h>
+#include <thrust/iterator/counting_iterator.h>
+#include <thrust/reduce.h>
+#include <thrust/scan.h>
+#include <thrust/sort.h>
+#include <thrust/transform_reduce.h>
+
+#include <stdexcept>
+#include <string>
+
+#include "core/backend.h"
+#include "core/hd.h"
+
+#if defined(ARSIM_BACKEND_CUDA)
+#include <cuda_runtime.h>
+#endif
+
+namespace arsim {
+
+inline void check_launch(const char* kernel) {
+#if defined(ARSIM_BACKEND_CUDA)
+  cudaError_t e = cudaGetLastError();
+  if (e != cudaSuccess) throw std::runtime_error(std::string("kernel ") + kernel + ": " + cudaGetErrorString(e));
+#else
+  (void)kernel;
+#endif
+}
+
+// Runs f(i) for i in [0, n).
+template <class F>
+void parallel_for(const char* kernel, int n, F f) {
+  if (n <= 0) return;
+  thrust::for_each(thrust::device, thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
+  check_launch(kernel);
+}
+
+// Runs f(x, y) over a width x height grid.
+template <class F>
+struct Index2d {
+  F f;
+  int width;
+  ARSIM_HD void operator()(int i) const { f(i % width, i / width); }
+};
+template <class F>
+void parallel_for_2d(const char* kernel, int width, int height, F f) {
+  parallel_for(kernel, width * height, Index2d<F>{f, width});
+}
+
+// Returns op-reduction of f(i) over [0, n) starting from init.
+template <class T, class F, class Op>
+T transform_reduce(const char* kernel, int n, F f, T init, Op op) {
+  if (n <= 0) return init;
+  T r = thrust::transform_reduce(thrust::device, thrust::counting_iterator<int>(0),
+                                 thrust::counting_iterator<int>(n), f, init, op);
+  check_launch(kernel);
+  return r;
+}
+
+// Exclusive prefix sum in place over raw backend memory; returns the total.
+template <class T>
+T exclusive_scan_total(const char* kernel, T* data, int n) {
+  if (n <= 0) return T(0);
+  T last{};
+  backend::copy_to_host(&last, data + n - 1, sizeof(T));
+  thrust::exclusive_scan(thrust::device, data, data + n, data);
+  check_launch(kernel);
+  T after{};
+  backend::copy_to_host(&after, data + n - 1, sizeof(T));
+  return after + last;
+}
+
+}  // namespace arsim

@@ -1,0 +1,395 @@
+// Dense TSDF grid: integration, raycast and marching cubes over a regular grid.
+#include <thrust/binary_search.h>
+#include <thrust/unique.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "core/parallel.h"
+#include "fusion/dense_grid.h"
+#include "fusion/marching_cubes_table.h"
+#include "fusion/volume.h"
+
+namespace arsim::fusion {
+
+namespace {
+
+// Inclusive-exclusive voxel index range.
+struct VoxelRange {
+  Int3 lo, hi;
+  bool empty() const { return lo.x >= hi.x || lo.y >= hi.y || lo.z >= hi.z; }
+};
+
+struct DepthRange {
+  float lo, hi;
+};
+
+struct DepthMinMax {
+  ARSIM_HD DepthRange operator()(DepthRange a, DepthRange b) const {
+    return DepthRange{fminf(a.lo, b.lo), fmaxf(a.hi, b.hi)};
+  }
+};
+
+// Case index of a marching-cubes cell (corner voxel at x, y, z), or -1 where a
+// corner is unobserved or a sign change jumps across the whole truncation band
+// (the back of a surface next to free space seen from elsewhere), which is not
+// a surface.
+struct CellClassifier {
+  DenseGridView g;
+  ARSIM_HD int operator()(int x, int y, int z) const {
+    float f[8];
+    int cube = 0;
+    for (int c = 0; c < 8; ++c) {
+      const Voxel v = g.voxels[g.index(x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1))];
+      if (v.weight == 0) return -1;
+      f[c] = DenseGridView::tsdf_of(v);
+      if (f[c] < 0.0f) cube |= 1 << c;
+    }
+    if (cube == 0 || cube == 255) return cube;
+    for (int e = 0; e < 12; ++e) {
+      const int c0 = mc_edge_base_corner(e), c1 = c0 | (1 << mc_edge_axis(e));
+      if ((f[c0] < 0.0f) != (f[c1] < 0.0f) && fabsf(f[c0] - f[c1]) > 1.0f) return -1;
+    }
+    return cube;
+  }
+};
+
+class DenseTsdfVolume final : public TsdfVolume {
+ public:
+  explicit DenseTsdfVolume(const DenseVolumeConfig& c) : config_(c) {
+    const auto& d = c.dims;
+    if (d.x < 2 || d.y < 2 || d.z < 2) throw std::invalid_argument("volume dims must be at least 2 per axis");
+    if (double(d.x) * d.y * d.z > 2.0e9) throw std::invalid_argument("volume dims exceed 2^31 voxels");
+    if (!(c.voxel_size_m > 0.0f)) throw std::invalid_argument("voxel size must be positive");
+    if (!(c.integration.truncation_m > 0.0f)) throw std::invalid_argument("truncation must be positive");
+    const std::size_t n = std::size_t(d.x) * d.y * d.z;
+    voxels_.resize(n);
+    colors_.resize(n);
+    const McTable& t = marching_cubes_table();
+    std::vector<int8_t> tri(256 * 3 * kMcMaxTriangles);
+    std::vector<uint8_t> count(256);
+    for (int i = 0; i < 256; ++i) {
+      std::copy(t.triangles[i].begin(), t.triangles[i].end(), tri.begin() + i * 3 * kMcMaxTriangles);
+      count[i] = t.triangle_count[i];
+    }
+    mc_triangles_.upload(tri);
+    mc_counts_.upload(count);
+    reset();
+  }
+
+  std::string kind() const override { return "dense"; }
+  Box bounds() const override {
+    const auto& d = config_.dims;
+    return Box{config_.origin, config_.origin + Vec3{float(d.x), float(d.y), float(d.z)} * config_.voxel_size_m};
+  }
+  float voxel_size() const override { return config_.voxel_size_m; }
+  std::size_t memory_bytes() const override { return voxels_.bytes() + colors_.bytes(); }
+  const IntegrationParams& params() const override { return config_.integration; }
+
+  void reset() override {
+    voxels_.fill_zero();
+    colors_.fill_zero();
+  }
+
+  void integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
+                 const Rigid3& cam_to_world) override;
+  void raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices, ImageView<Vec3> normals,
+               ImageView<Rgb8> colors, ImageView<const float> depth_hint) const override;
+  Mesh extract_mesh() const override;
+
+ private:
+  DenseGridView view() const {
+    return DenseGridView{const_cast<Voxel*>(voxels_.data()), const_cast<Rgba8*>(colors_.data()), config_.dims,
+                         config_.voxel_size_m, config_.origin};
+  }
+  VoxelRange frustum_range(const Intrinsics& k, const Rigid3& cam_to_world, DepthRange depth) const;
+
+  DenseVolumeConfig config_;
+  DeviceBuffer<Voxel> voxels_;
+  DeviceBuffer<Rgba8> colors_;
+  DeviceBuffer<int8_t> mc_triangles_;
+  DeviceBuffer<uint8_t> mc_counts_;
+};
+
+// Voxels that can receive an update lie inside the viewing frustum between the
+// nearest measurement and the farthest one plus the truncation band; only the
+// grid-aligned box around that frustum is visited.
+VoxelRange DenseTsdfVolume::frustum_range(const Intrinsics& k, const Rigid3& T, DepthRange depth) const {
+  const float mu = config_.integration.truncation_m;
+  const float zn = std::max(depth.lo - mu, 1e-3f), zf = depth.hi + mu;
+  Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+  const float us[2] = {-0.5f, k.width - 0.5f}, vs[2] = {-0.5f, k.height - 0.5f}, zs[2] = {zn, zf};
+  for (float z : zs)
+    for (float u : us)
+      for (float v : vs) {
+        const Vec3 w = T * k.unproject(u, v, z);
+        lo = vmin(lo, w);
+        hi = vmax(hi, w);
+      }
+  const Vec3 glo = (lo - config_.origin) / config_.voxel_size_m;
+  const Vec3 ghi = (hi - config_.origin) / config_.voxel_size_m;
+  const auto& d = config_.dims;
+  VoxelRange r;
+  r.lo = Int3{clampi(int(std::floor(glo.x)), 0, d.x), clampi(int(std::floor(glo.y)), 0, d.y),
+              clampi(int(std::floor(glo.z)), 0, d.z)};
+  r.hi = Int3{clampi(int(std::ceil(ghi.x)) + 1, 0, d.x), clampi(int(std::ceil(ghi.y)) + 1, 0, d.y),
+              clampi(int(std::ceil(ghi.z)) + 1, 0, d.z)};
+  return r;
+}
+
+void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
+                                const Rigid3& cam_to_world) {
+  const DepthRange dr = transform_reduce(
+      "depth_range", depth.size(),
+      [=] ARSIM_DEVICE_LAMBDA(int i) -> DepthRange {
+        const float d = depth[i];
+        return d > 0.0f ? DepthRange{d, d} : DepthRange{1e30f, -1e30f};
+      },
+      DepthRange{1e30f, -1e30f}, DepthMinMax());
+  if (dr.lo > dr.hi) return;  // nothing measured
+  const VoxelRange r = frustum_range(k, cam_to_world, dr);
+  if (r.empty()) return;
+
+  const DenseGridView g = view();
+  const Rigid3 world_to_cam = inverse(cam_to_world);
+  const float mu = config_.integration.truncation_m;
+  const int max_w = config_.integration.max_weight;
+  const bool has_color = color.data != nullptr;
+  const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
+  const Int3 lo = r.lo;
+  const int z_end = r.hi.z;
+  // One thread per (x, y) column walking z: consecutive threads touch
+  // consecutive voxels, and the camera-frame position advances by a constant.
+  parallel_for_2d("tsdf_integrate", nx, ny, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
+    const int x = lo.x + cx, y = lo.y + cy;
+    Vec3 p = world_to_cam * g.center(x, y, lo.z);
+    const Vec3 step = rotate(world_to_cam, Vec3{0.0f, 0.0f, g.voxel_size});
+    for (int z = lo.z; z < z_end; ++z, p += step) {
+      if (p.z <= 0.0f) continue;
+      const int u = int(floorf(k.u(p) + 0.5f));
+      const int v = int(floorf(k.v(p) + 0.5f));
+      if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) continue;
+      const float d = depth(u, v);
+      if (d <= 0.0f) continue;
+      const float sdf = d - p.z;
+      if (sdf < -mu) continue;
+      const int idx = g.index(x, y, z);
+      const Voxel old = g.voxels[idx];
+      const Voxel fused = fuse_observation(old, fminf(1.0f, sdf / mu), max_w);
+      g.voxels[idx] = fused;
+      if (has_color && fabsf(sdf) < 0.5f * mu) {
+        const Rgb8 c = color(u, v);
+        Rgba8 o = g.colors[idx];
+        const float w = float(o.a);  // colour observations, capped at 255
+        const float inv = 1.0f / (w + 1.0f);
+        o.r = uint8_t(lrintf((o.r * w + c.r) * inv));
+        o.g = uint8_t(lrintf((o.g * w + c.g) * inv));
+        o.b = uint8_t(lrintf((o.b * w + c.b) * inv));
+        o.a = uint8_t(o.a < 255 ? o.a + 1 : 255);
+        g.colors[idx] = o;
+      }
+    }
+  });
+}
+
+void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices,
+                              ImageView<Vec3> normals, ImageView<Rgb8> colors, ImageView<const float> depth_hint) const {
+  const DenseGridView g = view();
+  const Box b = bounds();
+  const float mu = config_.integration.truncation_m;
+  const float near = config_.integration.min_depth_m, far = config_.integration.max_depth_m;
+  const Rigid3 T = cam_to_world;
+  const bool want_color = colors.data != nullptr;
+  const bool have_hint = depth_hint.data != nullptr;
+  // Samples are valid only between the outermost voxel centres.
+  const float half = 0.5f * g.voxel_size;
+  const Vec3 bmin = b.min + Vec3{half, half, half}, bmax = b.max - Vec3{half, half, half};
+  parallel_for_2d("tsdf_raycast", vertices.width, vertices.height, [=] ARSIM_DEVICE_LAMBDA(int x, int y) {
+    vertices(x, y) = invalid_vec3();
+    normals(x, y) = invalid_vec3();
+    if (want_color) colors(x, y) = Rgb8{0, 0, 0};
+    const Vec3 ray_cam = k.unproject(float(x), float(y), 1.0f);
+    const float ray_len = norm(ray_cam);  // metres of ray per metre of depth
+    const Vec3 dir = rotate(T, ray_cam / ray_len);
+    const Vec3 o = T.t;
+    // Slab intersection with the volume.
+    float t0 = near * ray_len, t1 = far * ray_len;
+    const float ov[3] = {o.x, o.y, o.z}, dv[3] = {dir.x, dir.y, dir.z};
+    const float lo[3] = {bmin.x, bmin.y, bmin.z}, hi[3] = {bmax.x, bmax.y, bmax.z};
+    for (int a = 0; a < 3; ++a) {
+      if (fabsf(dv[a]) < 1e-9f) {
+        if (ov[a] < lo[a] || ov[a] > hi[a]) return;
+        continue;
+      }
+      float ta = (lo[a] - ov[a]) / dv[a], tb = (hi[a] - ov[a]) / dv[a];
+      if (ta > tb) {
+        const float s = ta;
+        ta = tb;
+        tb = s;
+      }
+      t0 = fmaxf(t0, ta);
+      t1 = fminf(t1, tb);
+    }
+    if (t0 >= t1) return;
+
+    // With a hint, search from two truncation bands before the measured
+    // surface rather than from the near plane.
+    float start = t0;
+    if (have_hint) {
+      const float d = depth_hint(x, y);
+      if (d > 0.0f) start = fmaxf(t0, (d - 2.0f * mu) * ray_len);
+    }
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      float t = start, t_prev = start, f_prev = 1.0f;
+      bool have_prev = false, behind = false;
+      while (t < t1) {
+        float f;
+        if (!g.nearest(o + dir * t, f)) {
+          have_prev = false;
+          t += mu;  // unobserved space: big steps are safe
+          continue;
+        }
+        if (f < 0.0f) {
+          if (!have_prev) {
+            behind = true;  // started behind a surface
+            break;
+          }
+          // Zero crossing between t_prev and t: refine with trilinear samples.
+          float fa, fb, ts;
+          if (g.trilinear(o + dir * t_prev, fa) && g.trilinear(o + dir * t, fb) && fa > 0.0f && fb < 0.0f)
+            ts = t_prev + (t - t_prev) * fa / (fa - fb);
+          else
+            ts = t_prev + (t - t_prev) * f_prev / (f_prev - f);
+          const Vec3 hit = o + dir * ts;
+          Vec3 grad;
+          if (!g.gradient(hit, grad)) return;
+          const float gn = norm(grad);
+          if (gn <= 0.0f) return;
+          vertices(x, y) = hit;
+          normals(x, y) = grad / gn;
+          if (want_color) {
+            const Vec3 gc = g.to_grid(hit);
+            const int ix = clampi(int(floorf(gc.x + 0.5f)), 0, g.dims.x - 1);
+            const int iy = clampi(int(floorf(gc.y + 0.5f)), 0, g.dims.y - 1);
+            const int iz = clampi(int(floorf(gc.z + 0.5f)), 0, g.dims.z - 1);
+            const Rgba8 c = g.colors[g.index(ix, iy, iz)];
+            colors(x, y) = Rgb8{c.r, c.g, c.b};
+          }
+          return;
+        }
+        have_prev = true;
+        t_prev = t;
+        f_prev = f;
+        // The TSDF bounds the distance to the nearest surface from below; step
+        // at most 0.8 of it, and never less than one voxel.
+        t += fmaxf(0.8f * f * mu, g.voxel_size);
+      }
+      // A hinted search that reaches the far side found what the frame just
+      // fused: free space. Only one that started behind a surface (something
+      // in the model before the measurement) searches the whole ray again.
+      if (!behind || start == t0) return;
+      start = t0;
+    }
+  });
+}
+
+Mesh DenseTsdfVolume::extract_mesh() const {
+  const DenseGridView g = view();
+  const Int3 d = config_.dims;
+  const int cx = d.x - 1, cy = d.y - 1, cz = d.z - 1;
+  const int cells = cx * cy * cz;
+  const int8_t* tri = mc_triangles_.data();
+  const uint8_t* tri_count = mc_counts_.data();
+
+  const CellClassifier cell_case{g};
+
+  DeviceBuffer<int> offsets(cells);
+  int* off = offsets.data();
+  parallel_for("mc_count", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const int x = i % cx, y = (i / cx) % cy, z = i / (cx * cy);
+    const int cube = cell_case(x, y, z);
+    off[i] = cube < 0 ? 0 : tri_count[cube];
+  });
+  const int triangles = exclusive_scan_total("mc_scan", off, cells);
+  Mesh mesh;
+  if (triangles == 0) return mesh;
+
+  // Each triangle corner names its grid edge by 3 * (base voxel index) + axis,
+  // so cells sharing an edge share the vertex.
+  DeviceBuffer<long long> corner_edges(std::size_t(triangles) * 3);
+  long long* ce = corner_edges.data();
+  parallel_for("mc_emit", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const int x = i % cx, y = (i / cx) % cy, z = i / (cx * cy);
+    const int cube = cell_case(x, y, z);
+    if (cube <= 0 || cube == 255) return;
+    const int n = tri_count[cube];
+    const int8_t* tr = tri + cube * 3 * kMcMaxTriangles;
+    for (int j = 0; j < 3 * n; ++j) {
+      const int e = tr[j];
+      const int axis = mc_edge_axis(e), c0 = mc_edge_base_corner(e);
+      const long long base = g.index(x + (c0 & 1), y + ((c0 >> 1) & 1), z + ((c0 >> 2) & 1));
+      ce[3ll * off[i] + j] = 3 * base + axis;
+    }
+  });
+
+  DeviceBuffer<long long> unique_edges(corner_edges.size());
+  backend::copy_device_to_device(unique_edges.data(), ce, corner_edges.bytes());
+  long long* ue = unique_edges.data();
+  thrust::sort(thrust::device, ue, ue + corner_edges.size());
+  const int vertices = int(thrust::unique(thrust::device, ue, ue + corner_edges.size()) - ue);
+  check_launch("mc_unique");
+
+  DeviceBuffer<uint32_t> indices(corner_edges.size());
+  thrust::lower_bound(thrust::device, ue, ue + vertices, ce, ce + corner_edges.size(), indices.data());
+  check_launch("mc_index");
+
+  DeviceBuffer<Vec3> positions(vertices);
+  DeviceBuffer<Rgb8> colors(vertices);
+  Vec3* pos = positions.data();
+  Rgb8* col = colors.data();
+  const int sx = 1, sy = d.x, sz = d.x * d.y;
+  parallel_for("mc_vertices", vertices, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const long long id = ue[i];
+    const int axis = int(id % 3);
+    const int a = int(id / 3);
+    const int b = a + (axis == 0 ? sx : (axis == 1 ? sy : sz));
+    const float fa = DenseGridView::tsdf_of(g.voxels[a]), fb = DenseGridView::tsdf_of(g.voxels[b]);
+    const float s = fa / (fa - fb);
+    const int x = a % d.x, y = (a / d.x) % d.y, z = a / (d.x * d.y);
+    const Vec3 ca = g.center(x, y, z);
+    Vec3 off3{0, 0, 0};
+    if (axis == 0) off3.x = g.voxel_size;
+    if (axis == 1) off3.y = g.voxel_size;
+    if (axis == 2) off3.z = g.voxel_size;
+    pos[i] = ca + off3 * s;
+    const Rgba8 qa = g.colors[a], qb = g.colors[b];
+    col[i] = Rgb8{uint8_t(lrintf(qa.r + (qb.r - qa.r) * s)), uint8_t(lrintf(qa.g + (qb.g - qa.g) * s)),
+                  uint8_t(lrintf(qa.b + (qb.b - qa.b) * s))};
+  });
+
+  mesh.positions = positions.download();
+  mesh.colors = colors.download();
+  mesh.indices = indices.download();
+  // Area-weighted vertex normals from the faces (cheap on the host, and well
+  // defined even where the TSDF gradient is not).
+  mesh.normals.assign(mesh.positions.size(), Vec3{0, 0, 0});
+  for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+    const uint32_t i0 = mesh.indices[t], i1 = mesh.indices[t + 1], i2 = mesh.indices[t + 2];
+    const Vec3 n = cross(mesh.positions[i1] - mesh.positions[i0], mesh.positions[i2] - mesh.positions[i0]);
+    mesh.normals[i0] += n;
+    mesh.normals[i1] += n;
+    mesh.normals[i2] += n;
+  }
+  for (auto& n : mesh.normals) n = normalized(n);
+  return mesh;
+}
+
+}  // namespace
+
+std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config) {
+  return std::make_unique<DenseTsdfVolume>(config);
+}
+
+}  // namespace arsim::fusion

@@ -1,0 +1,214 @@
+#include "fusion/kinfu.h"
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <stdexcept>
+
+namespace arsim::fusion {
+
+const char* to_string(TrackState s) {
+  switch (s) {
+    case TrackState::First: return "first";
+    case TrackState::Tracked: return "tracked";
+    case TrackState::Lost: return "lost";
+    case TrackState::Reset: return "reset";
+  }
+  return "?";
+}
+
+const char* to_string(RecoveryPolicy p) {
+  return p == RecoveryPolicy::KeepLastGood ? "keep-last-good" : "reset";
+}
+
+namespace {
+
+Eigen::Matrix3d to_eigen(const Mat3& m) {
+  Eigen::Matrix3d r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = m(i, j);
+  return r;
+}
+
+Mat3 from_eigen(const Eigen::Matrix3d& r) {
+  Mat3 m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) m(i, j) = float(r(i, j));
+  return m;
+}
+
+// Applies the increment xi = (omega, t) on the left: T' = [R(omega) | t] * T.
+Rigid3 apply_increment(const Rigid3& T, const Eigen::Matrix<double, 6, 1>& xi) {
+  const Eigen::Vector3d w = xi.head<3>();
+  const double angle = w.norm();
+  Eigen::Matrix3d dR = Eigen::Matrix3d::Identity();
+  if (angle > 1e-12) dR = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+  const Eigen::Matrix3d R = dR * to_eigen(T.R);
+  const Eigen::Vector3d t = dR * Eigen::Vector3d(T.t.x, T.t.y, T.t.z) + xi.tail<3>();
+  // Re-orthonormalise so float round-off does not accumulate over frames.
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(R, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  return Rigid3{from_eigen(svd.matrixU() * svd.matrixV().transpose()), Vec3{float(t.x()), float(t.y()), float(t.z())}};
+}
+
+double rotation_angle_deg(const Rigid3& a, const Rigid3& b) {
+  const Eigen::Matrix3d d = to_eigen(a.R).transpose() * to_eigen(b.R);
+  const double c = std::max(-1.0, std::min(1.0, (d.trace() - 1.0) / 2.0));
+  return std::acos(c) * 180.0 / M_PI;
+}
+
+}  // namespace
+
+KinectFusion::KinectFusion(const KinfuConfig& config, const Intrinsics& k, const Rigid3& initial_pose)
+    : config_(config), intrinsics_(k), pose_(initial_pose), model_pose_(initial_pose) {
+  if (k.width <= 0 || k.height <= 0 || !(k.fx > 0) || !(k.fy > 0))
+    throw std::invalid_argument("KinectFusion: invalid intrinsics");
+  if (k.width % (1 << (kPyramidLevels - 1)) || k.height % (1 << (kPyramidLevels - 1)))
+    throw std::invalid_argument("KinectFusion: image size must be divisible by 4 for the pyramid");
+  DenseVolumeConfig vc = config_.volume;
+  if (config_.place_volume_from_first_camera) {
+    const Vec3 c = initial_pose * config_.volume_center_in_first_camera;
+    const Vec3 half = Vec3{float(vc.dims.x), float(vc.dims.y), float(vc.dims.z)} * (0.5f * vc.voxel_size_m);
+    vc.origin = c - half;
+  }
+  config_.volume = vc;
+  volume_ = make_dense_volume(vc);
+  raw_depth_.resize(k.width, k.height);
+  color_.resize(k.width, k.height);
+  for (int l = 0; l < kPyramidLevels; ++l) {
+    const Intrinsics kl = k.level(l);
+    Level& L = levels_[l];
+    L.depth.resize(kl.width, kl.height);
+    L.vertices.resize(kl.width, kl.height);
+    L.normals.resize(kl.width, kl.height);
+    L.model_vertices.resize(kl.width, kl.height);
+    L.model_normals.resize(kl.width, kl.height);
+  }
+}
+
+KinectFusion::~KinectFusion() = default;
+
+void KinectFusion::preprocess(const float* depth_m, const Rgb8* color) {
+  {
+    ScopedStage s(times_, "upload");
+    raw_depth_.buffer().upload(depth_m, raw_depth_.buffer().size());
+    has_color_ = color != nullptr;
+    if (has_color_) color_.buffer().upload(color, color_.buffer().size());
+  }
+  ScopedStage s(times_, "preprocess");
+  const auto& ip = config_.volume.integration;
+  clip_depth(raw_depth_.view(), ip.min_depth_m, ip.max_depth_m);
+  bilateral_filter(raw_depth_.view(), levels_[0].depth.view(), config_.bilateral);
+  for (int l = 1; l < kPyramidLevels; ++l)
+    pyramid_down(levels_[l - 1].depth.view(), levels_[l].depth.view(), config_.bilateral.sigma_depth_m);
+  for (int l = 0; l < kPyramidLevels; ++l) {
+    Level& L = levels_[l];
+    vertex_map(L.depth.view(), intrinsics_.level(l), L.vertices.view());
+    normal_map(L.vertices.view(), L.normals.view(), config_.normal_max_jump_m * float(1 << l));
+  }
+}
+
+bool KinectFusion::track(FrameReport& report) {
+  ScopedStage s(times_, "track");
+  const TrackingParams& tp = config_.tracking;
+  Rigid3 T = pose_;
+  IcpSystem last{};
+  int last_pixels = 1;
+  Eigen::Matrix<double, 6, 6> A_last = Eigen::Matrix<double, 6, 6>::Zero();
+  for (int l = kPyramidLevels - 1; l >= 0; --l) {
+    Level& L = levels_[l];
+    for (int it = 0; it < tp.iterations[l]; ++it) {
+      const IcpSystem sys = icp_linearise(L.vertices.view(), L.normals.view(), L.model_vertices.view(),
+                                          L.model_normals.view(), intrinsics_.level(l), T, model_pose_, tp.icp);
+      ++report.icp_iterations;
+      last_pixels = L.vertices.width() * L.vertices.height();
+      if (sys.inliers < 6) {
+        last = sys;
+        break;
+      }
+      Eigen::Matrix<double, 6, 6> A;
+      Eigen::Matrix<double, 6, 1> b;
+      int idx = 0;
+      for (int r = 0; r < 6; ++r)
+        for (int c = r; c < 6; ++c) A(r, c) = A(c, r) = sys.A[idx++];
+      for (int r = 0; r < 6; ++r) b(r) = sys.b[r];
+      const Eigen::Matrix<double, 6, 1> xi = A.ldlt().solve(-b);
+      if (!xi.allFinite()) {
+        last = sys;
+        break;
+      }
+      T = apply_increment(T, xi);
+      last = sys;
+      A_last = A;
+      if (xi.norm() < 1e-7) break;
+    }
+  }
+  report.valid_pixels = last.valid_points;
+  report.inlier_ratio = last.associated ? float(last.inliers) / float(last.associated) : 0.0f;
+  report.inlier_fraction = float(last.inliers) / float(last_pixels);
+  report.rmse_m = last.inliers ? float(std::sqrt(last.residual_sq_sum / last.inliers)) : 0.0f;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(A_last);
+  const double emin = eig.eigenvalues().minCoeff(), emax = eig.eigenvalues().maxCoeff();
+  report.condition = emin > 0 ? emax / emin : INFINITY;
+
+  const Vec3 dt = T.t - pose_.t;
+  const double moved = norm(dt), turned = rotation_angle_deg(T, pose_);
+  if (last.inliers < 6) report.loss_reason = "no correspondences";
+  else if (report.inlier_ratio < tp.min_inlier_ratio) report.loss_reason = "inlier ratio below threshold";
+  else if (report.inlier_fraction < tp.min_inlier_fraction) report.loss_reason = "too little of the model in view";
+  else if (report.rmse_m > tp.max_rmse_m) report.loss_reason = "residual above threshold";
+  else if (!(report.condition <= tp.max_condition)) report.loss_reason = "ill-conditioned ICP system";
+  else if (moved > tp.max_translation_m || turned > tp.max_rotation_deg) report.loss_reason = "implausible motion";
+  if (!report.loss_reason.empty()) return false;
+  pose_ = T;
+  return true;
+}
+
+void KinectFusion::raycast_model() {
+  ScopedStage s(times_, "raycast");
+  Level& L0 = levels_[0];
+  volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(), ImageView<Rgb8>{},
+                   raw_depth_.view());
+  for (int l = 1; l < kPyramidLevels; ++l) {
+    subsample_map(levels_[l - 1].model_vertices.view(), levels_[l].model_vertices.view());
+    subsample_map(levels_[l - 1].model_normals.view(), levels_[l].model_normals.view());
+  }
+  model_pose_ = pose_;
+  model_valid_ = true;
+}
+
+FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color) {
+  FrameReport report;
+  preprocess(depth_m, color);
+  ++frames_;
+
+  if (model_valid_) {
+    if (track(report)) {
+      report.state = TrackState::Tracked;
+      consecutive_lost_ = 0;
+    } else {
+      report.state = TrackState::Lost;
+      ++consecutive_lost_;
+      if (config_.recovery == RecoveryPolicy::Reset && consecutive_lost_ >= config_.reset_after_lost) {
+        volume_->reset();
+        model_valid_ = false;
+        consecutive_lost_ = 0;
+        report.state = TrackState::Reset;
+      }
+    }
+  }
+  if (report.state == TrackState::Lost) {
+    // Keep the last good pose and the model maps seen from it; the next frame
+    // re-acquires against them. Nothing is fused from an untracked frame.
+    report.pose = pose_;
+    return report;
+  }
+  {
+    ScopedStage s(times_, "integrate");
+    volume_->integrate(raw_depth_.view(), has_color_ ? color_.view() : ImageView<const Rgb8>{}, intrinsics_, pose_);
+  }
+  report.integrated = true;
+  raycast_model();
+  report.pose = pose_;
+  return report;
+}
+
+}  // namespace arsim::fusion

@@ -1,0 +1,112 @@
+#pragma once
+// KinectFusion (Newcombe et al. 2011): each depth frame is filtered, tracked
+// against the raycast model by coarse-to-fine point-to-plane ICP, fused into
+// the TSDF volume, and the model is raycast again for the next frame.
+#include <array>
+#include <memory>
+#include <string>
+
+#include "core/image.h"
+#include "core/math.h"
+#include "core/stage_timer.h"
+#include "fusion/icp.h"
+#include "fusion/intrinsics.h"
+#include "fusion/preprocess.h"
+#include "fusion/volume.h"
+
+namespace arsim::fusion {
+
+constexpr int kPyramidLevels = 3;
+
+struct TrackingParams {
+  // ICP iterations per pyramid level, finest first (the paper's 10/5/4).
+  std::array<int, kPyramidLevels> iterations{10, 5, 4};
+  IcpParams icp;
+  // Tracking-loss tests on the final, finest-level linearisation.
+  float min_inlier_ratio = 0.30f;   // inliers / points that project onto the model
+  float min_inlier_fraction = 0.02f;  // inliers / pixels of the finest level (enough model in view)
+  float max_rmse_m = 0.02f;         // point-to-plane residual
+  double max_condition = 1.0e7;     // of the 6x6 normal equations (degenerate geometry)
+  float max_translation_m = 0.20f;  // per-frame motion beyond this is a failure, not motion
+  float max_rotation_deg = 30.0f;
+};
+
+enum class RecoveryPolicy {
+  KeepLastGood,  // hold the last good pose and re-acquire against the model seen from it
+  Reset,         // after reset_after_lost lost frames, clear the volume and restart there
+};
+
+struct KinfuConfig {
+  DenseVolumeConfig volume;
+  // Where the volume goes: its centre at this point of the first camera's
+  // frame (the default puts the camera at the middle of the near face).
+  bool place_volume_from_first_camera = true;
+  Vec3 volume_center_in_first_camera{0.0f, 0.0f, 1.28f};
+  BilateralParams bilateral;
+  TrackingParams tracking;
+  RecoveryPolicy recovery = RecoveryPolicy::KeepLastGood;
+  int reset_after_lost = 30;
+  float normal_max_jump_m = 0.05f;
+};
+
+enum class TrackState { First, Tracked, Lost, Reset };
+const char* to_string(TrackState s);
+const char* to_string(RecoveryPolicy p);
+
+struct FrameReport {
+  TrackState state = TrackState::First;
+  Rigid3 pose = rigid_identity();  // camera-to-world after this frame
+  bool integrated = false;
+  float inlier_ratio = 0;     // inliers / associated points
+  float inlier_fraction = 0;  // inliers / pixels
+  float rmse_m = 0;
+  double condition = 0;
+  int icp_iterations = 0;
+  int valid_pixels = 0;
+  std::string loss_reason;  // why tracking was declared lost
+};
+
+class KinectFusion {
+ public:
+  KinectFusion(const KinfuConfig& config, const Intrinsics& depth_intrinsics,
+               const Rigid3& initial_pose = rigid_identity());
+  ~KinectFusion();
+
+  // depth: metres (0 = invalid), width x height of the intrinsics; color:
+  // registered RGB of the same size, or null.
+  FrameReport process(const float* depth_m, const Rgb8* color);
+
+  const Rigid3& pose() const { return pose_; }
+  const TsdfVolume& volume() const { return *volume_; }
+  TsdfVolume& volume() { return *volume_; }
+  const KinfuConfig& config() const { return config_; }
+  const StageTimes& times() const { return times_; }
+  int frames() const { return frames_; }
+
+ private:
+  struct Level {
+    DeviceImage<float> depth;
+    DeviceImage<Vec3> vertices, normals;              // current frame, camera frame
+    DeviceImage<Vec3> model_vertices, model_normals;  // raycast model, world frame
+  };
+
+  void preprocess(const float* depth_m, const Rgb8* color);
+  bool track(FrameReport& report);
+  void raycast_model();
+
+  KinfuConfig config_;
+  Intrinsics intrinsics_;
+  std::unique_ptr<TsdfVolume> volume_;
+  std::array<Level, kPyramidLevels> levels_;
+  DeviceImage<float> raw_depth_;
+  DeviceImage<Rgb8> color_;
+  bool has_color_ = false;
+  Rigid3 pose_;
+  Rigid3 model_pose_;  // pose the model maps were raycast from
+  bool model_valid_ = false;
+  int frames_ = 0;
+  int consecutive_lost_ = 0;
+  StageTimes times_;
+};
+
+}  // namespace arsim::fusion

@@ -1,0 +1,37 @@
+#pragma once
+// Depth preprocessing of KinectFusion (Newcombe et al. 2011, section 3.2):
+// edge-preserving bilateral filter, a depth pyramid, and vertex/normal maps.
+#include "core/image.h"
+#include "core/math.h"
+#include "fusion/intrinsics.h"
+
+namespace arsim::fusion {
+
+struct BilateralParams {
+  float sigma_space_px = 4.5f;  // spatial Gaussian, pixels
+  float sigma_depth_m = 0.03f;  // range Gaussian, metres
+  int radius_px = 3;            // window half-size (7x7 for radius 3)
+};
+
+// Bilateral filter of a metric depth image; 0 = invalid, and invalid pixels
+// stay invalid and never contribute.
+void bilateral_filter(ImageView<const float> in, ImageView<float> out, const BilateralParams& p);
+
+// Halves the resolution: each output pixel averages the valid pixels of its
+// 2x2 block that lie within 3 sigma_depth of the block's first valid pixel,
+// so depth edges are not blurred together.
+void pyramid_down(ImageView<const float> in, ImageView<float> out, float sigma_depth_m);
+
+// Camera-frame vertex of every pixel (invalid where depth is 0).
+void vertex_map(ImageView<const float> depth, const Intrinsics& k, ImageView<Vec3> vertices);
+
+// Normal of every pixel from central differences of the vertex map, oriented
+// towards the camera; invalid at holes and where a neighbour jumps by more
+// than max_jump_m (a depth edge, not a surface).
+void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float max_jump_m);
+
+// Rejects depth outside [min_m, max_m] (sets it to 0) and returns how many
+// valid pixels remain.
+int clip_depth(ImageView<float> depth, float min_m, float max_m);
+
+}  // namespace arsim::fusion

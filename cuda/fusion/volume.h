@@ -1,0 +1,68 @@
+#pragma once
+// The TSDF volume behind an interface: KinectFusion talks to this, so a sparse
+// voxel-block hash (Niessner et al. 2013; InfiniTAM) can replace the dense grid
+// without touching tracking or the pipeline.
+#include <cstddef>
+#include <memory>
+#include <string>
+
+#include "core/image.h"
+#include "core/math.h"
+#include "fusion/intrinsics.h"
+#include "fusion/mesh.h"
+
+namespace arsim::fusion {
+
+struct Box {
+  Vec3 min, max;
+};
+
+struct IntegrationParams {
+  float truncation_m = 0.03f;  // TSDF truncation distance mu
+  int max_weight = 128;        // running-average cap, so the model can follow change
+  float min_depth_m = 0.3f;
+  float max_depth_m = 4.0f;
+};
+
+class TsdfVolume {
+ public:
+  virtual ~TsdfVolume() = default;
+
+  virtual std::string kind() const = 0;
+  virtual Box bounds() const = 0;
+  virtual float voxel_size() const = 0;
+  virtual std::size_t memory_bytes() const = 0;
+  virtual const IntegrationParams& params() const = 0;
+
+  // Forgets everything fused so far.
+  virtual void reset() = 0;
+
+  // Fuses one metric depth image (0 = invalid) and, if color.data is not null,
+  // its registered colour, seen from cam_to_world.
+  virtual void integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
+                         const Rigid3& cam_to_world) = 0;
+
+  // Renders the zero level set seen from cam_to_world: world-frame vertices and
+  // normals (invalid where no surface), and colours if colors.data is not null.
+  // depth_hint (optional, same size) is a depth image just fused from this
+  // pose: each ray then starts its search a little before the measured depth
+  // instead of at the near plane, and falls back to the full march where the
+  // hint is missing or wrong.
+  virtual void raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices,
+                       ImageView<Vec3> normals, ImageView<Rgb8> colors,
+                       ImageView<const float> depth_hint = {}) const = 0;
+
+  // Marching-cubes mesh of the zero level set, in world coordinates.
+  virtual Mesh extract_mesh() const = 0;
+};
+
+struct DenseVolumeConfig {
+  Int3 dims{256, 256, 256};  // voxels per axis
+  float voxel_size_m = 0.01f;
+  Vec3 origin{-1.28f, -1.28f, 0.0f};  // world position of the volume's minimum corner
+  IntegrationParams integration;
+};
+
+std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config);
+
+}  // namespace arsim::fusion

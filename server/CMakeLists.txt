@@ -1,0 +1,27 @@
+# Host-side libraries: file formats, RGB-D sources, evaluation, configuration.
+add_library(arsim_io STATIC io/image_io.cpp io/trajectory.cpp io/ply.cpp)
+target_include_directories(arsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(arsim_io PUBLIC arsim_kernels Eigen3::Eigen PRIVATE PNG::PNG PkgConfig::TURBOJPEG)
+
+add_library(arsim_sources STATIC
+  source/source.cpp
+  source/file_source_util.cpp
+  source/tum_source.cpp
+  source/seven_scenes_source.cpp
+  source/synthetic_source.cpp
+  source/kinect_depth_model.cpp
+  source/freenect_source.cpp
+)
+target_include_directories(arsim_sources PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FREENECT_INCLUDE_DIRS})
+target_link_libraries(arsim_sources PUBLIC arsim_io arsim_kernels PRIVATE nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
+
+add_library(arsim_eval STATIC eval/ate.cpp eval/surface_error.cpp)
+target_include_directories(arsim_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(arsim_eval PUBLIC arsim_io arsim_kernels Eigen3::Eigen OpenMP::OpenMP_CXX)
+
+add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp)
+target_include_directories(arsim_server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_sources arsim_eval nlohmann_json::nlohmann_json)
+
+add_executable(arsim-server main.cpp)
+target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog::spdlog fmt::fmt Threads::Threads)

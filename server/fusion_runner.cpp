@@ -1,0 +1,64 @@
+#include "fusion_runner.h"
+
+#include <chrono>
+
+namespace arsim {
+
+RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config, const RunOptions& opt) {
+  RunResult r;
+  r.source_description = src.describe();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  std::optional<int> total = src.frame_count();
+  if (opt.max_frames > 0) total = total && !opt.loop ? std::min(*total, opt.max_frames) : opt.max_frames;
+
+  while (opt.max_frames <= 0 || r.read < opt.max_frames) {
+    if (opt.stop && opt.stop->load()) break;
+    source::SourceStep step;
+    {
+      const auto s0 = std::chrono::steady_clock::now();
+      step = src.next();
+      r.source_times.add("source", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
+    }
+    if (step.kind == source::SourceStep::Kind::End) {
+      if (opt.loop && !src.is_live() && r.read > 0 && !(opt.stop && opt.stop->load())) {
+        src.rewind();
+        continue;
+      }
+      break;
+    }
+    ++r.read;
+    if (step.kind == source::SourceStep::Kind::Skipped) {
+      ++r.skipped;
+      r.skip_reasons.push_back(step.reason);
+    } else {
+      source::RgbdFrame& f = step.frame;
+      if (!r.fusion) {
+        const Rigid3 start = opt.initial_pose_from_groundtruth && f.ground_truth ? *f.ground_truth : rigid_identity();
+        r.fusion = std::make_unique<fusion::KinectFusion>(config, f.intrinsics, start);
+      }
+      const fusion::FrameReport rep = r.fusion->process(f.depth.data(), f.color.empty() ? nullptr : f.color.data());
+      ++r.processed;
+      if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked) ++r.tracked;
+      if (rep.state == fusion::TrackState::Lost) ++r.lost;
+      if (rep.state == fusion::TrackState::Reset) ++r.lost, ++r.resets;
+      if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked)
+        r.trajectory.push_back({f.timestamp, rep.pose});
+      r.frames.push_back({f.index, f.timestamp, rep});
+    }
+    if (opt.progress) {
+      RunProgress p;
+      p.frames_done = r.read;
+      p.total = total;
+      p.fps = r.read / std::max(1e-9, elapsed());
+      p.tracked = r.tracked;
+      p.lost = r.lost;
+      p.skipped = r.skipped;
+      opt.progress(p);
+    }
+  }
+  r.wall_seconds = elapsed();
+  return r;
+}
+
+}  // namespace arsim

@@ -1,0 +1,51 @@
+#pragma once
+// Drives KinectFusion over a source: the loop arsim-server, the benchmarks and
+// the end-to-end tests share.
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/stage_timer.h"
+#include "fusion/kinfu.h"
+#include "io/trajectory.h"
+#include "source/source.h"
+
+namespace arsim {
+
+struct RunProgress {
+  int frames_done = 0;        // frames read from the source, including skipped ones
+  std::optional<int> total;   // when the source knows its length
+  double fps = 0;
+  int tracked = 0, lost = 0, skipped = 0;
+};
+
+struct RunOptions {
+  int max_frames = 0;  // stop after this many frames from the source; 0 = all
+  bool loop = false;   // restart a recorded source when it ends (until max_frames or stop)
+  bool initial_pose_from_groundtruth = false;  // start at the first frame's true pose instead of identity
+  std::function<void(const RunProgress&)> progress;
+  const std::atomic<bool>* stop = nullptr;  // set from a signal handler to end cleanly
+};
+
+struct FrameRecord {
+  int index = 0;
+  double timestamp = 0;
+  fusion::FrameReport report;
+};
+
+struct RunResult {
+  std::vector<io::StampedPose> trajectory;  // camera-to-world of every frame with an estimate (not lost ones)
+  std::vector<FrameRecord> frames;
+  int read = 0, processed = 0, tracked = 0, lost = 0, skipped = 0, resets = 0;
+  std::vector<std::string> skip_reasons;
+  StageTimes source_times;  // time spent waiting for/reading frames
+  double wall_seconds = 0;
+  std::unique_ptr<fusion::KinectFusion> fusion;  // the model, for meshing after the run
+  std::string source_description;
+};
+
+RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config, const RunOptions& options);
+
+}  // namespace arsim

@@ -1,0 +1,244 @@
+// arsim-server: runs the pipeline on an RGB-D source.
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+#include "config.h"
+#include "core/backend.h"
+#include "eval/ate.h"
+#include "eval/surface_error.h"
+#include "fusion_runner.h"
+#include "io/ply.h"
+#include "io/trajectory.h"
+#include "report.h"
+#include "synthetic/room.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+
+template <class T>
+std::vector<T> parse_list(const std::string& s, const std::string& what, std::size_t n_min, std::size_t n_max) {
+  std::vector<T> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::istringstream in(item);
+    T v;
+    if (!(in >> v) || !in.eof()) throw arsim::ConfigError(what + ": '" + item + "' is not a number");
+    out.push_back(v);
+  }
+  if (out.size() < n_min || out.size() > n_max)
+    throw arsim::ConfigError(what + ": expected " + std::to_string(n_min) +
+                             (n_max != n_min ? "-" + std::to_string(n_max) : "") + " comma-separated values");
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace arsim;
+  CLI::App app{"arsim-server: fuses an RGB-D stream into a 3D model of the room (KinectFusion)"};
+  std::string config_file, source, trajectory_file, groundtruth_file, mesh_file, stats_file;
+  int frames = -1;
+  bool loop = false, no_stream = false, print_config = false, quiet = false;
+  std::string voxel_size, dims, center, icp_iterations, intrinsics, tum_camera, initial_pose, recovery, truncation;
+  std::string depth_units, max_depth, freenect_lib;
+  app.add_option("--config", config_file, "JSON configuration file (docs/configuration.md)");
+  app.add_option("--source", source,
+                 "kinect[:INDEX] | fakenect:DIR | tum:DIR | 7scenes:DIR | synthetic:NAME (default synthetic:room)");
+  app.add_option("--frames", frames, "stop after N frames (0 = until the source ends)");
+  app.add_flag("--loop", loop, "restart a recorded source when it ends");
+  app.add_flag("--no-stream", no_stream, "run the pipeline without network");
+  app.add_option("--trajectory", trajectory_file, "write the camera trajectory (TUM format, camera-to-world)");
+  app.add_option("--groundtruth", groundtruth_file, "write the source's true trajectory (TUM format), if it has one");
+  app.add_option("--mesh", mesh_file, "write the marching-cubes mesh with colours (PLY)");
+  app.add_option("--stats", stats_file, "write per-stage timings and frame counts (JSON)");
+  app.add_option("--voxel-size", voxel_size, "voxel edge in metres");
+  app.add_option("--volume-dims", dims, "voxels per axis: N or X,Y,Z");
+  app.add_option("--volume-center", center, "volume centre in the first camera's frame, metres: X,Y,Z");
+  app.add_option("--truncation", truncation, "TSDF truncation distance in metres");
+  app.add_option("--icp-iterations", icp_iterations, "ICP iterations per level, fine to coarse: A,B,C");
+  app.add_option("--intrinsics", intrinsics, "fx,fy,cx,cy[,width,height] overriding the source's");
+  app.add_option("--depth-units", depth_units, "depth units per metre overriding the source's (TUM 5000, 7-Scenes 1000)");
+  app.add_option("--max-depth", max_depth, "ignore depth beyond this many metres");
+  app.add_option("--tum-camera", tum_camera, "TUM intrinsics: fr1, fr2, fr3 or default (guessed from the folder name)");
+  app.add_option("--initial-pose", initial_pose, "identity or groundtruth (start at the source's true first pose)");
+  app.add_option("--recovery", recovery, "when tracking is lost: keep-last-good or reset");
+  app.add_option("--freenect-lib", freenect_lib, "path of the libfreenect (or fakenect) library to load");
+  app.add_flag("--print-config", print_config, "print the effective configuration as JSON and exit");
+  app.add_flag("--quiet", quiet, "no progress line");
+  CLI11_PARSE(app, argc, argv);
+
+  spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+  ServerConfig cfg;
+  try {
+    if (!config_file.empty()) cfg = load_config_file(config_file, cfg);
+    if (!source.empty()) cfg.source = source;
+    if (frames >= 0) cfg.frames = frames;
+    if (loop) cfg.loop = true;
+    auto& v = cfg.fusion.volume;
+    if (!voxel_size.empty()) v.voxel_size_m = parse_list<float>(voxel_size, "--voxel-size", 1, 1)[0];
+    if (!dims.empty()) {
+      const auto d = parse_list<int>(dims, "--volume-dims", 1, 3);
+      v.dims = d.size() == 1 ? Int3{d[0], d[0], d[0]} : Int3{d[0], d.at(1), d.at(2)};
+      if (d.size() == 2) throw ConfigError("--volume-dims: expected N or X,Y,Z");
+    }
+    if (!center.empty()) {
+      const auto c = parse_list<float>(center, "--volume-center", 3, 3);
+      cfg.fusion.volume_center_in_first_camera = Vec3{c[0], c[1], c[2]};
+    }
+    if (!truncation.empty()) v.integration.truncation_m = parse_list<float>(truncation, "--truncation", 1, 1)[0];
+    if (!max_depth.empty()) v.integration.max_depth_m = parse_list<float>(max_depth, "--max-depth", 1, 1)[0];
+    if (!icp_iterations.empty()) {
+      const auto it = parse_list<int>(icp_iterations, "--icp-iterations", 3, 3);
+      cfg.fusion.tracking.iterations = {it[0], it[1], it[2]};
+    }
+    if (!intrinsics.empty()) {
+      const auto k = parse_list<float>(intrinsics, "--intrinsics", 4, 6);
+      if (k.size() == 5) throw ConfigError("--intrinsics: expected fx,fy,cx,cy or fx,fy,cx,cy,width,height");
+      cfg.source_options.intrinsics =
+          Intrinsics{k[0], k[1], k[2], k[3], k.size() == 6 ? int(k[4]) : 640, k.size() == 6 ? int(k[5]) : 480};
+    }
+    if (!depth_units.empty()) cfg.source_options.depth_units_per_metre = parse_list<double>(depth_units, "--depth-units", 1, 1)[0];
+    if (!tum_camera.empty()) cfg.source_options.tum_camera = tum_camera;
+    if (!freenect_lib.empty()) cfg.source_options.freenect_library = freenect_lib;
+    if (!initial_pose.empty()) cfg.initial_pose = initial_pose;
+    if (!recovery.empty()) apply_json(cfg, {{"tracking", {{"recovery", recovery}}}});
+    validate(cfg);
+  } catch (const ConfigError& e) {
+    std::cerr << "arsim-server: " << e.what() << "\n";
+    return 2;
+  }
+  const nlohmann::json effective = to_json(cfg);
+  if (print_config) {
+    std::cout << effective.dump(2) << "\n";
+    return 0;
+  }
+  if (!no_stream) {
+    std::cerr << "arsim-server: this build has no stream yet (the ZeroMQ publisher is issue #4); run with --no-stream\n";
+    return 2;
+  }
+
+  spdlog::info("arsim-server {} on {} ({})", "0.1.0", backend::name(), backend::device_description());
+  spdlog::info("effective configuration: {}", effective.dump());
+
+  std::unique_ptr<source::RgbdSource> src;
+  try {
+    src = source::open_source(cfg.source, cfg.source_options);
+  } catch (const std::exception& e) {
+    std::cerr << "arsim-server: cannot open source: " << e.what() << "\n";
+    return 1;
+  }
+  spdlog::info("source: {}", src->describe());
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  // A blocked live source is woken from here, not from the signal handler.
+  std::atomic<bool> done{false};
+  std::thread watcher([&] {
+    while (!done.load()) {
+      if (g_stop.load()) {
+        src->request_stop();
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  });
+
+  const bool tty = !quiet && ::isatty(STDERR_FILENO);
+  RunOptions opt;
+  opt.max_frames = cfg.frames;
+  opt.loop = cfg.loop;
+  opt.initial_pose_from_groundtruth = cfg.initial_pose == "groundtruth";
+  opt.stop = &g_stop;
+  int last_printed = 0;
+  opt.progress = [&](const RunProgress& p) {
+    if (quiet) return;
+    const bool last = p.total && p.frames_done == *p.total;
+    if (!tty && !last && p.frames_done - last_printed < 50) return;
+    last_printed = p.frames_done;
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "frame %d%s  %.1f fps  tracked %d  lost %d  skipped %d", p.frames_done,
+                  p.total ? ("/" + std::to_string(*p.total)).c_str() : "", p.fps, p.tracked, p.lost, p.skipped);
+    std::cerr << (tty ? "\r" : "") << buf << (tty ? "   " : "\n") << std::flush;
+  };
+
+  RunResult result;
+  int rc = 0;
+  try {
+    result = run_fusion(*src, cfg.fusion, opt);
+  } catch (const std::exception& e) {
+    std::cerr << "\narsim-server: " << e.what() << "\n";
+    rc = 1;
+  }
+  done.store(true);
+  watcher.join();
+  if (tty) std::cerr << "\n";
+  if (rc) return rc;
+  for (const auto& why : result.skip_reasons) spdlog::warn("skipped: {}", why);
+  if (g_stop.load()) spdlog::info("stopped by signal after {} frames", result.read);
+
+  RunEvaluation ev;
+  std::vector<io::StampedPose> truth;
+  try {
+    truth = src->ground_truth();
+  } catch (const std::exception& e) {
+    spdlog::warn("ground truth unavailable: {}", e.what());
+  }
+  if (!truth.empty() && result.trajectory.size() >= 3) {
+    try {
+      ev.ate = eval::absolute_trajectory_error(result.trajectory, truth);
+      spdlog::info("ATE RMSE {:.2f} cm over {} poses (max {:.2f} cm)", ev.ate->rmse_m * 100, ev.ate->pairs,
+                   ev.ate->max_m * 100);
+    } catch (const std::exception& e) {
+      spdlog::warn("ATE not computed: {}", e.what());
+    }
+  }
+  try {
+    if (!trajectory_file.empty()) io::write_tum_trajectory(trajectory_file, result.trajectory);
+    if (!groundtruth_file.empty()) {
+      if (truth.empty()) spdlog::warn("--groundtruth: source {} has no ground truth", cfg.source);
+      else io::write_tum_trajectory(groundtruth_file, truth);
+    }
+    if (!mesh_file.empty() && result.fusion) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const Mesh mesh = result.fusion->volume().extract_mesh();
+      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      io::write_ply(mesh_file, mesh);
+      spdlog::info("mesh: {} vertices, {} triangles in {:.0f} ms -> {}", mesh.vertex_count(), mesh.triangle_count(), ms,
+                   mesh_file);
+      if (cfg.source.rfind("synthetic", 0) == 0 && ev.ate) {
+        const auto colon = cfg.source.find(':');
+        const auto* scene = synthetic::find_builtin_scene(colon == std::string::npos ? "room" : cfg.source.substr(colon + 1));
+        if (scene) {
+          ev.surface = eval::mesh_surface_error(mesh, scene->scene, ev.ate->alignment);
+          spdlog::info("mesh distance to the true surface: mean {:.2f} mm, p95 {:.2f} mm", ev.surface->mean_m * 1000,
+                       ev.surface->p95_m * 1000);
+        }
+      }
+    }
+    if (!stats_file.empty()) {
+      std::ofstream f(stats_file);
+      if (!f) throw std::runtime_error(stats_file + ": cannot write stats");
+      f << stats_json(result, ev, effective).dump(2) << "\n";
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "arsim-server: " << e.what() << "\n";
+    rc = 1;
+  }
+  std::cout << "frames: read " << result.read << ", processed " << result.processed << ", tracked " << result.tracked
+            << ", lost " << result.lost << ", skipped " << result.skipped << " in " << result.wall_seconds << " s\n";
+  print_timing_table(std::cout, all_stage_times(result));
+  return rc;
+}

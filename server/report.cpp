@@ -1,0 +1,75 @@
+#include "report.h"
+
+#include <cstdio>
+
+#include "core/backend.h"
+
+namespace arsim {
+
+StageTimes all_stage_times(const RunResult& r) {
+  StageTimes t;
+  for (const auto& s : r.source_times.stages())
+    for (double v : r.source_times.samples(s)) t.add(s, v);
+  if (r.fusion)
+    for (const auto& s : r.fusion->times().stages())
+      for (double v : r.fusion->times().samples(s)) t.add(s, v);
+  return t;
+}
+
+void print_timing_table(std::ostream& out, const StageTimes& times) {
+  char line[160];
+  std::snprintf(line, sizeof line, "%-12s %8s %10s %10s %10s\n", "stage", "frames", "median ms", "p95 ms", "mean ms");
+  out << line;
+  for (const auto& s : times.stages()) {
+    const StageSummary m = times.summary(s);
+    std::snprintf(line, sizeof line, "%-12s %8zu %10.2f %10.2f %10.2f\n", s.c_str(), m.count, m.median_ms, m.p95_ms,
+                  m.mean_ms);
+    out << line;
+  }
+}
+
+nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nlohmann::json& config) {
+  using nlohmann::json;
+  json j;
+  j["source"] = r.source_description;
+  j["backend"] = backend::name();
+  j["device"] = backend::device_description();
+  j["frames"] = {{"read", r.read},       {"processed", r.processed}, {"tracked", r.tracked},
+                 {"lost", r.lost},       {"skipped", r.skipped},     {"resets", r.resets}};
+  j["skipped_frames"] = r.skip_reasons;
+  j["wall_seconds"] = r.wall_seconds;
+  j["fps"] = r.wall_seconds > 0 ? r.read / r.wall_seconds : 0.0;
+  json stages = json::object();
+  const StageTimes t = all_stage_times(r);
+  for (const auto& s : t.stages()) {
+    const StageSummary m = t.summary(s);
+    stages[s] = {{"count", m.count}, {"median_ms", m.median_ms}, {"p95_ms", m.p95_ms}, {"mean_ms", m.mean_ms},
+                 {"max_ms", m.max_ms}};
+  }
+  j["stages"] = stages;
+  std::vector<double> inliers, rmse;
+  json lost = json::array();
+  for (const auto& f : r.frames) {
+    if (f.report.state == fusion::TrackState::Tracked) {
+      inliers.push_back(f.report.inlier_ratio);
+      rmse.push_back(f.report.rmse_m);
+    }
+    if (f.report.state == fusion::TrackState::Lost || f.report.state == fusion::TrackState::Reset)
+      lost.push_back({{"index", f.index}, {"timestamp", f.timestamp}, {"reason", f.report.loss_reason},
+                      {"state", fusion::to_string(f.report.state)}});
+  }
+  j["tracking"] = {{"median_inlier_ratio", median(inliers)}, {"median_rmse_m", median(rmse)}, {"lost_frames", lost}};
+  if (e.ate)
+    j["ate"] = {{"pairs", e.ate->pairs}, {"rmse_m", e.ate->rmse_m}, {"mean_m", e.ate->mean_m},
+                {"median_m", e.ate->median_m}, {"max_m", e.ate->max_m}};
+  if (e.surface)
+    j["surface_error"] = {{"vertices", e.surface->vertices}, {"mean_m", e.surface->mean_m}, {"rms_m", e.surface->rms_m},
+                          {"median_m", e.surface->median_m}, {"p95_m", e.surface->p95_m}};
+  if (r.fusion) {
+    j["volume"] = {{"kind", r.fusion->volume().kind()}, {"memory_bytes", r.fusion->volume().memory_bytes()}};
+  }
+  j["config"] = config;
+  return j;
+}
+
+}  // namespace arsim
