@@ -28,10 +28,17 @@ find_package(spdlog REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PNG REQUIRED)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
-pkg_check_modules(FREENECT REQUIRED libfreenect)
 find_package(Threads REQUIRED)
+# libturbojpeg and libfreenect's headers, found without pkg-config so that a
+# bare GPU machine with the .deb files unpacked into a prefix builds too.
+find_path(TURBOJPEG_INCLUDE_DIR turbojpeg.h REQUIRED)
+find_library(TURBOJPEG_LIBRARY NAMES turbojpeg libturbojpeg.so.0 REQUIRED)
+add_library(arsim_turbojpeg INTERFACE)
+target_include_directories(arsim_turbojpeg INTERFACE ${TURBOJPEG_INCLUDE_DIR})
+target_link_libraries(arsim_turbojpeg INTERFACE ${TURBOJPEG_LIBRARY})
+# libfreenect is loaded at run time (the real library or its fakenect replay
+# library, chosen by the source URI), so only its headers are needed here.
+find_path(FREENECT_INCLUDE_DIR libfreenect.h PATH_SUFFIXES libfreenect REQUIRED)
 
 if(ARSIM_CUDA)
   # sm_90 machine code for the H100/H200 plus PTX that newer and other GPUs JIT.

@@ -1,7 +1,7 @@
 # Host-side libraries: file formats, RGB-D sources, evaluation, configuration.
 add_library(arsim_io STATIC io/image_io.cpp io/trajectory.cpp io/ply.cpp)
 target_include_directories(arsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(arsim_io PUBLIC arsim_kernels Eigen3::Eigen PRIVATE PNG::PNG PkgConfig::TURBOJPEG)
+target_link_libraries(arsim_io PUBLIC arsim_kernels Eigen3::Eigen PRIVATE PNG::PNG arsim_turbojpeg)
 
 add_library(arsim_sources STATIC
   source/source.cpp
@@ -12,7 +12,7 @@ add_library(arsim_sources STATIC
   source/kinect_depth_model.cpp
   source/freenect_source.cpp
 )
-target_include_directories(arsim_sources PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FREENECT_INCLUDE_DIRS})
+target_include_directories(arsim_sources PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FREENECT_INCLUDE_DIR})
 target_link_libraries(arsim_sources PUBLIC arsim_io arsim_kernels PRIVATE nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
 add_library(arsim_eval STATIC eval/ate.cpp eval/surface_error.cpp)

@@ -1,1 +1,40 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
 
+# Real recordings live beside the checkout (../shared/data); tests that need
+# them skip with a message naming the folder when it is absent. The GPU run
+# points ARSIM_DATA_DIR at the copy it carries.
+set(ARSIM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with the shared RGB-D recordings")
+
+add_library(arsim_test_main STATIC test_main.cpp test_util.cpp)
+target_link_libraries(arsim_test_main PUBLIC GTest::gtest arsim_server_core)
+target_compile_definitions(arsim_test_main PUBLIC
+  ARSIM_DATA_DIR="${ARSIM_DATA_DIR}"
+  ARSIM_CONFIG_DIR="${PROJECT_SOURCE_DIR}/deploy/configs"
+  ARSIM_SERVER_BINARY="$<TARGET_FILE:arsim-server>")
+target_include_directories(arsim_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# arsim_test(NAME LABEL sources...): one GoogleTest binary, its cases labelled.
+function(arsim_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE arsim_test_main)
+  gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
+endfunction()
+
+arsim_test(test_kernels unit
+  unit/test_backend.cpp
+  unit/test_preprocess.cpp
+  unit/test_icp.cpp
+  unit/test_volume.cpp
+  unit/test_marching_cubes.cpp
+  unit/test_synthetic.cpp)
+arsim_test(test_host unit
+  unit/test_io.cpp
+  unit/test_ate.cpp
+  unit/test_config.cpp)
+arsim_test(test_sources integration
+  integration/test_sources.cpp
+  integration/test_server_cli.cpp)
+add_dependencies(test_sources arsim-server)
+arsim_test(test_fusion_acceptance validation
+  validation/test_fusion_acceptance.cpp)

@@ -68,15 +68,40 @@ struct DenseGridView {
     return true;
   }
 
-  // TSDF gradient by central differences of trilinear samples (unnormalised).
+  // TSDF gradient (unnormalised) by central differences of trilinear samples
+  // one voxel apart; where the observed band is too thin for that stencil,
+  // the analytic gradient of the trilinear cell containing p.
   ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
     const float h = voxel_size;
     float xp, xm, yp, ym, zp, zm;
-    if (!trilinear(p + Vec3{h, 0, 0}, xp) || !trilinear(p - Vec3{h, 0, 0}, xm) ||
-        !trilinear(p + Vec3{0, h, 0}, yp) || !trilinear(p - Vec3{0, h, 0}, ym) ||
-        !trilinear(p + Vec3{0, 0, h}, zp) || !trilinear(p - Vec3{0, 0, h}, zm))
-      return false;
-    g = Vec3{xp - xm, yp - ym, zp - zm};
+    if (trilinear(p + Vec3{h, 0, 0}, xp) && trilinear(p - Vec3{h, 0, 0}, xm) &&
+        trilinear(p + Vec3{0, h, 0}, yp) && trilinear(p - Vec3{0, h, 0}, ym) &&
+        trilinear(p + Vec3{0, 0, h}, zp) && trilinear(p - Vec3{0, 0, h}, zm)) {
+      g = Vec3{xp - xm, yp - ym, zp - zm};
+      return true;
+    }
+    return cell_gradient(p, g);
+  }
+
+  ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
+    const Vec3 q = to_grid(p);
+    const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
+    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
+    float c[8];
+    for (int i = 0; i < 8; ++i) {
+      const Voxel v = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+      if (v.weight == 0) return false;
+      c[i] = tsdf_of(v);
+    }
+    // Partial derivatives of the trilinear blend of the eight corners.
+    const float dx = (1 - fy) * (1 - fz) * (c[1] - c[0]) + fy * (1 - fz) * (c[3] - c[2]) +
+                     (1 - fy) * fz * (c[5] - c[4]) + fy * fz * (c[7] - c[6]);
+    const float dy = (1 - fx) * (1 - fz) * (c[2] - c[0]) + fx * (1 - fz) * (c[3] - c[1]) +
+                     (1 - fx) * fz * (c[6] - c[4]) + fx * fz * (c[7] - c[5]);
+    const float dz = (1 - fx) * (1 - fy) * (c[4] - c[0]) + fx * (1 - fy) * (c[5] - c[1]) +
+                     (1 - fx) * fy * (c[6] - c[2]) + fx * fy * (c[7] - c[3]);
+    g = Vec3{dx, dy, dz};
     return true;
   }
 };

@@ -94,10 +94,12 @@ class DenseTsdfVolume final : public TsdfVolume {
   }
 
   void integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
-                 const Rigid3& cam_to_world) override;
+                 const Rigid3& cam_to_world, ImageView<const Vec3> normals) override;
   void raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices, ImageView<Vec3> normals,
                ImageView<Rgb8> colors, ImageView<const float> depth_hint) const override;
   Mesh extract_mesh() const override;
+  void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
+                  std::vector<uint8_t>& known) const override;
 
  private:
   DenseGridView view() const {
@@ -113,12 +115,27 @@ class DenseTsdfVolume final : public TsdfVolume {
   DeviceBuffer<uint8_t> mc_counts_;
 };
 
+// The measured depth where a voxel projects: bilinear between the four pixels
+// around (fu, fv) when they are valid and lie on one surface (within half a
+// truncation band), else the nearest pixel (u, v). Taking the nearest pixel
+// alone biases slanted surfaces by up to half a pixel of depth slope.
+ARSIM_HD inline float sample_depth(ImageView<const float> depth, float fu, float fv, int u, int v, float mu) {
+  const int x0 = int(floorf(fu)), y0 = int(floorf(fv));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= depth.width || y0 + 1 >= depth.height) return depth(u, v);
+  const float d00 = depth(x0, y0), d10 = depth(x0 + 1, y0), d01 = depth(x0, y0 + 1), d11 = depth(x0 + 1, y0 + 1);
+  const float lo = fminf(fminf(d00, d10), fminf(d01, d11)), hi = fmaxf(fmaxf(d00, d10), fmaxf(d01, d11));
+  if (lo <= 0.0f || hi - lo > 0.5f * mu) return depth(u, v);
+  const float ax = fu - x0, ay = fv - y0;
+  return (d00 * (1 - ax) + d10 * ax) * (1 - ay) + (d01 * (1 - ax) + d11 * ax) * ay;
+}
+
 // Voxels that can receive an update lie inside the viewing frustum between the
-// nearest measurement and the farthest one plus the truncation band; only the
-// grid-aligned box around that frustum is visited.
+// near clipping plane (free space in front of a surface is fused too, so
+// things that moved away are carved out) and the farthest measurement plus
+// the truncation band; only the grid-aligned box around that frustum is visited.
 VoxelRange DenseTsdfVolume::frustum_range(const Intrinsics& k, const Rigid3& T, DepthRange depth) const {
   const float mu = config_.integration.truncation_m;
-  const float zn = std::max(depth.lo - mu, 1e-3f), zf = depth.hi + mu;
+  const float zn = std::max(config_.integration.min_depth_m, 1e-3f), zf = depth.hi + mu;
   Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
   const float us[2] = {-0.5f, k.width - 0.5f}, vs[2] = {-0.5f, k.height - 0.5f}, zs[2] = {zn, zf};
   for (float z : zs)
@@ -140,7 +157,7 @@ VoxelRange DenseTsdfVolume::frustum_range(const Intrinsics& k, const Rigid3& T, 
 }
 
 void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
-                                const Rigid3& cam_to_world) {
+                                const Rigid3& cam_to_world, ImageView<const Vec3> normals) {
   const DepthRange dr = transform_reduce(
       "depth_range", depth.size(),
       [=] ARSIM_DEVICE_LAMBDA(int i) -> DepthRange {
@@ -160,6 +177,10 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
   const Int3 lo = r.lo;
   const int z_end = r.hi.z;
+  const float near = std::max(config_.integration.min_depth_m, 1e-3f);
+  const bool use_normals = normals.data != nullptr;
+  const bool perpendicular = config_.integration.perpendicular_sdf;
+  const float min_cos = config_.integration.min_incidence_cos;
   // One thread per (x, y) column walking z: consecutive threads touch
   // consecutive voxels, and the camera-frame position advances by a constant.
   parallel_for_2d("tsdf_integrate", nx, ny, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
@@ -167,17 +188,29 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
     Vec3 p = world_to_cam * g.center(x, y, lo.z);
     const Vec3 step = rotate(world_to_cam, Vec3{0.0f, 0.0f, g.voxel_size});
     for (int z = lo.z; z < z_end; ++z, p += step) {
-      if (p.z <= 0.0f) continue;
-      const int u = int(floorf(k.u(p) + 0.5f));
-      const int v = int(floorf(k.v(p) + 0.5f));
+      if (p.z < near) continue;
+      const float fu = k.u(p), fv = k.v(p);
+      const int u = int(floorf(fu + 0.5f));
+      const int v = int(floorf(fv + 0.5f));
       if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) continue;
-      const float d = depth(u, v);
+      const float d = sample_depth(depth, fu, fv, u, v, mu);
       if (d <= 0.0f) continue;
-      const float sdf = d - p.z;
+      float sdf = d - p.z;
+      // Behind the surface only a band of mu along the ray is assumed solid,
+      // whatever the incidence: deeper along a slanted ray may be free space.
       if (sdf < -mu) continue;
+      if (use_normals) {
+        const Vec3 n = normals(u, v);
+        if (is_valid(n)) {
+          const float ray_len = norm(p) / p.z;  // metres along the ray per metre of depth
+          const float c = fabsf(dot(n, p)) / (p.z * ray_len);
+          if (c < min_cos) continue;
+          if (perpendicular) sdf *= ray_len * c;
+        }
+      }
       const int idx = g.index(x, y, z);
       const Voxel old = g.voxels[idx];
-      const Voxel fused = fuse_observation(old, fminf(1.0f, sdf / mu), max_w);
+      const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w);
       g.voxels[idx] = fused;
       if (has_color && fabsf(sdf) < 0.5f * mu) {
         const Rgb8 c = color(u, v);
@@ -246,22 +279,31 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
       bool have_prev = false, behind = false;
       while (t < t1) {
         float f;
-        if (!g.nearest(o + dir * t, f)) {
+        const Vec3 p = o + dir * t;
+        if (!g.nearest(p, f)) {
           have_prev = false;
           t += mu;  // unobserved space: big steps are safe
           continue;
+        }
+        // Inside the band the sign test uses the interpolated field: the
+        // nearest voxel's value can put the crossing up to a voxel off.
+        if (f < 1.0f) {
+          float fi;
+          if (g.trilinear(p, fi)) f = fi;
         }
         if (f < 0.0f) {
           if (!have_prev) {
             behind = true;  // started behind a surface
             break;
           }
-          // Zero crossing between t_prev and t: refine with trilinear samples.
-          float fa, fb, ts;
-          if (g.trilinear(o + dir * t_prev, fa) && g.trilinear(o + dir * t, fb) && fa > 0.0f && fb < 0.0f)
-            ts = t_prev + (t - t_prev) * fa / (fa - fb);
-          else
-            ts = t_prev + (t - t_prev) * f_prev / (f_prev - f);
+          // Zero crossing between t_prev and t: a secant step, then one more
+          // on whichever side the field at the first estimate lies.
+          float ts = t_prev + (t - t_prev) * f_prev / (f_prev - f);
+          float fs;
+          if (g.trilinear(o + dir * ts, fs)) {
+            if (fs > 0.0f) ts = ts + (t - ts) * fs / (fs - f);
+            else if (fs < 0.0f) ts = t_prev + (ts - t_prev) * f_prev / (f_prev - fs);
+          }
           const Vec3 hit = o + dir * ts;
           Vec3 grad;
           if (!g.gradient(hit, grad)) return;
@@ -384,6 +426,27 @@ Mesh DenseTsdfVolume::extract_mesh() const {
   }
   for (auto& n : mesh.normals) n = normalized(n);
   return mesh;
+}
+
+void DenseTsdfVolume::sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
+                                 std::vector<uint8_t>& known) const {
+  DeviceBuffer<Vec3> p;
+  p.upload(points);
+  DeviceBuffer<float> d(points.size());
+  DeviceBuffer<uint8_t> k(points.size());
+  const Vec3* pp = p.data();
+  float* dp = d.data();
+  uint8_t* kp = k.data();
+  const DenseGridView g = view();
+  const float mu = config_.integration.truncation_m;
+  parallel_for("tsdf_sample", int(points.size()), [=] ARSIM_DEVICE_LAMBDA(int i) {
+    float f = 0.0f;
+    const bool ok = g.trilinear(pp[i], f);
+    dp[i] = ok ? f * mu : 0.0f;
+    kp[i] = ok ? 1 : 0;
+  });
+  sdf_m = d.download();
+  known = k.download();
 }
 
 }  // namespace

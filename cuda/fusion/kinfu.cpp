@@ -203,7 +203,10 @@ FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color) {
   }
   {
     ScopedStage s(times_, "integrate");
-    volume_->integrate(raw_depth_.view(), has_color_ ? color_.view() : ImageView<const Rgb8>{}, intrinsics_, pose_);
+    const auto& ip = config_.volume.integration;
+    const bool needs_normals = ip.perpendicular_sdf || ip.min_incidence_cos > 0.0f;
+    volume_->integrate(raw_depth_.view(), has_color_ ? color_.view() : ImageView<const Rgb8>{}, intrinsics_, pose_,
+                       needs_normals ? levels_[0].normals.view() : ImageView<const Vec3>{});
   }
   report.integrated = true;
   raycast_model();

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/image.h"
 #include "core/math.h"
@@ -22,6 +23,12 @@ struct IntegrationParams {
   int max_weight = 128;        // running-average cap, so the model can follow change
   float min_depth_m = 0.3f;
   float max_depth_m = 4.0f;
+  // The projective distance d - z overstates the distance to a surface seen
+  // at a slant by 1 / cos(incidence). With the frame's normals, the distance
+  // can be measured along the normal instead, and observations at grazing
+  // incidence (where depth is least reliable) can be left out.
+  bool perpendicular_sdf = false;
+  float min_incidence_cos = 0.0f;
 };
 
 class TsdfVolume {
@@ -38,9 +45,10 @@ class TsdfVolume {
   virtual void reset() = 0;
 
   // Fuses one metric depth image (0 = invalid) and, if color.data is not null,
-  // its registered colour, seen from cam_to_world.
+  // its registered colour, seen from cam_to_world. normals (optional, camera
+  // frame, invalid = NaN) enable the incidence-aware options of the params.
   virtual void integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
-                         const Rigid3& cam_to_world) = 0;
+                         const Rigid3& cam_to_world, ImageView<const Vec3> normals = {}) = 0;
 
   // Renders the zero level set seen from cam_to_world: world-frame vertices and
   // normals (invalid where no surface), and colours if colors.data is not null.
@@ -54,6 +62,11 @@ class TsdfVolume {
 
   // Marching-cubes mesh of the zero level set, in world coordinates.
   virtual Mesh extract_mesh() const = 0;
+
+  // Trilinear signed distance (metres, within the truncation band) at world
+  // points; known[i] is 0 where the volume has not observed the point.
+  virtual void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
+                          std::vector<uint8_t>& known) const = 0;
 };
 
 struct DenseVolumeConfig {

@@ -7,44 +7,6 @@ namespace arsim::synthetic {
 
 namespace {
 
-class SceneBuilder {
- public:
-  int material(Vec3 albedo, float pattern = 0, float scale = 1) {
-    if (s_.material_count == kMaxMaterials) throw std::logic_error("too many materials");
-    s_.materials[s_.material_count] = Material{albedo, pattern, scale};
-    return s_.material_count++;
-  }
-  void begin_group() {
-    if (s_.group_count == kMaxGroups) throw std::logic_error("too many groups");
-    s_.groups[s_.group_count] = Group{s_.primitive_count, 0, Vec3{0, 0, 0}, Vec3{0, 0, 0}};
-    ++s_.group_count;
-  }
-  void add(Shape shape, Vec3 center, Vec3 size, int material) {
-    if (s_.primitive_count == kMaxPrimitives) throw std::logic_error("too many primitives");
-    s_.primitives[s_.primitive_count++] = Primitive{shape, center, size, material};
-    ++s_.groups[s_.group_count - 1].count;
-  }
-  // Closes the group with a bounding box around its members (none for rooms,
-  // which contain everything).
-  void end_group(bool bounded) {
-    Group& g = s_.groups[s_.group_count - 1];
-    if (!bounded) return;
-    Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
-    for (int i = g.first; i < g.first + g.count; ++i) {
-      const Primitive& p = s_.primitives[i];
-      const Vec3 half = p.shape == Shape::CylinderY ? Vec3{p.size.x, p.size.y, p.size.x} : p.size;
-      lo = vmin(lo, p.center - half);
-      hi = vmax(hi, p.center + half);
-    }
-    g.bbox_center = (lo + hi) * 0.5f;
-    g.bbox_half = (hi - lo) * 0.5f;
-  }
-  const SceneDesc& scene() const { return s_; }
-
- private:
-  SceneDesc s_{};
-};
-
 SceneDesc build_room() {
   SceneBuilder b;
   const int wall = b.material({0.80f, 0.78f, 0.72f}, 2, 0.9f);
@@ -115,6 +77,41 @@ Rigid3 room_camera(double t) {
 }
 
 }  // namespace
+
+int SceneBuilder::material(Vec3 albedo, float pattern, float scale) {
+  if (s_.material_count == kMaxMaterials) throw std::logic_error("too many materials");
+  s_.materials[s_.material_count] = Material{albedo, pattern, scale};
+  return s_.material_count++;
+}
+
+void SceneBuilder::begin_group() {
+  if (s_.group_count == kMaxGroups) throw std::logic_error("too many groups");
+  s_.groups[s_.group_count] = Group{s_.primitive_count, 0, Vec3{0, 0, 0}, Vec3{0, 0, 0}};
+  ++s_.group_count;
+}
+
+void SceneBuilder::add(Shape shape, Vec3 center, Vec3 size, int material) {
+  if (s_.group_count == 0) throw std::logic_error("add() before begin_group()");
+  if (s_.primitive_count == kMaxPrimitives) throw std::logic_error("too many primitives");
+  s_.primitives[s_.primitive_count++] = Primitive{shape, center, size, material};
+  ++s_.groups[s_.group_count - 1].count;
+}
+
+void SceneBuilder::end_group(bool bounded) {
+  Group& g = s_.groups[s_.group_count - 1];
+  if (!bounded) return;
+  Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+  for (int i = g.first; i < g.first + g.count; ++i) {
+    const Primitive& p = s_.primitives[i];
+    Vec3 half = p.size;
+    if (p.shape == Shape::CylinderY) half = Vec3{p.size.x, p.size.y, p.size.x};
+    if (p.shape == Shape::Sphere) half = Vec3{p.size.x, p.size.x, p.size.x};
+    lo = vmin(lo, p.center - half);
+    hi = vmax(hi, p.center + half);
+  }
+  g.bbox_center = (lo + hi) * 0.5f;
+  g.bbox_half = (hi - lo) * 0.5f;
+}
 
 Rigid3 look_at(Vec3 eye, Vec3 target) {
   const Vec3 z = normalized(target - eye);

@@ -26,6 +26,20 @@ std::vector<std::string> builtin_scene_names();
 // Null if there is no scene of that name.
 const BuiltinScene* find_builtin_scene(const std::string& name);
 
+// Builds scenes from primitives, closing each group with its bounding box.
+class SceneBuilder {
+ public:
+  int material(Vec3 albedo, float pattern = 0, float scale = 1);
+  void begin_group();
+  void add(Shape shape, Vec3 center, Vec3 size, int material);
+  // bounded = false for groups that contain the camera (rooms).
+  void end_group(bool bounded);
+  const SceneDesc& scene() const { return s_; }
+
+ private:
+  SceneDesc s_{};
+};
+
 // Camera-to-world rotation looking from eye at target with world up +y, in
 // the camera convention x right, y down, z forward.
 Rigid3 look_at(Vec3 eye, Vec3 target);

@@ -9,14 +9,15 @@
 
 namespace arsim::synthetic {
 
-enum class Shape : int { Box, RoomInterior, CylinderY };
+enum class Shape : int { Box, RoomInterior, CylinderY, Sphere };
 
 // One primitive: a box (half extents), the inside of a room (the walls, floor
-// and ceiling seen from within), or a vertical cylinder (radius, half height).
+// and ceiling seen from within), a vertical cylinder (radius, half height) or
+// a sphere (radius).
 struct Primitive {
   Shape shape;
   Vec3 center;
-  Vec3 size;  // box/room: half extents; cylinder: (radius, half height, unused)
+  Vec3 size;  // box/room: half extents; cylinder: (radius, half height, -); sphere: (radius, -, -)
   int material;
 };
 
@@ -62,6 +63,7 @@ ARSIM_HD inline float sd_primitive(const Primitive& s, Vec3 p) {
     case Shape::Box: return sd_box(q, s.size);
     case Shape::RoomInterior: return -sd_box(q, s.size);
     case Shape::CylinderY: return sd_cylinder_y(q, s.size.x, s.size.y);
+    case Shape::Sphere: return norm(q) - s.size.x;
   }
   return 1e30f;
 }
@@ -134,8 +136,18 @@ ARSIM_HD inline bool ray_primitive(const Primitive& s, Vec3 o, Vec3 d, float t_m
     }
     return true;
   }
-  // Vertical cylinder: the side from a quadratic in x-z, the caps as planes.
   const Vec3 q = o - s.center;
+  if (s.shape == Shape::Sphere) {
+    const float b = dot(q, d), c = dot(q, q) - s.size.x * s.size.x, a = dot(d, d);
+    const float disc = b * b - a * c;
+    if (disc < 0.0f) return false;
+    const float ts = (-b - sqrtf(disc)) / a;
+    if (ts < t_min) return false;
+    t = ts;
+    n = normalized(q + d * ts);
+    return true;
+  }
+  // Vertical cylinder: the side from a quadratic in x-z, the caps as planes.
   const float r = s.size.x, h = s.size.y;
   float best = 1e30f;
   bool hit = false;

@@ -1,0 +1,68 @@
+// arsim-server as a user runs it: exit codes, messages and output files.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "io/ply.h"
+#include "io/trajectory.h"
+#include "test_util.h"
+
+using namespace arsim;
+
+namespace {
+int server(const std::string& args, std::string& out) {
+  return test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + args, out);
+}
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+}  // namespace
+
+TEST(ServerCli, RunsTheSyntheticRoomAndWritesEveryOutput) {
+  test::TempDir tmp;
+  std::string out;
+  const int rc = server("--no-stream --quiet --source synthetic:room --frames 8 --volume-dims 128 --voxel-size 0.02"
+                        " --trajectory " + tmp.file("t.txt") + " --groundtruth " + tmp.file("gt.txt") +
+                        " --mesh " + tmp.file("m.ply") + " --stats " + tmp.file("s.json"),
+                        out);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(contains(out, "effective configuration")) << out;
+  EXPECT_TRUE(contains(out, "median ms")) << out;  // the timing table
+  EXPECT_EQ(io::read_tum_trajectory(tmp.file("t.txt")).size(), 8u);
+  EXPECT_EQ(io::read_tum_trajectory(tmp.file("gt.txt")).size(), 300u);
+  EXPECT_GT(io::read_ply(tmp.file("m.ply")).triangle_count(), 1000u);
+  const auto stats = nlohmann::json::parse(test::read_text(tmp.file("s.json")));
+  EXPECT_EQ(stats["frames"]["processed"], 8);
+  EXPECT_EQ(stats["frames"]["tracked"], 8);
+  EXPECT_EQ(stats["frames"]["skipped"], 0);
+  for (const char* stage : {"source", "preprocess", "track", "integrate", "raycast"}) {
+    ASSERT_TRUE(stats["stages"].contains(stage)) << stage;
+    EXPECT_GT(stats["stages"][stage]["median_ms"].get<double>(), 0.0) << stage;
+    EXPECT_GE(stats["stages"][stage]["p95_ms"].get<double>(), stats["stages"][stage]["median_ms"].get<double>());
+  }
+  EXPECT_LT(stats["ate"]["rmse_m"].get<double>(), 0.01);
+  EXPECT_TRUE(stats.contains("surface_error"));
+}
+
+TEST(ServerCli, RefusesBadInputWithAClearMessage) {
+  std::string out;
+  EXPECT_EQ(server("--source synthetic:room --frames 1", out), 2);
+  EXPECT_TRUE(contains(out, "--no-stream")) << out;
+  EXPECT_EQ(server("--no-stream --source tum:/nowhere", out), 1);
+  EXPECT_TRUE(contains(out, "cannot open source: tum:/nowhere: not a directory")) << out;
+  EXPECT_EQ(server("--no-stream --voxel-size -0.1", out), 2);
+  EXPECT_TRUE(contains(out, "volume.voxel_size_m: must be > 0")) << out;
+  EXPECT_EQ(server("--no-stream --icp-iterations 1,2", out), 2);
+  EXPECT_TRUE(contains(out, "--icp-iterations: expected 3")) << out;
+  EXPECT_EQ(server("--no-stream --config /nowhere.json", out), 2);
+  EXPECT_TRUE(contains(out, "/nowhere.json: cannot open")) << out;
+}
+
+TEST(ServerCli, PrintsItsEffectiveConfiguration) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("c.json"), R"({"volume": {"dims": [64, 96, 128]}, "tracking": {"iterations": [4, 3, 2]}})");
+  std::string out;
+  ASSERT_EQ(server("--config " + tmp.file("c.json") + " --voxel-size 0.03 --print-config", out), 0) << out;
+  const auto j = nlohmann::json::parse(out);
+  EXPECT_EQ(j["volume"]["dims"][1], 96);
+  EXPECT_EQ(j["volume"]["voxel_size_m"], 0.03);  // the flag overrides the file
+  EXPECT_EQ(j["tracking"]["iterations"][2], 2);
+}

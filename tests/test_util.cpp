@@ -1,0 +1,90 @@
+#include "test_util.h"
+
+#include <sys/stat.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace arsim::test {
+
+std::string data_dir() {
+  const char* env = std::getenv("ARSIM_DATA_DIR");
+  return env && *env ? env : ARSIM_DATA_DIR;
+}
+
+std::string dataset(const std::string& name) {
+  const std::string p = data_dir() + "/" + name;
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode) ? p : "";
+}
+
+TempDir::TempDir() {
+  char tmpl[] = "/tmp/arsim-test-XXXXXX";
+  if (!::mkdtemp(tmpl)) throw std::runtime_error("mkdtemp failed");
+  path_ = tmpl;
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+int run_command(const std::string& command, std::string& output) {
+  output.clear();
+  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) output.append(buf, n);
+  const int status = ::pclose(p);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace arsim::test
+
+#include "core/image.h"
+#include "synthetic/room.h"
+
+namespace arsim::test {
+
+Intrinsics kinect_intrinsics() { return Intrinsics{525.0f, 525.0f, 319.5f, 239.5f, 640, 480}; }
+
+RenderedFrame render(const Rigid3& T, bool noise, const synthetic::SceneDesc* scene, uint32_t frame,
+                     const Intrinsics& k) {
+  DeviceImage<float> clean(k.width, k.height), depth(k.width, k.height);
+  DeviceImage<Vec3> normals(k.width, k.height);
+  DeviceImage<Rgb8> color(k.width, k.height);
+  synthetic::KinectNoise n;
+  n.enabled = noise;
+  synthetic::render_kinect_frame(scene ? *scene : synthetic::room_scene().scene, k, T, n, 1, frame,
+                                 {clean.view(), normals.view(), depth.view(), color.view()});
+  return {depth.buffer().download(), color.buffer().download()};
+}
+
+Mat3 rotation(Vec3 a, float angle) {
+  a = normalized(a);
+  const float c = std::cos(angle), s = std::sin(angle), t = 1 - c;
+  return Mat3{{t * a.x * a.x + c, t * a.x * a.y - s * a.z, t * a.x * a.z + s * a.y,
+               t * a.x * a.y + s * a.z, t * a.y * a.y + c, t * a.y * a.z - s * a.x,
+               t * a.x * a.z - s * a.y, t * a.y * a.z + s * a.x, t * a.z * a.z + c}};
+}
+
+}  // namespace arsim::test

@@ -1,0 +1,62 @@
+#pragma once
+// Shared helpers of the tests: data location, temporary folders, small images.
+#include <string>
+#include <vector>
+
+#include "core/math.h"
+
+namespace arsim::test {
+
+// ARSIM_DATA_DIR from the environment, else the build's default (../shared/data).
+std::string data_dir();
+// data_dir()/name if it exists, else "" (the caller skips with a message).
+std::string dataset(const std::string& name);
+
+// A fresh empty folder under /tmp, removed with its contents on destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::string& path() const { return path_; }
+  std::string file(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+void write_text(const std::string& path, const std::string& text);
+std::string read_text(const std::string& path);
+
+// Runs a shell command, returns its exit status and fills output with stdout+stderr.
+int run_command(const std::string& command, std::string& output);
+
+}  // namespace arsim::test
+
+#define ARSIM_REQUIRE_DATASET(var, name)                                                               \
+  const std::string var = ::arsim::test::dataset(name);                                                \
+  if (var.empty()) GTEST_SKIP() << "dataset " name " not found under " << ::arsim::test::data_dir() \
+                                << " (set ARSIM_DATA_DIR to the folder holding the shared recordings)"
+
+#include "fusion/intrinsics.h"
+#include "synthetic/render.h"
+#include "synthetic/scene.h"
+
+namespace arsim::test {
+
+Intrinsics kinect_intrinsics();
+
+struct RenderedFrame {
+  std::vector<float> depth;
+  std::vector<Rgb8> color;
+};
+
+// Renders a synthetic scene (the room unless given) at a pose; noise off by default.
+RenderedFrame render(const Rigid3& cam_to_world, bool noise = false, const synthetic::SceneDesc* scene = nullptr,
+                     uint32_t frame = 0, const Intrinsics& k = kinect_intrinsics());
+
+// Rotation by angle (radians) about a unit axis.
+Mat3 rotation(Vec3 axis, float angle);
+
+}  // namespace arsim::test

@@ -1,0 +1,52 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "eval/ate.h"
+#include "test_util.h"
+
+using namespace arsim;
+
+namespace {
+std::vector<io::StampedPose> circle(int n, double t0, double dt) {
+  std::vector<io::StampedPose> v;
+  for (int i = 0; i < n; ++i) {
+    const float a = 0.05f * i;
+    v.push_back({t0 + i * dt, Rigid3{mat3_identity(), Vec3{std::cos(a), 0.3f * a, std::sin(a)}}});
+  }
+  return v;
+}
+}  // namespace
+
+TEST(Ate, RigidlyMovedCopyHasZeroError) {
+  const auto gt = circle(50, 100.0, 0.033);
+  const Rigid3 M{test::rotation(Vec3{1, 2, 3}, 0.7f), Vec3{5, -2, 1}};
+  auto est = gt;
+  for (auto& p : est) p.pose = M * p.pose, p.timestamp += 0.004;  // within the 20 ms window
+  const auto r = eval::absolute_trajectory_error(est, gt);
+  EXPECT_EQ(r.pairs, 50u);
+  EXPECT_LT(r.rmse_m, 1e-5);
+  // The alignment undoes M.
+  const Vec3 back = r.alignment * (M * Vec3{0.3f, 0.2f, 0.1f});
+  EXPECT_NEAR(norm(back - Vec3{0.3f, 0.2f, 0.1f}), 0.0f, 1e-4f);
+}
+
+TEST(Ate, RmseOfKnownOffsets) {
+  const auto gt = circle(40, 0.0, 0.1);
+  auto est = gt;
+  // Alternating +-1 cm along y cannot be aligned away: RMSE is 1 cm.
+  for (std::size_t i = 0; i < est.size(); ++i) est[i].pose.t.y += (i % 2 ? 0.01f : -0.01f);
+  const auto r = eval::absolute_trajectory_error(est, gt);
+  EXPECT_NEAR(r.rmse_m, 0.01, 2e-4);
+  EXPECT_NEAR(r.max_m, 0.01, 1e-3);
+}
+
+TEST(Ate, AssociationIsGreedyOneToOneWithin20ms) {
+  std::vector<io::StampedPose> est = {{1.000, {}}, {1.010, {}}, {1.100, {}}};
+  std::vector<io::StampedPose> gt = {{1.005, {}}, {1.130, {}}};
+  const auto a = eval::associate(est, gt);
+  ASSERT_EQ(a.size(), 1u);  // 1.000 and 1.010 both want 1.005: one wins; 1.100 is 30 ms from 1.130
+  EXPECT_EQ(a[0].truth, 0u);
+  EXPECT_THROW(eval::absolute_trajectory_error(est, gt), std::invalid_argument);
+}

@@ -1,0 +1,57 @@
+#include <gtest/gtest.h>
+
+#include "config.h"
+#include "test_util.h"
+
+using namespace arsim;
+
+namespace {
+std::string error_of(const nlohmann::json& j) {
+  try {
+    ServerConfig c;
+    apply_json(c, j);
+    validate(c);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST(Config, RoundTripsThroughJson) {
+  ServerConfig c;
+  c.source = "tum:/data/x";
+  c.fusion.volume.dims = Int3{128, 256, 64};
+  c.fusion.volume.voxel_size_m = 0.004f;
+  c.fusion.tracking.iterations = {3, 2, 1};
+  c.fusion.recovery = fusion::RecoveryPolicy::Reset;
+  ServerConfig d;
+  apply_json(d, to_json(c));
+  EXPECT_EQ(to_json(d), to_json(c));
+  EXPECT_EQ(d.fusion.volume.dims.y, 256);
+  EXPECT_EQ(d.fusion.tracking.iterations[2], 1);
+  EXPECT_EQ(to_json(c)["volume"]["voxel_size_m"].get<double>(), 0.004);  // tidy, not 0.0040000002
+}
+
+TEST(Config, ErrorsNameTheField) {
+  EXPECT_NE(error_of({{"volume", {{"voxel_size_m", -1}}}}).find("volume.voxel_size_m"), std::string::npos);
+  EXPECT_NE(error_of({{"volume", {{"voxels", 5}}}}).find("volume.voxels: unknown key"), std::string::npos);
+  EXPECT_NE(error_of({{"tracking", {{"iterations", {1, 2}}}}}).find("tracking.iterations"), std::string::npos);
+  EXPECT_NE(error_of({{"tracking", {{"recovery", "pray"}}}}).find("tracking.recovery"), std::string::npos);
+  EXPECT_NE(error_of({{"frames", "many"}}).find("frames: wrong type"), std::string::npos);
+  EXPECT_NE(error_of({{"initial_pose", "somewhere"}}).find("initial_pose"), std::string::npos);
+  EXPECT_NE(error_of({{"volume", {{"truncation_m", 0.001}}}}).find("volume.truncation_m"), std::string::npos);
+  EXPECT_EQ(error_of({{"volume", {{"dims", 64}}}}), "");
+}
+
+TEST(Config, FileErrorsNameTheFile) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("bad.json"), "{ \"volume\": ");
+  try {
+    load_config_file(tmp.file("bad.json"));
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.json"), std::string::npos);
+  }
+  EXPECT_THROW(load_config_file(tmp.file("absent.json")), ConfigError);
+}
