@@ -25,3 +25,6 @@ target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_sources arsim_
 
 add_executable(arsim-server main.cpp)
 target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog::spdlog fmt::fmt Threads::Threads)
+
+add_executable(arsim-bench-fusion bench_fusion.cpp)
+target_link_libraries(arsim-bench-fusion PRIVATE arsim_server_core CLI11::CLI11)

@@ -81,7 +81,9 @@ json to_json(const ServerConfig& c) {
                  {"truncation_m", v.integration.truncation_m},
                  {"max_weight", v.integration.max_weight},
                  {"min_depth_m", v.integration.min_depth_m},
-                 {"max_depth_m", v.integration.max_depth_m}};
+                 {"max_depth_m", v.integration.max_depth_m},
+                 {"perpendicular_sdf", v.integration.perpendicular_sdf},
+                 {"min_incidence_cos", v.integration.min_incidence_cos}};
   j["bilateral"] = {{"sigma_space_px", f.bilateral.sigma_space_px},
                     {"sigma_depth_m", f.bilateral.sigma_depth_m},
                     {"radius_px", f.bilateral.radius_px}};
@@ -89,6 +91,7 @@ json to_json(const ServerConfig& c) {
                    {"max_distance_m", t.icp.max_distance_m},
                    {"max_angle_deg", t.icp.max_angle_deg},
                    {"huber_delta_m", t.icp.huber_delta_m},
+                   {"depth_noise_weighting", t.icp.depth_noise_weighting},
                    {"min_inlier_ratio", t.min_inlier_ratio},
                    {"min_inlier_fraction", t.min_inlier_fraction},
                    {"max_rmse_m", t.max_rmse_m},
@@ -138,7 +141,7 @@ void apply_json(ServerConfig& c, const json& j) {
   if (j.contains("volume")) {
     const json& v = j["volume"];
     check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight",
-                             "min_depth_m", "max_depth_m"});
+                             "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos"});
     auto& vc = f.volume;
     if (v.contains("dims")) {
       const json& d = v["dims"];
@@ -157,6 +160,10 @@ void apply_json(ServerConfig& c, const json& j) {
     if (v.contains("max_weight")) vc.integration.max_weight = get<int>(v["max_weight"], "volume.max_weight");
     if (v.contains("min_depth_m")) vc.integration.min_depth_m = get<float>(v["min_depth_m"], "volume.min_depth_m");
     if (v.contains("max_depth_m")) vc.integration.max_depth_m = get<float>(v["max_depth_m"], "volume.max_depth_m");
+    if (v.contains("perpendicular_sdf"))
+      vc.integration.perpendicular_sdf = get<bool>(v["perpendicular_sdf"], "volume.perpendicular_sdf");
+    if (v.contains("min_incidence_cos"))
+      vc.integration.min_incidence_cos = get<float>(v["min_incidence_cos"], "volume.min_incidence_cos");
   }
   if (j.contains("bilateral")) {
     const json& b = j["bilateral"];
@@ -167,7 +174,7 @@ void apply_json(ServerConfig& c, const json& j) {
   }
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
-    check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "min_inlier_ratio", "min_inlier_fraction",
+    check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "min_inlier_ratio", "min_inlier_fraction",
                                "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "recovery",
                                "reset_after_lost"});
     auto& tp = f.tracking;
@@ -180,6 +187,8 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("max_angle_deg")) tp.icp.max_angle_deg = get<float>(t["max_angle_deg"], "tracking.max_angle_deg");
     if (t.contains("huber_delta_m")) tp.icp.huber_delta_m = get<float>(t["huber_delta_m"], "tracking.huber_delta_m");
     if (t.contains("min_inlier_ratio")) tp.min_inlier_ratio = get<float>(t["min_inlier_ratio"], "tracking.min_inlier_ratio");
+    if (t.contains("depth_noise_weighting"))
+      tp.icp.depth_noise_weighting = get<bool>(t["depth_noise_weighting"], "tracking.depth_noise_weighting");
     if (t.contains("min_inlier_fraction"))
       tp.min_inlier_fraction = get<float>(t["min_inlier_fraction"], "tracking.min_inlier_fraction");
     if (t.contains("max_rmse_m")) tp.max_rmse_m = get<float>(t["max_rmse_m"], "tracking.max_rmse_m");
@@ -239,6 +248,8 @@ void validate(const ServerConfig& c) {
   require(v.integration.max_weight >= 1 && v.integration.max_weight <= 65535, "volume.max_weight: 1 to 65535");
   require(v.integration.min_depth_m >= 0 && v.integration.max_depth_m > v.integration.min_depth_m,
           "volume.max_depth_m: must exceed volume.min_depth_m");
+  require(v.integration.min_incidence_cos >= 0 && v.integration.min_incidence_cos < 1,
+          "volume.min_incidence_cos: 0 to below 1");
   require(f.bilateral.sigma_space_px > 0, "bilateral.sigma_space_px: must be > 0");
   require(f.bilateral.sigma_depth_m > 0, "bilateral.sigma_depth_m: must be > 0");
   require(f.bilateral.radius_px >= 0 && f.bilateral.radius_px <= 15, "bilateral.radius_px: 0 to 15");

@@ -38,3 +38,9 @@ arsim_test(test_sources integration
 add_dependencies(test_sources arsim-server)
 arsim_test(test_fusion_acceptance validation
   validation/test_fusion_acceptance.cpp)
+
+if(ARSIM_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(bench_kernels bench/bench_kernels.cpp)
+  target_link_libraries(bench_kernels PRIVATE arsim_fusion arsim_kernels benchmark::benchmark)
+endif()

@@ -183,11 +183,34 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const float min_cos = config_.integration.min_incidence_cos;
   // One thread per (x, y) column walking z: consecutive threads touch
   // consecutive voxels, and the camera-frame position advances by a constant.
+  const float far = dr.hi + mu;
   parallel_for_2d("tsdf_integrate", nx, ny, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
     const int x = lo.x + cx, y = lo.y + cy;
-    Vec3 p = world_to_cam * g.center(x, y, lo.z);
+    const Vec3 p0 = world_to_cam * g.center(x, y, lo.z);
     const Vec3 step = rotate(world_to_cam, Vec3{0.0f, 0.0f, g.voxel_size});
-    for (int z = lo.z; z < z_end; ++z, p += step) {
+    // The column is a line p0 + i * step in the camera frame; clip it to the
+    // frustum's six half-spaces so that only voxels that can project into the
+    // image between the near plane and the far measurement are visited.
+    float i_lo = 0.0f, i_hi = float(z_end - lo.z);
+    const Vec3 planes[6] = {{0, 0, 1},   {0, 0, -1},  {k.fx, 0, k.cx + 0.5f}, {-k.fx, 0, float(k.width) - 0.5f - k.cx},
+                            {0, k.fy, k.cy + 0.5f}, {0, -k.fy, float(k.height) - 0.5f - k.cy}};
+    const float offsets[6] = {-near, far, 0, 0, 0, 0};
+    for (int j = 0; j < 6; ++j) {
+      // a . p + b >= 0 along the column.
+      const float a0 = dot(planes[j], p0) + offsets[j], a1 = dot(planes[j], step);
+      if (fabsf(a1) < 1e-12f) {
+        if (a0 < 0.0f) return;
+        continue;
+      }
+      const float root = -a0 / a1;
+      if (a1 > 0.0f) i_lo = fmaxf(i_lo, root);
+      else i_hi = fminf(i_hi, root);
+    }
+    if (i_lo >= i_hi) return;
+    const int z_first = lo.z + int(floorf(i_lo));
+    const int z_clip = lo.z + int(ceilf(i_hi)) + 1, z_last = z_clip < z_end ? z_clip : z_end;
+    Vec3 p = p0 + step * float(z_first - lo.z);
+    for (int z = z_first; z < z_last; ++z, p += step) {
       if (p.z < near) continue;
       const float fu = k.u(p), fv = k.v(p);
       const int u = int(floorf(fu + 0.5f));

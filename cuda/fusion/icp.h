@@ -15,6 +15,10 @@ struct IcpParams {
   float max_distance_m = 0.10f;  // reject associations farther apart
   float max_angle_deg = 20.0f;   // reject associations whose normals differ more
   float huber_delta_m = 0.0f;    // Huber threshold on the residual; 0 = plain least squares
+  // Weights each point by the inverse variance of Kinect depth at its range
+  // (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m, Nguyen et al. 2012), relative
+  // to a point at 1 m, so far and noisy points count for less.
+  bool depth_noise_weighting = false;
 };
 
 // Sums over inliers, in double on the host. A holds the upper triangle of
@@ -35,6 +39,14 @@ IcpSystem icp_linearise(ImageView<const Vec3> current_vertices, ImageView<const 
                         ImageView<const Vec3> model_vertices, ImageView<const Vec3> model_normals,
                         const Intrinsics& k, const Rigid3& cam_to_world_estimate, const Rigid3& model_cam_to_world,
                         const IcpParams& params);
+
+// The portable version (one Thrust transform-reduce), kept as the reference
+// of the tuned CUDA reduction that icp_linearise uses on the GPU; on the CPU
+// backend the two are the same code.
+IcpSystem icp_linearise_reference(ImageView<const Vec3> current_vertices, ImageView<const Vec3> current_normals,
+                                  ImageView<const Vec3> model_vertices, ImageView<const Vec3> model_normals,
+                                  const Intrinsics& k, const Rigid3& cam_to_world_estimate,
+                                  const Rigid3& model_cam_to_world, const IcpParams& params);
 
 // Halves a vertex or normal map by taking the top-left sample of each 2x2
 // block (model maps must not be averaged across surfaces).

@@ -72,6 +72,7 @@ KinectFusion::KinectFusion(const KinfuConfig& config, const Intrinsics& k, const
   config_.volume = vc;
   volume_ = make_dense_volume(vc);
   raw_depth_.resize(k.width, k.height);
+  raycast_hint_.resize(k.width, k.height);
   color_.resize(k.width, k.height);
   for (int l = 0; l < kPyramidLevels; ++l) {
     const Intrinsics kl = k.level(l);
@@ -95,7 +96,7 @@ void KinectFusion::preprocess(const float* depth_m, const Rgb8* color) {
   }
   ScopedStage s(times_, "preprocess");
   const auto& ip = config_.volume.integration;
-  clip_depth(raw_depth_.view(), ip.min_depth_m, ip.max_depth_m);
+  clip_depth(raw_depth_.view(), ip.min_depth_m, ip.max_depth_m, raycast_hint_.view());
   bilateral_filter(raw_depth_.view(), levels_[0].depth.view(), config_.bilateral);
   for (int l = 1; l < kPyramidLevels; ++l)
     pyramid_down(levels_[l - 1].depth.view(), levels_[l].depth.view(), config_.bilateral.sigma_depth_m);
@@ -166,7 +167,7 @@ void KinectFusion::raycast_model() {
   ScopedStage s(times_, "raycast");
   Level& L0 = levels_[0];
   volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(), ImageView<Rgb8>{},
-                   raw_depth_.view());
+                   raycast_hint_.view());
   for (int l = 1; l < kPyramidLevels; ++l) {
     subsample_map(levels_[l - 1].model_vertices.view(), levels_[l].model_vertices.view());
     subsample_map(levels_[l - 1].model_normals.view(), levels_[l].model_normals.view());

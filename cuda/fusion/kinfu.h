@@ -99,6 +99,7 @@ class KinectFusion {
   std::unique_ptr<TsdfVolume> volume_;
   std::array<Level, kPyramidLevels> levels_;
   DeviceImage<float> raw_depth_;
+  DeviceImage<float> raycast_hint_;  // where each ray is known free up to (see clip_depth)
   DeviceImage<Rgb8> color_;
   bool has_color_ = false;
   Rigid3 pose_;

@@ -75,9 +75,11 @@ void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float m
   });
 }
 
-int clip_depth(ImageView<float> depth, float min_m, float max_m) {
+int clip_depth(ImageView<float> depth, float min_m, float max_m, ImageView<float> raycast_hint) {
+  const bool hint = raycast_hint.data != nullptr;
   parallel_for("clip_depth", depth.size(), [=] ARSIM_DEVICE_LAMBDA(int i) {
     const float d = depth[i];
+    if (hint) raycast_hint[i] = d >= min_m ? fminf(d, max_m) : 0.0f;  // NaN compares false: no hint
     if (!(d >= min_m && d <= max_m)) depth[i] = 0.0f;  // also rejects NaN
   });
   return transform_reduce(

@@ -31,7 +31,9 @@ void vertex_map(ImageView<const float> depth, const Intrinsics& k, ImageView<Vec
 void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float max_jump_m);
 
 // Rejects depth outside [min_m, max_m] (sets it to 0) and returns how many
-// valid pixels remain.
-int clip_depth(ImageView<float> depth, float min_m, float max_m);
+// valid pixels remain. If raycast_hint.data is set, it receives for every
+// measured pixel the depth up to which its ray is known to be free, capped at
+// max_m (a measurement beyond the range still says the ray is free that far).
+int clip_depth(ImageView<float> depth, float min_m, float max_m, ImageView<float> raycast_hint = {});
 
 }  // namespace arsim::fusion

@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "core/backend.h"
 #include "fusion/icp.h"
 #include "fusion/kinfu.h"
 #include "fusion/preprocess.h"
@@ -95,6 +96,35 @@ TEST(IcpLinearise, MatchesDoublePrecisionReference) {
   for (int i = 0; i < 21; ++i) EXPECT_NEAR(got.A[i], A[i], 1e-4 * amax) << "A[" << i << "]";
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(got.b[i], b[i], 2e-3 * bmax) << "b[" << i << "]";
   EXPECT_NEAR(got.residual_sq_sum, r2, 1e-3 * r2);
+}
+
+TEST(IcpLinearise, TunedReductionMatchesThePortableOne) {
+  if (std::string(backend::name()) != "cuda")
+    GTEST_SKIP() << "on the CPU backend the tuned and the portable reduction are the same code";
+  const Intrinsics k = test::kinect_intrinsics();
+  const Rigid3 pose = synthetic::room_scene().camera_pose(4.0);
+  const Maps cur = camera_maps(test::render(pose, true).depth, k);
+  std::vector<Vec3> mv(cur.vertices.size()), mn(cur.normals.size());
+  for (std::size_t i = 0; i < mv.size(); ++i) {
+    mv[i] = is_valid(cur.vertices[i]) ? pose * cur.vertices[i] : invalid_vec3();
+    mn[i] = is_valid(cur.normals[i]) ? rotate(pose, cur.normals[i]) : invalid_vec3();
+  }
+  DeviceImage<Vec3> dcv(k.width, k.height), dcn(k.width, k.height), dmv(k.width, k.height), dmn(k.width, k.height);
+  dcv.buffer().upload(cur.vertices);
+  dcn.buffer().upload(cur.normals);
+  dmv.buffer().upload(mv);
+  dmn.buffer().upload(mn);
+  IcpParams params;
+  params.huber_delta_m = 0.005f;
+  params.depth_noise_weighting = true;
+  const Rigid3 estimate = perturbed(pose, Vec3{1, 0, 0}, 0.005f, Vec3{0.004f, 0, 0});
+  const IcpSystem fast = icp_linearise(dcv.view(), dcn.view(), dmv.view(), dmn.view(), k, estimate, pose, params);
+  const IcpSystem ref = icp_linearise_reference(dcv.view(), dcn.view(), dmv.view(), dmn.view(), k, estimate, pose, params);
+  EXPECT_EQ(fast.inliers, ref.inliers);
+  EXPECT_EQ(fast.associated, ref.associated);
+  EXPECT_EQ(fast.valid_points, ref.valid_points);
+  for (int i = 0; i < 21; ++i) EXPECT_NEAR(fast.A[i], ref.A[i], 1e-4 * std::fabs(ref.A[i]) + 1e-3) << i;
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(fast.b[i], ref.b[i], 1e-3 * std::fabs(ref.b[i]) + 1e-4) << i;
 }
 
 TEST(Tracking, RecoversAKnownCameraMotion) {

@@ -1,0 +1,55 @@
+#!/usr/bin/env bash
+# Builds arsim's CUDA backend on a bare GPU machine (nvcc, CMake and ninja, no
+# package manager, no network) and runs its tests and benchmarks there.
+#
+# Before: deploy/gpu-deps.sh here gathers the .deb files into .deps/debs;
+# carry .deps (and .gpu-data, if deploy/gpu-data.sh made it) to the machine.
+# Usage there:  deploy/gpu-run.sh [tests|bench|all] [extra ctest arguments]
+#               deploy/gpu-run.sh exec COMMAND...   (build, then run COMMAND in the same environment)
+# Results go to $OUT (the device tool's output folder) or build-gpu/out.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+what=${1:-tests}
+shift || true
+
+prefix=${ARSIM_DEPS_PREFIX:-/tmp/arsim-deps}
+if [ ! -d .deps/debs ]; then
+  echo "gpu-run: .deps/debs is missing: run deploy/gpu-deps.sh first and carry .deps" >&2
+  exit 2
+fi
+mkdir -p "$prefix"
+for f in .deps/debs/*.deb; do dpkg -x "$f" "$prefix"; done
+lib="$prefix/usr/lib/x86_64-linux-gnu"
+export CMAKE_PREFIX_PATH="$prefix/usr${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+export CPATH="$prefix/usr/include${CPATH:+:$CPATH}"
+export LIBRARY_PATH="$lib${LIBRARY_PATH:+:$LIBRARY_PATH}"
+export LD_LIBRARY_PATH="$lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+out=${OUT:-$PWD/build-gpu/out}
+mkdir -p "$out"
+
+data_args=()
+[ -d .gpu-data ] && data_args=(-DARSIM_DATA_DIR="$PWD/.gpu-data")
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$out/gpu.txt"
+cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DARSIM_CUDA=ON \
+  -DCMAKE_CUDA_ARCHITECTURES=90-real "${data_args[@]}" >"$out/configure.log" 2>&1 || {
+  tail -40 "$out/configure.log"
+  exit 1
+}
+cmake --build build-gpu -j"$(nproc)" >"$out/build.log" 2>&1 || {
+  grep -E "error|Error" "$out/build.log" | head -40
+  exit 1
+}
+echo "gpu-run: built"
+
+if [ "$what" = exec ]; then
+  exec "$@"
+fi
+status=0
+if [ "$what" = tests ] || [ "$what" = all ]; then
+  ctest --test-dir build-gpu --output-on-failure --timeout 900 "$@" 2>&1 | tee "$out/ctest.log" | tail -40 || status=1
+  grep -q "100% tests passed" "$out/ctest.log" || status=1
+fi
+if [ "$what" = bench ] || [ "$what" = all ]; then
+  deploy/bench.sh build-gpu "$out" || status=1
+fi
+exit $status
