@@ -114,7 +114,7 @@ int main(int argc, char** argv) {
       const auto truth = src->ground_truth();
       if (!truth.empty() && r.trajectory.size() >= 3) ev.ate = eval::absolute_trajectory_error(r.trajectory, truth);
       if (scene && ev.ate)
-        ev.surface = eval::mesh_surface_error(r.fusion->volume().extract_mesh(), scene->scene, ev.ate->alignment);
+        ev.surface = eval::mesh_surface_error(r.fusion->volume().extract_mesh(), scene->scene, eval::first_pose_alignment(r.trajectory, truth));
       const StageTimes t = all_stage_times(r);
       auto ms = [&](const char* s) { return t.summary(s).median_ms; };
       const double core = ms("track") + ms("integrate") + ms("raycast");

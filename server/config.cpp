@@ -98,6 +98,7 @@ json to_json(const ServerConfig& c) {
                    {"max_condition", t.max_condition},
                    {"max_translation_m", t.max_translation_m},
                    {"max_rotation_deg", t.max_rotation_deg},
+                   {"constant_velocity", t.constant_velocity},
                    {"recovery", tracking_recovery(f.recovery)},
                    {"reset_after_lost", f.reset_after_lost}};
   return tidy_floats(j);
@@ -175,7 +176,7 @@ void apply_json(ServerConfig& c, const json& j) {
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
     check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "min_inlier_ratio", "min_inlier_fraction",
-                               "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "recovery",
+                               "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
                                "reset_after_lost"});
     auto& tp = f.tracking;
     if (t.contains("iterations")) {
@@ -195,6 +196,8 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("max_condition")) tp.max_condition = get<double>(t["max_condition"], "tracking.max_condition");
     if (t.contains("max_translation_m")) tp.max_translation_m = get<float>(t["max_translation_m"], "tracking.max_translation_m");
     if (t.contains("max_rotation_deg")) tp.max_rotation_deg = get<float>(t["max_rotation_deg"], "tracking.max_rotation_deg");
+    if (t.contains("constant_velocity"))
+      tp.constant_velocity = get<bool>(t["constant_velocity"], "tracking.constant_velocity");
     if (t.contains("recovery")) {
       const std::string r = get<std::string>(t["recovery"], "tracking.recovery");
       if (r == "keep-last-good") f.recovery = fusion::RecoveryPolicy::KeepLastGood;

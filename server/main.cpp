@@ -222,7 +222,7 @@ int main(int argc, char** argv) {
         const auto colon = cfg.source.find(':');
         const auto* scene = synthetic::find_builtin_scene(colon == std::string::npos ? "room" : cfg.source.substr(colon + 1));
         if (scene) {
-          ev.surface = eval::mesh_surface_error(mesh, scene->scene, ev.ate->alignment);
+          ev.surface = eval::mesh_surface_error(mesh, scene->scene, eval::first_pose_alignment(result.trajectory, truth));
           spdlog::info("mesh distance to the true surface: mean {:.2f} mm, p95 {:.2f} mm", ev.surface->mean_m * 1000,
                        ev.surface->p95_m * 1000);
         }

@@ -110,7 +110,9 @@ void KinectFusion::preprocess(const float* depth_m, const Rgb8* color) {
 bool KinectFusion::track(FrameReport& report) {
   ScopedStage s(times_, "track");
   const TrackingParams& tp = config_.tracking;
-  Rigid3 T = pose_;
+  // ICP starts from the last pose, or from the last pose moved once more by
+  // the last frame's motion (a constant-velocity prediction).
+  Rigid3 T = tp.constant_velocity && have_velocity_ ? velocity_ * pose_ : pose_;
   IcpSystem last{};
   int last_pixels = 1;
   Eigen::Matrix<double, 6, 6> A_last = Eigen::Matrix<double, 6, 6>::Zero();
@@ -150,6 +152,7 @@ bool KinectFusion::track(FrameReport& report) {
   const double emin = eig.eigenvalues().minCoeff(), emax = eig.eigenvalues().maxCoeff();
   report.condition = emin > 0 ? emax / emin : INFINITY;
 
+  // Plausibility: the motion since the last good pose.
   const Vec3 dt = T.t - pose_.t;
   const double moved = norm(dt), turned = rotation_angle_deg(T, pose_);
   if (last.inliers < 6) report.loss_reason = "no correspondences";
@@ -159,6 +162,8 @@ bool KinectFusion::track(FrameReport& report) {
   else if (!(report.condition <= tp.max_condition)) report.loss_reason = "ill-conditioned ICP system";
   else if (moved > tp.max_translation_m || turned > tp.max_rotation_deg) report.loss_reason = "implausible motion";
   if (!report.loss_reason.empty()) return false;
+  velocity_ = T * inverse(pose_);
+  have_velocity_ = true;
   pose_ = T;
   return true;
 }

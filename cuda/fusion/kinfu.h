@@ -29,6 +29,9 @@ struct TrackingParams {
   double max_condition = 1.0e7;     // of the 6x6 normal equations (degenerate geometry)
   float max_translation_m = 0.20f;  // per-frame motion beyond this is a failure, not motion
   float max_rotation_deg = 30.0f;
+  // Start ICP from the pose the last frame-to-frame motion predicts, rather
+  // than from the last pose.
+  bool constant_velocity = false;
 };
 
 enum class RecoveryPolicy {
@@ -107,6 +110,8 @@ class KinectFusion {
   bool model_valid_ = false;
   int frames_ = 0;
   int consecutive_lost_ = 0;
+  Rigid3 velocity_ = rigid_identity();  // last frame-to-frame motion, world frame, left-multiplied
+  bool have_velocity_ = false;
   StageTimes times_;
 };
 

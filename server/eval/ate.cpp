@@ -77,4 +77,11 @@ AteResult absolute_trajectory_error(const std::vector<io::StampedPose>& est, con
   return r;
 }
 
+Rigid3 first_pose_alignment(const std::vector<io::StampedPose>& est, const std::vector<io::StampedPose>& gt,
+                            double max_dt) {
+  const auto pairs = associate(est, gt, max_dt);
+  if (pairs.empty()) throw std::invalid_argument("no estimated pose associates with the ground truth");
+  return gt[pairs.front().truth].pose * inverse(est[pairs.front().estimate].pose);
+}
+
 }  // namespace arsim::eval

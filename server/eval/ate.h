@@ -28,4 +28,13 @@ struct AteResult {
 AteResult absolute_trajectory_error(const std::vector<io::StampedPose>& estimate,
                                     const std::vector<io::StampedPose>& truth, double max_dt = 0.02);
 
+// The transform from the estimate's world frame to the truth's, taken from
+// the first associated pose pair (truth * estimate^-1). It places a model
+// built in the tracker's frame into the truth's frame: unlike the Horn
+// alignment of positions, it is determined even when the path is nearly
+// straight (the rotation about the path's axis is then free). Throws if no
+// pose associates.
+Rigid3 first_pose_alignment(const std::vector<io::StampedPose>& estimate, const std::vector<io::StampedPose>& truth,
+                            double max_dt = 0.02);
+
 }  // namespace arsim::eval

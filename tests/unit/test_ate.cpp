@@ -50,3 +50,19 @@ TEST(Ate, AssociationIsGreedyOneToOneWithin20ms) {
   EXPECT_EQ(a[0].truth, 0u);
   EXPECT_THROW(eval::absolute_trajectory_error(est, gt), std::invalid_argument);
 }
+
+TEST(Ate, FirstPoseAlignmentMapsTheEstimatesFrameExactly) {
+  // A straight path: Horn's alignment cannot fix the rotation about it, the
+  // first pose pair can.
+  std::vector<io::StampedPose> gt, est;
+  const Rigid3 M{test::rotation(Vec3{1, 0, 0}, 0.9f), Vec3{0.5f, 0, 0}};
+  for (int i = 0; i < 10; ++i) {
+    const Rigid3 p{test::rotation(Vec3{0, 1, 0}, 0.1f), Vec3{0.1f * i, 0, 0}};
+    gt.push_back({i * 0.1, p});
+    est.push_back({i * 0.1, inverse(M) * p});
+  }
+  const Rigid3 A = eval::first_pose_alignment(est, gt);
+  const Vec3 q{0.2f, 0.7f, -0.4f};
+  EXPECT_NEAR(norm(A * q - M * q), 0.0f, 1e-5f);
+  EXPECT_THROW(eval::first_pose_alignment(est, {}), std::invalid_argument);
+}

@@ -39,7 +39,8 @@ TEST(FusionAcceptance, SyntheticRoomTrajectoryAndSurface) {
   std::printf("synthetic:room ATE RMSE %.3f cm over %zu poses\n", ate.rmse_m * 100, ate.pairs);
   EXPECT_LE(ate.rmse_m, 0.005);
   const Mesh m = r.fusion->volume().extract_mesh();
-  const auto err = eval::mesh_surface_error(m, synthetic::room_scene().scene, ate.alignment);
+  const auto err = eval::mesh_surface_error(m, synthetic::room_scene().scene,
+                                            eval::first_pose_alignment(r.trajectory, src->ground_truth()));
   const float voxel = r.fusion->volume().voxel_size();
   std::printf("mesh: %zu vertices, mean distance to the true surface %.2f mm (voxel %.1f mm)\n", err.vertices,
               err.mean_m * 1000, voxel * 1000);
