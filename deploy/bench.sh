@@ -29,7 +29,7 @@ if [ -d "$data/tum_fr2_desk_50" ]; then
     --volume-size 4.096 --voxel-sizes 0.008 --icp-iterations "10,5,4" \
     --json "$out/tum_512.json" --markdown "$out/tum_512.md"
 fi
-if [ -d "$data/7scenes_redkitchen_0000_0299" ]; then
+if [ "$mode" != quick ] && [ -d "$data/7scenes_redkitchen_0000_0299" ]; then
   "$bench" --config "$(dirname "$0")/configs/7scenes.json" --source "7scenes:$data/7scenes_redkitchen_0000_0299" \
     --frames 300 --volume-size 4.096 --voxel-sizes 0.008 --icp-iterations "10,5,4" \
     --json "$out/7scenes_512.json" --markdown "$out/7scenes_512.md"

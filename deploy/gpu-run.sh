@@ -4,7 +4,8 @@
 #
 # Before: deploy/gpu-deps.sh here gathers the .deb files into .deps/debs;
 # carry .deps (and .gpu-data, if deploy/gpu-data.sh made it) to the machine.
-# Usage there:  deploy/gpu-run.sh [tests|bench|all] [extra ctest arguments]
+# Usage there:  deploy/gpu-run.sh [tests|bench|all|quick] [extra ctest arguments]
+#               (quick: unit tests, kernel benchmarks and one 512^3 run, for a short lease)
 #               deploy/gpu-run.sh exec COMMAND...   (build, then run COMMAND in the same environment)
 # Results go to $OUT (the device tool's output folder) or build-gpu/out.
 set -euo pipefail
@@ -35,7 +36,10 @@ cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DARSIM_CUDA=ON \
   tail -40 "$out/configure.log"
   exit 1
 }
-cmake --build build-gpu -j"$(nproc)" >"$out/build.log" 2>&1 || {
+# ARSIM_GPU_TARGETS (e.g. "test_kernels bench_kernels") limits the build for a short lease.
+targets=()
+for t in ${ARSIM_GPU_TARGETS:-}; do targets+=(--target "$t"); done
+cmake --build build-gpu -j"$(nproc)" "${targets[@]}" >"$out/build.log" 2>&1 || {
   grep -E "error|Error" "$out/build.log" | head -40
   exit 1
 }
@@ -51,5 +55,14 @@ if [ "$what" = tests ] || [ "$what" = all ]; then
 fi
 if [ "$what" = bench ] || [ "$what" = all ]; then
   deploy/bench.sh build-gpu "$out" || status=1
+fi
+if [ "$what" = quick ]; then
+  ctest --test-dir build-gpu --output-on-failure --timeout 300 -L unit 2>&1 | tee "$out/ctest.log" | tail -15 || status=1
+  build-gpu/tests/bench_kernels --benchmark_min_time=0.2 --benchmark_out="$out/kernels.json" \
+    --benchmark_out_format=json 2>&1 | tee "$out/kernels.txt" | tail -12 || status=1
+  build-gpu/server/arsim-bench-fusion --source synthetic:room --frames 100 --volume-size 4.096 --voxel-sizes 0.008 \
+    --icp-iterations "10,5,4" --json "$out/synthetic_512.json" --markdown "$out/synthetic_512.md" 2>&1 | tail -4 || status=1
+  ctest --test-dir build-gpu --output-on-failure --timeout 300 -L validation -E "SevenScenes|Fakenect" 2>&1 \
+    | tee "$out/validation.log" | tail -15 || status=1
 fi
 exit $status

@@ -92,6 +92,7 @@ json to_json(const ServerConfig& c) {
                    {"max_angle_deg", t.icp.max_angle_deg},
                    {"huber_delta_m", t.icp.huber_delta_m},
                    {"depth_noise_weighting", t.icp.depth_noise_weighting},
+                   {"incidence_weighting", t.icp.incidence_weighting},
                    {"min_inlier_ratio", t.min_inlier_ratio},
                    {"min_inlier_fraction", t.min_inlier_fraction},
                    {"max_rmse_m", t.max_rmse_m},
@@ -175,7 +176,7 @@ void apply_json(ServerConfig& c, const json& j) {
   }
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
-    check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "min_inlier_ratio", "min_inlier_fraction",
+    check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
                                "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
                                "reset_after_lost"});
     auto& tp = f.tracking;
@@ -190,6 +191,8 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("min_inlier_ratio")) tp.min_inlier_ratio = get<float>(t["min_inlier_ratio"], "tracking.min_inlier_ratio");
     if (t.contains("depth_noise_weighting"))
       tp.icp.depth_noise_weighting = get<bool>(t["depth_noise_weighting"], "tracking.depth_noise_weighting");
+    if (t.contains("incidence_weighting"))
+      tp.icp.incidence_weighting = get<bool>(t["incidence_weighting"], "tracking.incidence_weighting");
     if (t.contains("min_inlier_fraction"))
       tp.min_inlier_fraction = get<float>(t["min_inlier_fraction"], "tracking.min_inlier_fraction");
     if (t.contains("max_rmse_m")) tp.max_rmse_m = get<float>(t["max_rmse_m"], "tracking.max_rmse_m");

@@ -38,7 +38,7 @@ struct IcpTerm {
   Intrinsics k;
   Rigid3 T, world_to_model;
   float max_d2, min_cos, huber;
-  bool noise_weighting;
+  bool noise_weighting, incidence_weighting;
 
   ARSIM_HD Accum operator()(int i) const {
     Accum a = zero_accum();
@@ -71,6 +71,7 @@ struct IcpTerm {
       const float sigma_1m = 0.0012f + 0.0019f * 0.36f;
       w *= (sigma_1m * sigma_1m) / (sigma * sigma);
     }
+    if (incidence_weighting) w *= fabsf(dot(n, normalized(p - T.t)));
     int idx = kA;
     for (int row = 0; row < 6; ++row)
       for (int col = row; col < 6; ++col) a.v[idx++] = w * J[row] * J[col];
@@ -85,7 +86,8 @@ IcpTerm make_term(ImageView<const Vec3> cv, ImageView<const Vec3> cn, ImageView<
                   ImageView<const Vec3> mn, const Intrinsics& k, const Rigid3& T, const Rigid3& model_pose,
                   const IcpParams& p) {
   return IcpTerm{cv, cn, mv, mn, k, T, inverse(model_pose), p.max_distance_m * p.max_distance_m,
-                 cosf(p.max_angle_deg * 3.14159265f / 180.0f), p.huber_delta_m, p.depth_noise_weighting};
+                 cosf(p.max_angle_deg * 3.14159265f / 180.0f), p.huber_delta_m, p.depth_noise_weighting,
+                 p.incidence_weighting};
 }
 
 template <class Sum>

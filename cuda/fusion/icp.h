@@ -19,6 +19,9 @@ struct IcpParams {
   // (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m, Nguyen et al. 2012), relative
   // to a point at 1 m, so far and noisy points count for less.
   bool depth_noise_weighting = false;
+  // Weights each point by the cosine between the model normal and its viewing
+  // ray: surfaces seen at a slant have the least reliable depth.
+  bool incidence_weighting = false;
 };
 
 // Sums over inliers, in double on the host. A holds the upper triangle of
