@@ -13,3 +13,11 @@ arsim_kernel_library(arsim_kernels
 # 6x6 ICP systems here, never in device code).
 add_library(arsim_fusion STATIC fusion/kinfu.cpp)
 target_link_libraries(arsim_fusion PUBLIC arsim_kernels Eigen3::Eigen)
+
+# The unified particle solver and the scene view it collides with.
+arsim_kernel_library(arsim_solver
+  scene/sdf_grid.cu
+  solver/solver.cu
+  solver/shapes.cpp
+)
+target_link_libraries(arsim_solver PUBLIC arsim_kernels)

@@ -28,3 +28,11 @@ target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog
 
 add_executable(arsim-bench-fusion bench_fusion.cpp)
 target_link_libraries(arsim-bench-fusion PRIVATE arsim_server_core CLI11::CLI11)
+
+# The solver's validation and stability cases, shared by arsim-validate and the tests.
+add_library(arsim_validate STATIC validate/solver_cases.cpp)
+target_include_directories(arsim_validate PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(arsim_validate PUBLIC arsim_solver)
+
+add_executable(arsim-validate validate/validate_main.cpp)
+target_link_libraries(arsim-validate PRIVATE arsim_validate CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -88,6 +88,7 @@ json to_json(const ServerConfig& c) {
                     {"sigma_depth_m", f.bilateral.sigma_depth_m},
                     {"radius_px", f.bilateral.radius_px}};
   j["tracking"] = {{"iterations", json::array({t.iterations[0], t.iterations[1], t.iterations[2]})},
+                   {"convergence", t.convergence},
                    {"max_distance_m", t.icp.max_distance_m},
                    {"max_angle_deg", t.icp.max_angle_deg},
                    {"huber_delta_m", t.icp.huber_delta_m},
@@ -176,7 +177,7 @@ void apply_json(ServerConfig& c, const json& j) {
   }
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
-    check_keys(t, "tracking", {"iterations", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
+    check_keys(t, "tracking", {"iterations", "convergence", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
                                "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
                                "reset_after_lost"});
     auto& tp = f.tracking;
@@ -185,6 +186,7 @@ void apply_json(ServerConfig& c, const json& j) {
       if (!it.is_array() || it.size() != 3) throw ConfigError("tracking.iterations: expected [fine, middle, coarse]");
       for (int i = 0; i < 3; ++i) tp.iterations[i] = get<int>(it[i], "tracking.iterations");
     }
+    if (t.contains("convergence")) tp.convergence = get<double>(t["convergence"], "tracking.convergence");
     if (t.contains("max_distance_m")) tp.icp.max_distance_m = get<float>(t["max_distance_m"], "tracking.max_distance_m");
     if (t.contains("max_angle_deg")) tp.icp.max_angle_deg = get<float>(t["max_angle_deg"], "tracking.max_angle_deg");
     if (t.contains("huber_delta_m")) tp.icp.huber_delta_m = get<float>(t["huber_delta_m"], "tracking.huber_delta_m");
@@ -263,6 +265,7 @@ void validate(const ServerConfig& c) {
                                       "tracking.iterations: each 0 to 100");
   require(f.tracking.iterations[0] + f.tracking.iterations[1] + f.tracking.iterations[2] > 0,
           "tracking.iterations: at least one iteration");
+  require(f.tracking.convergence >= 0 && f.tracking.convergence < 1, "tracking.convergence: 0 to below 1");
   require(f.tracking.icp.max_distance_m > 0, "tracking.max_distance_m: must be > 0");
   require(f.tracking.icp.max_angle_deg > 0 && f.tracking.icp.max_angle_deg <= 90, "tracking.max_angle_deg: (0, 90]");
   require(f.tracking.icp.huber_delta_m >= 0, "tracking.huber_delta_m: must be >= 0");

@@ -28,6 +28,9 @@ arsim_test(test_kernels unit
   unit/test_volume.cpp
   unit/test_marching_cubes.cpp
   unit/test_synthetic.cpp)
+arsim_test(test_solver_unit unit
+  unit/test_pbd.cpp)
+target_link_libraries(test_solver_unit PRIVATE arsim_solver)
 arsim_test(test_host unit
   unit/test_io.cpp
   unit/test_ate.cpp
@@ -36,6 +39,9 @@ arsim_test(test_sources integration
   integration/test_sources.cpp
   integration/test_server_cli.cpp)
 add_dependencies(test_sources arsim-server)
+arsim_test(test_solver_validation validation
+  validation/test_solver_validation.cpp)
+target_link_libraries(test_solver_validation PRIVATE arsim_validate)
 arsim_test(test_fusion_acceptance validation
   validation/test_fusion_acceptance.cpp)
 

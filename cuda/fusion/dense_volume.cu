@@ -234,7 +234,8 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       const int idx = g.index(x, y, z);
       const Voxel old = g.voxels[idx];
       const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w);
-      g.voxels[idx] = fused;
+      // Free space seen again at full weight changes nothing: skip the store.
+      if (fused.tsdf != old.tsdf || fused.weight != old.weight) g.voxels[idx] = fused;
       if (has_color && fabsf(sdf) < 0.5f * mu) {
         const Rgb8 c = color(u, v);
         Rgba8 o = g.colors[idx];

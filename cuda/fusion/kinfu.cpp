@@ -141,7 +141,7 @@ bool KinectFusion::track(FrameReport& report) {
       T = apply_increment(T, xi);
       last = sys;
       A_last = A;
-      if (xi.norm() < 1e-7) break;
+      if (xi.norm() < tp.convergence) break;
     }
   }
   report.valid_pixels = last.valid_points;
@@ -171,6 +171,10 @@ bool KinectFusion::track(FrameReport& report) {
 void KinectFusion::raycast_model() {
   ScopedStage s(times_, "raycast");
   Level& L0 = levels_[0];
+  // Where this frame measured nothing, the last raycast's surface is the
+  // best guess of where the ray meets the model; a wrong guess only costs
+  // the full march it would have needed anyway.
+  if (model_valid_) fill_hint_from_model(raycast_hint_.view(), L0.model_vertices.view(), inverse(pose_));
   volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(), ImageView<Rgb8>{},
                    raycast_hint_.view());
   for (int l = 1; l < kPyramidLevels; ++l) {

@@ -32,6 +32,10 @@ struct TrackingParams {
   // Start ICP from the pose the last frame-to-frame motion predicts, rather
   // than from the last pose.
   bool constant_velocity = false;
+  // A level's iterations stop once the pose increment is this small (the
+  // norm of the 6-vector: radians and metres); the rest would not move the
+  // pose by a measurable amount and cost a GPU round trip each.
+  double convergence = 1e-5;
 };
 
 enum class RecoveryPolicy {

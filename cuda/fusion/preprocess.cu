@@ -87,4 +87,15 @@ int clip_depth(ImageView<float> depth, float min_m, float max_m, ImageView<float
       [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return depth[i] > 0.0f ? 1 : 0; }, 0, thrust::plus<int>());
 }
 
+void fill_hint_from_model(ImageView<float> hint, ImageView<const Vec3> model_vertices, const Rigid3& world_to_camera) {
+  const Rigid3 T = world_to_camera;
+  parallel_for("fill_hint_from_model", hint.size(), [=] ARSIM_DEVICE_LAMBDA(int i) {
+    if (hint[i] > 0.0f) return;
+    const Vec3 v = model_vertices[i];
+    if (!is_finite(v)) return;
+    const float z = (T * v).z;
+    if (z > 0.0f) hint[i] = z;
+  });
+}
+
 }  // namespace arsim::fusion

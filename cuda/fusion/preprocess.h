@@ -36,4 +36,9 @@ void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float m
 // max_m (a measurement beyond the range still says the ray is free that far).
 int clip_depth(ImageView<float> depth, float min_m, float max_m, ImageView<float> raycast_hint = {});
 
+// Fills the pixels of a raycast depth hint that have none (0) with the depth,
+// in the camera world_to_camera, of the model point the last raycast found
+// there (world-frame vertices, NaN where none).
+void fill_hint_from_model(ImageView<float> hint, ImageView<const Vec3> model_vertices, const Rigid3& world_to_camera);
+
 }  // namespace arsim::fusion

@@ -1,0 +1,1538 @@
+// The unified particle solver: host orchestration and the kernels it launches.
+// Every kernel is a lambda over particles (or constraints, or bodies) launched
+// through core/parallel.h, so the same code runs under CUDA and OpenMP.
+#include "solver/solver.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+
+#include "core/atomic.h"
+#include "core/buffer.h"
+#include "core/parallel.h"
+#include "solver/grid.h"
+
+namespace arsim::solver {
+
+namespace {
+
+constexpr uint32_t kPhaseRetired = 1u << 29;  // left the bounds: ignored from then on
+constexpr float kContactWeight = 1e4f;         // shape-matching weight of a particle touching the scene
+constexpr float kUndecided = 3.0f;             // scene_push: a rigid contact waiting for its body's friction
+
+struct RigidBody {
+  int first = 0, count = 0;  // particles, contiguous in particle order
+  Vec3 center{0, 0, 0};      // centre of mass (world)
+  Quat rotation = quat_identity();
+  float stiffness = 1.0f;
+  int object = 0;
+};
+
+struct DistanceConstraint {
+  int i, j;
+  float rest, stiffness;
+};
+
+struct BendConstraint {
+  int i[4];  // the two opposite vertices, then the shared edge
+  float rest, stiffness;
+};
+
+struct AeroTriangle {
+  int i[3];
+  float drag, lift;
+};
+
+struct HostParticles {
+  std::vector<Vec3> x, v, rest;
+  std::vector<float> w;
+  std::vector<uint32_t> phase;
+  std::vector<int> material;
+  void push(Vec3 xi, Vec3 vi, Vec3 ri, float wi, uint32_t ph, int mat) {
+    x.push_back(xi), v.push_back(vi), rest.push_back(ri), w.push_back(wi), phase.push_back(ph), material.push_back(mat);
+  }
+  int size() const { return int(x.size()); }
+};
+
+struct EmitterState {
+  EmitterDesc desc;
+  int object = 0;
+  int material = 0;
+  int emitted = 0;
+  double age = 0.0;
+  float pending_m = 0.0f;  // distance the stream has advanced since the last disc
+};
+
+bool finite3(Vec3 v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
+
+void require(bool ok, const std::string& message) {
+  if (!ok) throw std::invalid_argument(message);
+}
+
+Quat quat_from_matrix(const Mat3& m) {
+  // Shepperd's method: pick the largest of w, x, y, z to divide by.
+  const float tr = m.m[0] + m.m[4] + m.m[8];
+  Quat q;
+  if (tr > 0.0f) {
+    const float s = std::sqrt(tr + 1.0f) * 2.0f;
+    q = Quat{0.25f * s, (m.m[7] - m.m[5]) / s, (m.m[2] - m.m[6]) / s, (m.m[3] - m.m[1]) / s};
+  } else if (m.m[0] > m.m[4] && m.m[0] > m.m[8]) {
+    const float s = std::sqrt(1.0f + m.m[0] - m.m[4] - m.m[8]) * 2.0f;
+    q = Quat{(m.m[7] - m.m[5]) / s, 0.25f * s, (m.m[1] + m.m[3]) / s, (m.m[2] + m.m[6]) / s};
+  } else if (m.m[4] > m.m[8]) {
+    const float s = std::sqrt(1.0f + m.m[4] - m.m[0] - m.m[8]) * 2.0f;
+    q = Quat{(m.m[2] - m.m[6]) / s, (m.m[1] + m.m[3]) / s, 0.25f * s, (m.m[5] + m.m[7]) / s};
+  } else {
+    const float s = std::sqrt(1.0f + m.m[8] - m.m[0] - m.m[4]) * 2.0f;
+    q = Quat{(m.m[3] - m.m[1]) / s, (m.m[2] + m.m[6]) / s, (m.m[5] + m.m[7]) / s, 0.25f * s};
+  }
+  return quat_normalized(q);
+}
+
+uint32_t next_pow2(uint32_t v) {
+  uint32_t p = 1;
+  while (p < v) p <<= 1;
+  return p;
+}
+
+// Atomic max of a non-negative float through its bit pattern (the order of
+// non-negative IEEE floats is the order of their bits as integers).
+ARSIM_HD inline void atomic_max_nonneg(int* address, float value) {
+  int bits;
+  memcpy(&bits, &value, sizeof bits);
+#if defined(__CUDA_ARCH__)
+  atomicMax(address, bits);
+#else
+  int cur = __atomic_load_n(address, __ATOMIC_RELAXED);
+  while (bits > cur && !__atomic_compare_exchange_n(address, &cur, bits, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
+  }
+#endif
+}
+
+ARSIM_HD inline bool is_live_fluid(uint32_t ph) { return (ph & kPhaseFluid) && !(ph & kPhaseRetired); }
+
+}  // namespace
+
+const StageStat* StepStats::find(const std::string& name) const {
+  for (const auto& s : stages)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+int StepStats::launches(const std::string& name) const {
+  const StageStat* s = find(name);
+  return s ? s->launches : 0;
+}
+
+void validate(const Material& m, const std::string& where) {
+  require(std::isfinite(m.static_friction) && m.static_friction >= 0.0f,
+          where + ".static_friction: must be a finite number >= 0");
+  require(std::isfinite(m.dynamic_friction) && m.dynamic_friction >= 0.0f,
+          where + ".dynamic_friction: must be a finite number >= 0");
+  require(std::isfinite(m.density) && m.density > 0.0f, where + ".density: must be > 0 (a positive mass)");
+  require(std::isfinite(m.restitution) && m.restitution >= 0.0f && m.restitution <= 1.0f,
+          where + ".restitution: 0 to 1");
+}
+
+void validate(const SolverParams& p) {
+  require(std::isfinite(p.radius) && p.radius > 0.0f, "solver.radius: must be > 0");
+  require(finite3(p.gravity), "solver.gravity: must be finite");
+  require(p.substeps >= 1 && p.substeps <= 64, "solver.substeps: 1 to 64");
+  require(p.iterations >= 1 && p.iterations <= 100, "solver.iterations: 1 to 100");
+  require(std::isfinite(p.sor) && p.sor > 0.0f && p.sor < 2.0f, "solver.sor: between 0 and 2");
+  require(std::isfinite(p.max_speed) && p.max_speed > 0.0f, "solver.max_speed: must be > 0");
+  require(std::isfinite(p.sleep_speed) && p.sleep_speed >= 0.0f, "solver.sleep_speed: must be >= 0");
+  require(p.sleep_frames >= 1, "solver.sleep_frames: must be >= 1");
+  require(std::isfinite(p.damping) && p.damping >= 0.0f, "solver.damping: must be >= 0");
+  require(std::isfinite(p.scene_static_friction) && p.scene_static_friction >= 0.0f,
+          "solver.scene_static_friction: must be >= 0");
+  require(std::isfinite(p.scene_dynamic_friction) && p.scene_dynamic_friction >= 0.0f,
+          "solver.scene_dynamic_friction: must be >= 0");
+  require(std::isfinite(p.collision_margin) && p.collision_margin >= 0.0f, "solver.collision_margin: must be >= 0");
+  require(std::isfinite(p.mass_scaling_k) && p.mass_scaling_k >= 0.0f, "solver.mass_scaling_k: must be >= 0");
+  require(finite3(p.bounds_min) && finite3(p.bounds_max) && p.bounds_min.x < p.bounds_max.x &&
+              p.bounds_min.y < p.bounds_max.y && p.bounds_min.z < p.bounds_max.z,
+          "solver.bounds: min must be below max on every axis");
+  require(finite3(p.wind), "solver.wind: must be finite");
+  require(std::isfinite(p.air_density) && p.air_density >= 0.0f, "solver.air_density: must be >= 0");
+  const FluidParams& f = p.fluid;
+  require(std::isfinite(f.rest_density) && f.rest_density > 0.0f, "fluid.rest_density: must be > 0");
+  require(std::isfinite(f.rest_distance_ratio) && f.rest_distance_ratio >= 0.3f && f.rest_distance_ratio <= 1.0f,
+          "fluid.rest_distance_ratio: 0.3 to 1");
+  require(std::isfinite(f.relaxation) && f.relaxation > 0.0f, "fluid.relaxation: must be > 0");
+  require(std::isfinite(f.artificial_pressure_k) && f.artificial_pressure_k >= 0.0f,
+          "fluid.artificial_pressure_k: must be >= 0");
+  require(std::isfinite(f.artificial_pressure_dq) && f.artificial_pressure_dq > 0.0f &&
+              f.artificial_pressure_dq < 1.0f,
+          "fluid.artificial_pressure_dq: between 0 and 1");
+  require(f.artificial_pressure_n >= 1 && f.artificial_pressure_n <= 8, "fluid.artificial_pressure_n: 1 to 8");
+  require(std::isfinite(f.viscosity) && f.viscosity >= 0.0f && f.viscosity <= 1.0f, "fluid.viscosity: 0 to 1");
+  require(std::isfinite(f.vorticity) && f.vorticity >= 0.0f, "fluid.vorticity: must be >= 0");
+  require(std::isfinite(f.cohesion) && f.cohesion >= 0.0f, "fluid.cohesion: must be >= 0");
+  require(std::isfinite(f.surface_tension) && f.surface_tension >= 0.0f, "fluid.surface_tension: must be >= 0");
+}
+
+struct ParticleSolver::Impl {
+  SolverParams params;
+  int capacity = 0;
+  int n = 0;
+  double time = 0.0;
+  scene::SceneSdf scene;
+
+  // Particle state, in particle order.
+  DeviceBuffer<Vec3> x, v, p, rest;
+  DeviceBuffer<float> w;
+  DeviceBuffer<uint32_t> phase;
+  DeviceBuffer<int> material;
+
+  // Working copies in neighbour-grid order, rebuilt every substep.
+  DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, delta;
+  DeviceBuffer<float> sw, delta_count, lambda, density, scene_push, contact_depth;
+  DeviceBuffer<Vec3> contact_normal;
+  DeviceBuffer<uint32_t> sphase, keys;
+  DeviceBuffer<int> smat, order, rank, cell_start, cell_end, contact_count;
+  DeviceBuffer<Vec3> omega, fluid_normal;
+  uint32_t table_size = 0;
+
+  std::vector<Material> materials;
+  DeviceBuffer<Material> d_materials;
+
+  std::vector<ObjectInfo> objects;
+  DeviceBuffer<int> object_speed, object_wake;
+  DeviceBuffer<uint8_t> object_asleep;
+
+  std::vector<RigidBody> bodies;
+  std::vector<Vec3> body_com_local;  // centre of mass in the description's body frame
+  std::vector<int> object_body;      // object -> body index (-1 if not rigid)
+  DeviceBuffer<RigidBody> d_bodies;
+  std::vector<int> rigid_particle_body_host;
+  DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
+
+  std::vector<DistanceConstraint> stretch_host;
+  std::vector<BendConstraint> bend_host;
+  std::vector<int> stretch_colours, bend_colours;  // offsets of each colour's run
+  std::vector<AeroTriangle> aero_host;
+  DeviceBuffer<DistanceConstraint> stretch;
+  DeviceBuffer<BendConstraint> bend;
+  DeviceBuffer<AeroTriangle> aero;
+  bool cloth_self_collision = false;
+
+  std::vector<EmitterState> emitters;
+
+  StepStats stats;
+  int launches = 0;
+  int capacity_dropped = 0;  // emitted particles that found no room
+  bool asleep_dirty = false;  // object sleep flags changed: refresh the particles' phases
+  float lattice_sum = 1.0f;  // kernel sum of a particle in a full fluid lattice
+
+  // --- derived sizes ----------------------------------------------------------
+  float h_kernel() const { return 2.0f * params.radius; }
+  float fluid_spacing() const { return params.fluid.rest_distance_ratio * h_kernel(); }
+  float solid_mass_of(const Material& m) const {
+    const float d = 2.0f * params.radius;
+    return m.density * d * d * d;
+  }
+  float fluid_mass() const {
+    const float s = fluid_spacing();
+    return params.fluid.rest_density * s * s * s;
+  }
+
+  void compute_lattice_sum() {
+    const float h = h_kernel(), s = fluid_spacing();
+    const int r = int(std::ceil(h / s));
+    double sum = 0.0;
+    for (int i = -r; i <= r; ++i)
+      for (int j = -r; j <= r; ++j)
+        for (int k = -r; k <= r; ++k) sum += poly6(s * s * float(i * i + j * j + k * k), h);
+    lattice_sum = float(sum);
+  }
+
+  // --- stage bookkeeping ------------------------------------------------------
+  template <class F>
+  void stage(const char* name, F&& body) {
+    backend::synchronize();
+    const int before = launches;
+    const auto t0 = std::chrono::steady_clock::now();
+    body();
+    backend::synchronize();
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    StageStat* s = nullptr;
+    for (auto& e : stats.stages)
+      if (e.name == name) s = &e;
+    if (!s) {
+      stats.stages.push_back(StageStat{name, 0.0, 0});
+      s = &stats.stages.back();
+    }
+    s->ms += ms;
+    s->launches += launches - before;
+  }
+  template <class F>
+  void kernel(const char* name, int count, F f) {
+    if (count <= 0) return;
+    ++launches;
+    parallel_for(name, count, f);
+  }
+
+  // --- allocation -------------------------------------------------------------
+  void allocate() {
+    const std::size_t c = std::size_t(capacity);
+    for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &delta, &omega, &fluid_normal})
+      b->resize(c);
+    for (auto* b : {&w, &sw, &delta_count, &lambda, &density, &scene_push, &contact_depth}) b->resize(c);
+    contact_normal.resize(c);
+    phase.resize(c), sphase.resize(c), keys.resize(c);
+    for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count}) b->resize(c);
+    delta.fill_zero();
+    delta_count.fill_zero();
+    density.fill_zero();
+    rigid_particle_body_host.assign(c, -1);
+    rigid_particle_body.upload(rigid_particle_body_host);
+    table_size = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(capacity)));
+    cell_start.resize(table_size);
+    cell_end.resize(table_size);
+  }
+
+  int add_material(const Material& m) {
+    materials.push_back(m);
+    d_materials.upload(materials);
+    return int(materials.size()) - 1;
+  }
+
+  void require_room(int count, const std::string& what) const {
+    require(count > 0, what + ": has no particles");
+    require(count <= capacity - n, what + ": " + std::to_string(count) + " particles exceed the remaining capacity " +
+                                       std::to_string(capacity - n) + " (capacity " + std::to_string(capacity) + ")");
+  }
+
+  // Appends particles (already validated) to the end of the state.
+  void append(const HostParticles& h) {
+    const int m = h.size();
+    backend::copy_to_device(x.data() + n, h.x.data(), sizeof(Vec3) * m);
+    backend::copy_to_device(v.data() + n, h.v.data(), sizeof(Vec3) * m);
+    backend::copy_to_device(p.data() + n, h.x.data(), sizeof(Vec3) * m);
+    backend::copy_to_device(rest.data() + n, h.rest.data(), sizeof(Vec3) * m);
+    backend::copy_to_device(w.data() + n, h.w.data(), sizeof(float) * m);
+    backend::copy_to_device(phase.data() + n, h.phase.data(), sizeof(uint32_t) * m);
+    backend::copy_to_device(material.data() + n, h.material.data(), sizeof(int) * m);
+    n += m;
+  }
+
+  int new_object(const std::string& name, ObjectKind kind, int count) {
+    ObjectInfo o;
+    o.name = name;
+    o.kind = kind;
+    o.first = n;
+    o.count = count;
+    if (count > 0) o.ranges.push_back({n, count});
+    objects.push_back(o);
+    object_body.push_back(-1);
+    object_speed.resize(objects.size());
+    object_wake.resize(objects.size());
+    object_wake.fill_zero();
+    std::vector<uint8_t> asleep(objects.size());
+    for (std::size_t i = 0; i < objects.size(); ++i) asleep[i] = objects[i].asleep ? 1 : 0;
+    object_asleep.upload(asleep);
+    return int(objects.size()) - 1;
+  }
+
+  // --- the step -----------------------------------------------------------------
+  void step(float dt);
+  void emit(float dt);
+  void predict(float h);
+  void build_grid(bool sort);
+  void scene_contacts(bool stabilise, int iteration = 0);
+  void rigid_scene_friction();
+  void particle_contacts();
+  void fluid_density();
+  void cloth_constraints();
+  void shape_matching();
+  void velocity_update(float h);
+  void fluid_velocity_passes(float h);
+  void write_back();
+  void cloth_aerodynamics(float h);
+  void update_sleep();
+  void wake_test();
+  void apply_deltas();
+};
+
+// ---------------------------------------------------------------------------
+
+void ParticleSolver::Impl::emit(float dt) {
+  const float s = fluid_spacing();
+  for (auto& e : emitters) {
+    e.age += dt;
+    if (e.age < e.desc.start_s || e.age > e.desc.stop_s || e.emitted >= e.desc.max_particles) continue;
+    e.pending_m += e.desc.speed * dt;
+    const Vec3 dir = normalized(e.desc.direction);
+    const Vec3 helper = std::fabs(dir.y) < 0.9f ? Vec3{0, 1, 0} : Vec3{1, 0, 0};
+    const Vec3 a = normalized(cross(dir, helper)), b = cross(dir, a);
+    const float w_fluid = 1.0f / fluid_mass();
+    const uint32_t ph = uint32_t(e.object) | kPhaseFluid;
+    const int rings = int(std::floor(e.desc.nozzle_radius_m / s));
+    const float r2 = e.desc.nozzle_radius_m * e.desc.nozzle_radius_m;
+    HostParticles hp;
+    while (e.pending_m >= s) {
+      e.pending_m -= s;
+      // This disc left the nozzle pending_m ago (in distance) within the frame.
+      const Vec3 c = e.desc.position + dir * e.pending_m;
+      for (int i = -rings; i <= rings; ++i)
+        for (int j = -rings; j <= rings; ++j) {
+          if (float(i * i + j * j) * s * s > r2) continue;
+          if (e.emitted + hp.size() >= e.desc.max_particles) continue;
+          const Vec3 q = c + a * (float(i) * s) + b * (float(j) * s);
+          hp.push(q, dir * e.desc.speed, q, w_fluid, ph, e.material);
+        }
+    }
+    const int room = capacity - n;
+    if (hp.size() > room) {
+      capacity_dropped += hp.size() - room;
+      const std::size_t keep = std::size_t(std::max(room, 0));
+      hp.x.resize(keep), hp.v.resize(keep), hp.rest.resize(keep), hp.w.resize(keep), hp.phase.resize(keep),
+          hp.material.resize(keep);
+    }
+    if (hp.size() == 0) continue;
+    ObjectInfo& o = objects[std::size_t(e.object)];
+    o.ranges.push_back({n, hp.size()});
+    o.count += hp.size();
+    if (o.asleep) asleep_dirty = true;
+    o.asleep = false;
+    o.still_frames = 0;
+    e.emitted += hp.size();
+    append(hp);
+  }
+}
+
+void ParticleSolver::Impl::predict(float h) {
+  Vec3* X = x.data();
+  Vec3* V = v.data();
+  Vec3* P = p.data();
+  float* W = w.data();
+  uint32_t* PH = phase.data();
+  const Vec3 g = params.gravity;
+  const float damp = fmaxf(0.0f, 1.0f - params.damping * h);
+  const float vmax = params.max_speed;
+  const Vec3 lo = params.bounds_min, hi = params.bounds_max;
+  kernel("predict", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const uint32_t ph = PH[i];
+    if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) {
+      V[i] = Vec3{0, 0, 0};
+      P[i] = X[i];
+      return;
+    }
+    Vec3 vi = (V[i] + g * h) * damp;
+    const float s = norm(vi);
+    if (s > vmax) vi = vi * (vmax / s);
+    const Vec3 pi = X[i] + vi * h;
+    if (!is_finite(pi) || pi.x < lo.x || pi.y < lo.y || pi.z < lo.z || pi.x > hi.x || pi.y > hi.y || pi.z > hi.z) {
+      // Left the simulated region (or was fed a non-finite state): retire it
+      // where it is rather than let it wander the neighbour grid forever.
+      PH[i] = ph | kPhaseRetired;
+      V[i] = Vec3{0, 0, 0};
+      P[i] = is_finite(X[i]) ? X[i] : lo;
+      if (!is_finite(X[i])) X[i] = lo;
+      return;
+    }
+    V[i] = vi;
+    P[i] = pi;
+  });
+}
+
+void ParticleSolver::Impl::build_grid(bool sort) {
+  const Vec3* P = p.data();
+  const Vec3* X = x.data();
+  const Vec3* R = rest.data();
+  const float* W = w.data();
+  const uint32_t* PH = phase.data();
+  const int* M = material.data();
+  uint32_t* K = keys.data();
+  int* O = order.data();
+  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  kernel("grid_hash", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    K[i] = sort ? gv.hash(gv.cell_of(P[i])) : 0u;
+    O[i] = i;
+  });
+  if (sort) {
+    ++launches;
+    thrust::sort_by_key(thrust::device, K, K + n, O);
+    check_launch("grid_sort");
+    backend::fill_bytes(cell_start.data(), 0xff, sizeof(int) * table_size);
+    int* CS = cell_start.data();
+    int* CE = cell_end.data();
+    const int count = n;
+    kernel("grid_cells", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      const uint32_t key = K[k];
+      if (k == 0 || K[k - 1] != key) CS[key] = k;
+      if (k == count - 1 || K[k + 1] != key) CE[key] = k + 1;
+    });
+  }
+  Vec3* SP = sp.data();
+  Vec3* SX = sx.data();
+  Vec3* SR = srest.data();
+  float* SW = sw.data();
+  uint32_t* SPH = sphase.data();
+  int* SM = smat.data();
+  int* RK = rank.data();
+  float* PUSH = scene_push.data();
+  kernel("grid_gather", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    PUSH[k] = 0.0f;
+    const int i = O[k];
+    SP[k] = P[i];
+    SX[k] = X[i];
+    SR[k] = R[i];
+    const uint32_t ph = PH[i];
+    SPH[k] = ph;
+    SW[k] = (ph & (kPhaseRetired | kPhaseAsleep)) ? 0.0f : W[i];
+    SM[k] = M[i];
+    RK[i] = k;
+  });
+}
+
+// Coulomb friction of rigid bodies against the scene, per body: the body
+// sticks if the mean tangential motion of its new contacts is below mu_s
+// times their mean push, else each contact slides with mu_k times its own
+// push. Deciding per particle would let the most-pressed corner of a sliding
+// box stick and anchor the rest.
+void ParticleSolver::Impl::rigid_scene_friction() {
+  Vec3* SP = sp.data();
+  const Vec3* SX = sx.data();
+  float* PUSH = scene_push.data();
+  const float* DEPTH = contact_depth.data();
+  const Vec3* NRM = contact_normal.data();
+  const int* RK = rank.data();
+  const int* SM = smat.data();
+  const Material* MAT = d_materials.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const RigidBody* B = d_bodies.data();
+  const float smu = params.scene_static_friction, kmu = params.scene_dynamic_friction;
+  kernel("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    if (ASLEEP[body.object]) return;
+    Vec3 t_sum{0, 0, 0};
+    float depth_sum = 0.0f;
+    int contacts = 0;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PUSH[k] != kUndecided) continue;
+      const Vec3 rel = SP[k] - SX[k], nrm = NRM[k];
+      t_sum += rel - nrm * dot(rel, nrm);
+      depth_sum += DEPTH[k];
+      ++contacts;
+    }
+    if (contacts == 0) return;
+    const Material m = MAT[SM[RK[body.first]]];
+    const float mu_s = 0.5f * (m.static_friction + smu), mu_k = 0.5f * (m.dynamic_friction + kmu);
+    const bool sticks = norm(t_sum) < mu_s * depth_sum;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PUSH[k] != kUndecided) continue;
+      const Vec3 rel = SP[k] - SX[k], nrm = NRM[k];
+      SP[k] = SP[k] - friction_correction(rel, nrm, DEPTH[k], sticks ? 1e30f : 0.0f, mu_k);
+      PUSH[k] = sticks ? 1.0f : -1.0f;
+    }
+  });
+}
+
+void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration) {
+  Vec3* SP = sp.data();
+  Vec3* SX = sx.data();
+  const float* SW = sw.data();
+  const int* SM = smat.data();
+  const Material* MAT = d_materials.data();
+  const scene::SceneSdf sdf = scene;
+  const float r = params.radius + params.collision_margin;
+  const float smu = params.scene_static_friction, kmu = params.scene_dynamic_friction;
+  if (stabilise) {
+    // Pre-stabilisation (Macklin 2014, 4.4): penetration already present at
+    // the start of the step (a spawn into the scene, the scene moving) is
+    // resolved by moving both the start and the predicted position, so the
+    // push-out adds no velocity.
+    kernel("scene_stabilise", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      if (SW[k] <= 0.0f) return;
+      float d;
+      Vec3 nrm;
+      if (!sdf.query(SX[k], d, nrm) || d >= r) return;
+      const Vec3 push = nrm * (r - d);
+      SX[k] = SX[k] + push;
+      SP[k] = SP[k] + push;
+    });
+    return;
+  }
+  float* PUSH = scene_push.data();
+  float* DEPTH = contact_depth.data();
+  Vec3* NRM = contact_normal.data();
+  const uint32_t* SPH = sphase.data();
+  const bool rigid_friction = !bodies.empty();
+  const bool first_iteration = iteration == 0;
+  kernel("scene_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (SW[k] <= 0.0f) return;
+    Vec3 pk = SP[k];
+    const Vec3 xk = SX[k];
+    float d;
+    Vec3 nrm;
+    // A step longer than the radius could pass a thin wall between two
+    // samples: sweep it and stop where the particle first touches. Only an
+    // approach counts: a particle sliding along a surface it rests on keeps
+    // its motion.
+    const Vec3 travel = pk - xk;
+    const float len = norm(travel);
+    if (len > r) {
+      float d_start = 1e30f;
+      if (!sdf.query(xk, d_start, nrm)) d_start = 1e30f;
+      const int samples = int(ceilf(len / (0.5f * r)));
+      for (int s = 1; s <= samples; ++s) {
+        const Vec3 q = xk + travel * (float(s) / float(samples));
+        if (sdf.query(q, d, nrm) && d < r && d < d_start - 0.1f * r) {
+          pk = q;
+          break;
+        }
+      }
+    }
+    if (!sdf.query(pk, d, nrm)) {
+      SP[k] = pk;
+      return;
+    }
+    const Material m = MAT[SM[k]];
+    const float mu_s = 0.5f * (m.static_friction + smu), mu_k = 0.5f * (m.dynamic_friction + kmu);
+    // Friction is decided once per substep, by the first iteration that
+    // touches: stick (below mu_s times the push) or slide (reduced by mu_k
+    // times the push), as in Macklin 2014 6.1. Later iterations see the
+    // contact already resolved; a sticking contact then re-cancels the
+    // tangential motion that other constraints (a rigid body's shape
+    // matching) put back, and a sliding one is left alone: applying mu_k in
+    // every iteration would multiply the friction. PUSH holds the decision:
+    // 0 untouched, > 0 sticking, < 0 sliding.
+    const float state = PUSH[k];
+    const float depth = r - d;
+    const Vec3 rel = pk - xk;
+    const Vec3 t = rel - nrm * dot(rel, nrm);
+    if (state == 0.0f) {
+      if (depth > 0.0f && rigid_friction && (SPH[k] & kPhaseRigid)) {
+        // A rigid body sticks or slides as a whole: rigid_scene_friction()
+        // decides from all the contacts of the first iteration together; a
+        // contact that only appears later gets its push and no friction.
+        pk = pk + nrm * depth;
+        PUSH[k] = first_iteration ? kUndecided : -1.0f;
+        DEPTH[k] = depth;
+        NRM[k] = nrm;
+      } else if (depth > 0.0f) {
+        const bool sticks = norm(t) < mu_s * depth;
+        pk = pk + nrm * depth - friction_correction(rel, nrm, depth, mu_s, mu_k);
+        PUSH[k] = sticks ? 1.0f : -1.0f;
+      }
+    } else if (depth > -0.1f * r) {
+      pk = pk + nrm * fmaxf(depth, 0.0f);
+      if (state > 0.0f) pk = pk - t;
+    }
+    SP[k] = pk;
+  });
+}
+
+// Which neighbour pairs touch, shared by the two contact kernels.
+struct ContactFilter {
+  const Vec3* SP;
+  const Vec3* SR;
+  const uint32_t* SPH;
+  float solid_d, fluid_solid_d;
+
+  // The contact distance of the pair (k, j), or 0 if they do not interact.
+  ARSIM_HD float distance(int k, int j, uint32_t phk) const {
+    if (j == k) return 0.0f;
+    const uint32_t phj = SPH[j];
+    if (phj & kPhaseRetired) return 0.0f;
+    const bool fluid_k = (phk & kPhaseFluid) != 0, fluid_j = (phj & kPhaseFluid) != 0;
+    if (fluid_k && fluid_j) return 0.0f;  // fluid against fluid is the density constraint's job
+    const float dist = (fluid_k || fluid_j) ? fluid_solid_d : solid_d;
+    if (phase_object(phj) == phase_object(phk)) {
+      if ((phk & (kPhaseRigid | kPhaseFluid)) || !(phk & kPhaseSelfCollide)) return 0.0f;
+      // Cloth neighbours closer than the contact distance at rest are held by
+      // the cloth's own constraints, not by contacts.
+      const Vec3 dr = SR[k] - SR[j];
+      if (dot(dr, dr) < dist * dist * 1.2f) return 0.0f;
+    }
+    return dist;
+  }
+};
+
+void ParticleSolver::Impl::particle_contacts() {
+  const Vec3* SP = sp.data();
+  Vec3* OUT = sp_next.data();
+  const Vec3* SX = sx.data();
+  const float* SW = sw.data();
+  const uint32_t* SPH = sphase.data();
+  const int* SM = smat.data();
+  const Material* MAT = d_materials.data();
+  int* WAKE = object_wake.data();
+  int* CC = contact_count.data();
+  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const ContactFilter filter{SP, srest.data(), SPH, 2.0f * params.radius, params.radius + 0.5f * fluid_spacing()};
+  const float omega = params.sor;
+  const bool scaling = params.mass_scaling;
+  const float gl = norm(params.gravity);
+  const Vec3 up = gl > 0.0f ? params.gravity * (-1.0f / gl) : Vec3{0, 0, 0};
+  const float ks = params.mass_scaling_k;
+  // Jacobi averaging divides a particle's corrections by its number of
+  // contacts. Scaling each pair by the larger of its two counts instead keeps
+  // the pair's two corrections equal and opposite in momentum (the plain
+  // per-particle average does not), and still never overshoots.
+  kernel("contact_counts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const uint32_t phk = SPH[k];
+    int count = 0;
+    if (!(phk & kPhaseRetired)) {
+      const Vec3 pk = SP[k];
+      gv.for_each_candidate(pk, [&](int j) {
+        const float dist = filter.distance(k, j, phk);
+        if (dist <= 0.0f) return;
+        const Vec3 d = pk - SP[j];
+        if (dot(d, d) < dist * dist) ++count;
+      });
+    }
+    CC[k] = count;
+  });
+  kernel("particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const Vec3 pk = SP[k];
+    const uint32_t phk = SPH[k];
+    OUT[k] = pk;
+    if ((phk & kPhaseRetired) || CC[k] == 0) return;
+    const float wk = SW[k];
+    const bool asleep = (phk & kPhaseAsleep) != 0;
+    if (wk <= 0.0f && !asleep) return;
+    const Material mk = MAT[SM[k]];
+    const Vec3 xk = SX[k];
+    const float hk = dot(pk, up);
+    const int ck = CC[k];
+    Vec3 sum{0, 0, 0};
+    bool woken = false;
+    gv.for_each_candidate(pk, [&](int j) {
+      const float dist = filter.distance(k, j, phk);
+      if (dist <= 0.0f) return;
+      const Vec3 pj = SP[j];
+      float wj = SW[j];
+      if (asleep) {
+        // A sleeping particle does not move; it wakes when something awake
+        // presses into it.
+        if (wj > 0.0f) {
+          const Vec3 d = pk - pj;
+          if (dot(d, d) < 0.95f * 0.95f * dist * dist) woken = true;
+        }
+        return;
+      }
+      const uint32_t phj = SPH[j];
+      if (scaling && !((phk | phj) & kPhaseFluid) && wj > 0.0f) wj *= expf(ks * (dot(pj, up) - hk));
+      const Material mj = MAT[SM[j]];
+      Vec3 c;
+      if (contact_correction(pk, pj, xk, SX[j], wk, wj, dist, 0.5f * (mk.static_friction + mj.static_friction),
+                             0.5f * (mk.dynamic_friction + mj.dynamic_friction), c)) {
+        const int cj = CC[j];
+        sum += c * (1.0f / float(ck > cj ? ck : cj));
+      }
+    });
+    if (woken) WAKE[phase_object(phk)] = 1;
+    OUT[k] = pk + sum * omega;
+  });
+  std::swap(sp, sp_next);
+}
+
+void ParticleSolver::Impl::fluid_density() {
+  const Vec3* SP = sp.data();
+  Vec3* OUT = sp_next.data();
+  const uint32_t* SPH = sphase.data();
+  const float* SW = sw.data();
+  float* L = lambda.data();
+  float* D = density.data();
+  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const float h = h_kernel();
+  const float inv_lattice = 1.0f / lattice_sum;
+  const float eps = params.fluid.relaxation / (h * h);
+  kernel("fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const uint32_t phk = SPH[k];
+    if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
+      L[k] = 0.0f;
+      return;
+    }
+    const Vec3 pk = SP[k];
+    float sum_w = 0.0f, grad2 = 0.0f;
+    Vec3 grad_k{0, 0, 0};
+    gv.for_each_candidate(pk, [&](int j) {
+      const uint32_t phj = SPH[j];
+      if (!(phj & kPhaseFluid) || (phj & kPhaseRetired)) return;
+      const Vec3 d = pk - SP[j];
+      const float r2 = dot(d, d);
+      if (r2 >= h * h) return;
+      sum_w += poly6(r2, h);
+      if (j == k) return;
+      const Vec3 g = spiky_gradient(d, sqrtf(r2), h) * inv_lattice;
+      grad_k += g;
+      grad2 += dot(g, g);
+    });
+    grad2 += dot(grad_k, grad_k);
+    const float ratio = sum_w * inv_lattice;
+    D[k] = ratio;
+    // Unilateral: the constraint only resists compression, so a free surface
+    // neither pulls particles together nor forms clumps (cohesion is a
+    // separate, explicit force).
+    const float c = fmaxf(ratio - 1.0f, 0.0f);
+    L[k] = SW[k] > 0.0f ? -c / (grad2 + eps) : 0.0f;
+  });
+  const float dq = params.fluid.artificial_pressure_dq * h;
+  const float w_dq = poly6(dq * dq, h);
+  const float ap_k = params.fluid.artificial_pressure_k;
+  const int ap_n = params.fluid.artificial_pressure_n;
+  kernel("fluid_position_delta", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const Vec3 pk = SP[k];
+    OUT[k] = pk;
+    const uint32_t phk = SPH[k];
+    if (!(phk & kPhaseFluid) || (phk & kPhaseRetired) || SW[k] <= 0.0f) return;
+    const float lk = L[k];
+    Vec3 dp{0, 0, 0};
+    gv.for_each_candidate(pk, [&](int j) {
+      if (j == k) return;
+      const uint32_t phj = SPH[j];
+      if (!(phj & kPhaseFluid) || (phj & kPhaseRetired)) return;
+      const Vec3 d = pk - SP[j];
+      const float r2 = dot(d, d);
+      if (r2 >= h * h) return;
+      float scorr = 0.0f;
+      if (ap_k > 0.0f) {
+        float ratio = poly6(r2, h) / w_dq;
+        float pw = 1.0f;
+        for (int e = 0; e < ap_n; ++e) pw *= ratio;
+        scorr = -ap_k * pw;
+      }
+      dp += spiky_gradient(d, sqrtf(r2), h) * ((lk + L[j] + scorr) * inv_lattice);
+    });
+    OUT[k] = pk + dp;
+  });
+  std::swap(sp, sp_next);
+}
+
+void ParticleSolver::Impl::apply_deltas() {
+  Vec3* SP = sp.data();
+  Vec3* DL = delta.data();
+  float* DC = delta_count.data();
+  const float omega = params.sor;
+  kernel("apply_deltas", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const float c = DC[k];
+    if (c > 0.0f) {
+      SP[k] = SP[k] + DL[k] * (omega / c);
+      DL[k] = Vec3{0, 0, 0};
+      DC[k] = 0.0f;
+    }
+  });
+}
+
+void ParticleSolver::Impl::cloth_constraints() {
+  // Gauss-Seidel by colour: the constraints of one colour share no particle,
+  // so each colour is projected in place in one launch, at full strength. A
+  // Jacobi average over a particle's ~10 constraints would make the cloth
+  // ten times softer for the same iterations.
+  Vec3* SP = sp.data();
+  const float* SW = sw.data();
+  const int* RK = rank.data();
+  const DistanceConstraint* ST = stretch.data();
+  for (std::size_t c = 0; c + 1 < stretch_colours.size(); ++c) {
+    const int first = stretch_colours[c];
+    kernel("cloth_stretch", stretch_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+      const DistanceConstraint dc = ST[first + e];
+      const int i = RK[dc.i], j = RK[dc.j];
+      const float wi = SW[i], wj = SW[j];
+      if (wi + wj <= 0.0f) return;
+      const Vec3 pi = SP[i], pj = SP[j];
+      SP[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
+      SP[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
+    });
+  }
+  const BendConstraint* BE = bend.data();
+  for (std::size_t c = 0; c + 1 < bend_colours.size(); ++c) {
+    const int first = bend_colours[c];
+    kernel("cloth_bend", bend_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+      const BendConstraint bc = BE[first + e];
+      int idx[4];
+      Vec3 q[4];
+      float wq[4];
+      for (int a = 0; a < 4; ++a) {
+        idx[a] = RK[bc.i[a]];
+        q[a] = SP[idx[a]];
+        wq[a] = SW[idx[a]];
+      }
+      Vec3 dp[4];
+      if (!bending_corrections(q, wq, bc.rest, bc.stiffness, dp)) return;
+      for (int a = 0; a < 4; ++a) SP[idx[a]] = q[a] + dp[a];
+    });
+  }
+}
+
+// Greedy colouring of constraints so that no two of one colour share a
+// particle; reorders `items` by colour and returns the colour offsets.
+template <class C, class Particles>
+std::vector<int> colour_constraints(std::vector<C>& items, int particle_count, Particles particles_of) {
+  std::vector<std::vector<uint64_t>> used(static_cast<std::size_t>(particle_count));  // colour bitsets per particle
+  std::vector<int> colour(items.size());
+  int colours = 0;
+  for (std::size_t e = 0; e < items.size(); ++e) {
+    const auto ps = particles_of(items[e]);
+    int c = 0;
+    for (;; ++c) {
+      bool free = true;
+      for (int pidx : ps) {
+        const auto& u = used[std::size_t(pidx)];
+        if (std::size_t(c / 64) < u.size() && (u[std::size_t(c / 64)] >> (c % 64)) & 1u) free = false;
+      }
+      if (free) break;
+    }
+    for (int pidx : ps) {
+      auto& u = used[std::size_t(pidx)];
+      if (u.size() <= std::size_t(c / 64)) u.resize(std::size_t(c / 64) + 1, 0);
+      u[std::size_t(c / 64)] |= uint64_t(1) << (c % 64);
+    }
+    colour[e] = c;
+    colours = std::max(colours, c + 1);
+  }
+  std::vector<int> offsets(std::size_t(colours) + 1, 0);
+  for (int c : colour) ++offsets[std::size_t(c) + 1];
+  for (int c = 0; c < colours; ++c) offsets[std::size_t(c) + 1] += offsets[std::size_t(c)];
+  std::vector<C> sorted(items.size());
+  std::vector<int> fill(offsets.begin(), offsets.end() - 1);
+  for (std::size_t e = 0; e < items.size(); ++e) sorted[std::size_t(fill[std::size_t(colour[e])]++)] = items[e];
+  items.swap(sorted);
+  return offsets;
+}
+
+void ParticleSolver::Impl::shape_matching() {
+  Vec3* SP = sp.data();
+  const Vec3* R = rest.data();
+  const float* W = w.data();
+  const int* RK = rank.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  RigidBody* B = d_bodies.data();
+  const float* STICK = scene_push.data();
+  kernel("rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    RigidBody body = B[b];
+    if (ASLEEP[body.object]) return;
+    // Particles touching the scene count as much heavier in the match: the
+    // body then moves and turns to satisfy its contacts (their push and their
+    // friction) instead of diluting them by the average over all its
+    // particles, which needs many iterations to converge, lets a box sink
+    // and creep down a ramp it should stand on, and weakens its friction by
+    // the ratio of contact to other particles (the idea of Macklin 2014's
+    // mass scaling, applied to the scene's contacts).
+    // Sums of offsets from the last centre rather than of positions: the
+    // float rounding of a centroid at ~1 m from the origin is a bias of
+    // ~1e-7 m per iteration, which becomes a velocity error of 1e-5 m/s.
+    const Vec3 ref = body.center;
+    Vec3 off{0, 0, 0}, rest_off{0, 0, 0};
+    float msum = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      const float m = (STICK[k] != 0.0f ? kContactWeight : 1.0f) / W[i];
+      off += (SP[k] - ref) * m;
+      rest_off += R[i] * m;
+      msum += m;
+    }
+    off = off / msum;
+    rest_off = rest_off / msum;
+    // A = sum m (p - c) (q - q_c)^T, q the rest offsets (Mueller et al. 2005, eq. 7).
+    Mat3 A{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      const float m = (STICK[k] != 0.0f ? kContactWeight : 1.0f) / W[i];
+      const Vec3 d = (SP[k] - ref - off) * m, q = R[i] - rest_off;
+      A.m[0] += d.x * q.x, A.m[1] += d.x * q.y, A.m[2] += d.x * q.z;
+      A.m[3] += d.y * q.x, A.m[4] += d.y * q.y, A.m[5] += d.y * q.z;
+      A.m[6] += d.z * q.x, A.m[7] += d.z * q.y, A.m[8] += d.z * q.z;
+    }
+    body.rotation = extract_rotation(A, body.rotation, 8);
+    // The centre of mass itself follows from the weighted match.
+    body.center = ref + off - quat_to_mat(body.rotation) * rest_off;
+    B[b] = body;
+  });
+  const int* PB = rigid_particle_body.data();
+  kernel("rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const int b = PB[i];
+    if (b < 0) return;
+    const RigidBody body = B[b];
+    if (ASLEEP[body.object]) return;
+    const int k = RK[i];
+    // goal - p as (R q) - (p - c): differences of nearby points round less.
+    const Vec3 to_goal = quat_to_mat(body.rotation) * R[i] - (SP[k] - body.center);
+    SP[k] = SP[k] + to_goal * body.stiffness;
+  });
+}
+
+void ParticleSolver::Impl::velocity_update(float h) {
+  const Vec3* SP = sp.data();
+  const Vec3* SX = sx.data();
+  const float* SW = sw.data();
+  Vec3* SV = sv.data();
+  const float inv_h = 1.0f / h;
+  kernel("velocity_update", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    SV[k] = SW[k] > 0.0f ? (SP[k] - SX[k]) * inv_h : Vec3{0, 0, 0};
+  });
+}
+
+void ParticleSolver::Impl::fluid_velocity_passes(float h) {
+  const Vec3* SP = sp.data();
+  const uint32_t* SPH = sphase.data();
+  const float* SW = sw.data();
+  const float* D = density.data();
+  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const float hk = h_kernel();
+  const float inv_lattice = 1.0f / lattice_sum;
+  const FluidParams fp = params.fluid;
+  if (fp.vorticity > 0.0f) {
+    const Vec3* SV = sv.data();
+    Vec3* OM = omega.data();
+    kernel("fluid_vorticity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      Vec3 om{0, 0, 0};
+      if (is_live_fluid(SPH[k])) {
+        const Vec3 pk = SP[k], vk = SV[k];
+        gv.for_each_candidate(pk, [&](int j) {
+          if (j == k || !is_live_fluid(SPH[j])) return;
+          const Vec3 d = pk - SP[j];
+          const float r = norm(d);
+          if (r >= hk) return;
+          // curl v = sum_j (v_j - v_i) x grad_j W_ij, grad_j W = -grad_i W.
+          om += cross(SV[j] - vk, -spiky_gradient(d, r, hk)) * inv_lattice;
+        });
+      }
+      OM[k] = om;
+    });
+    Vec3* SVW = sv.data();
+    const float eps = fp.vorticity;
+    kernel("fluid_confinement", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
+      const Vec3 pk = SP[k];
+      const float mk = norm(OM[k]);
+      Vec3 eta{0, 0, 0};
+      gv.for_each_candidate(pk, [&](int j) {
+        if (j == k || !is_live_fluid(SPH[j])) return;
+        const Vec3 d = pk - SP[j];
+        const float r = norm(d);
+        if (r >= hk) return;
+        eta += spiky_gradient(d, r, hk) * ((norm(OM[j]) - mk) * inv_lattice);
+      });
+      const float el = norm(eta);
+      if (el < 1e-9f) return;
+      // f = eps (N x omega), N = eta / |eta| (Fedkiw et al. 2001).
+      SVW[k] = SVW[k] + cross(eta / el, OM[k]) * (eps * h);
+    });
+  }
+  if (fp.cohesion > 0.0f || fp.surface_tension > 0.0f) {
+    Vec3* FN = fluid_normal.data();
+    kernel("fluid_normals", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      Vec3 nk{0, 0, 0};
+      if (is_live_fluid(SPH[k])) {
+        const Vec3 pk = SP[k];
+        gv.for_each_candidate(pk, [&](int j) {
+          if (j == k || !is_live_fluid(SPH[j])) return;
+          const Vec3 d = pk - SP[j];
+          const float r = norm(d);
+          if (r >= hk) return;
+          // Akinci 2013 eq. 6: n_i = h sum_j (m_j / rho_j) grad W_ij.
+          nk += spiky_gradient(d, r, hk) * (hk * inv_lattice / fmaxf(D[j], 0.1f));
+        });
+      }
+      FN[k] = nk;
+    });
+    Vec3* SVW = sv.data();
+    const float gc = fp.cohesion, gs = fp.surface_tension;
+    kernel("fluid_cohesion", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
+      const Vec3 pk = SP[k], nk = FN[k];
+      const float dk = D[k];
+      Vec3 acc{0, 0, 0};
+      gv.for_each_candidate(pk, [&](int j) {
+        if (j == k || !is_live_fluid(SPH[j])) return;
+        const Vec3 d = pk - SP[j];
+        const float r = norm(d);
+        if (r >= hk || r < 1e-9f) return;
+        // Akinci 2013 eq. 1-4, per unit mass, volumes in lattice units;
+        // K corrects the particle deficiency at the surface.
+        const float kij = 2.0f / fmaxf(dk + D[j], 0.1f);
+        const Vec3 coh = d * (-gc * akinci_cohesion(r, hk) * powf(hk, 3.0f) * inv_lattice / r);
+        const Vec3 curv = (nk - FN[j]) * (-gs);
+        acc += (coh + curv) * kij;
+      });
+      SVW[k] = SVW[k] + acc * h;
+    });
+  }
+  if (fp.viscosity > 0.0f) {
+    const Vec3* SV = sv.data();
+    Vec3* OUT = sv_next.data();
+    const float c = fp.viscosity;
+    kernel("fluid_viscosity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      const Vec3 vk = SV[k];
+      OUT[k] = vk;
+      if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
+      const Vec3 pk = SP[k];
+      Vec3 dv{0, 0, 0};
+      gv.for_each_candidate(pk, [&](int j) {
+        if (j == k || !is_live_fluid(SPH[j])) return;
+        const Vec3 d = pk - SP[j];
+        const float r2 = dot(d, d);
+        if (r2 >= hk * hk) return;
+        // XSPH (Schechter and Bridson 2012 as used by Macklin and Mueller 2013).
+        dv += (SV[j] - vk) * (poly6(r2, hk) * inv_lattice);
+      });
+      OUT[k] = vk + dv * c;
+    });
+    std::swap(sv, sv_next);
+  }
+}
+
+void ParticleSolver::Impl::write_back() {
+  const Vec3* SP = sp.data();
+  const Vec3* SV = sv.data();
+  const int* O = order.data();
+  const uint32_t* SPH = sphase.data();
+  Vec3* X = x.data();
+  Vec3* V = v.data();
+  kernel("write_back", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (SPH[k] & kPhaseRetired) return;
+    const int i = O[k];
+    X[i] = SP[k];
+    V[i] = SV[k];
+  });
+}
+
+void ParticleSolver::Impl::cloth_aerodynamics(float h) {
+  const Vec3* X = x.data();
+  Vec3* V = v.data();
+  const float* W = w.data();
+  const AeroTriangle* T = aero.data();
+  const Vec3 wind = params.wind;
+  const float rho = params.air_density;
+  // Per-triangle forces from the velocities at the start of the pass.
+  Vec3* F = delta.data();  // reused as a force accumulator (particle order)
+  kernel("cloth_aero_forces", int(aero_host.size()), [=] ARSIM_DEVICE_LAMBDA(int t) {
+    const AeroTriangle tri = T[t];
+    const Vec3 a = X[tri.i[0]], b = X[tri.i[1]], c = X[tri.i[2]];
+    const Vec3 vrel = (V[tri.i[0]] + V[tri.i[1]] + V[tri.i[2]]) * (1.0f / 3.0f) - wind;
+    const float speed = norm(vrel);
+    if (speed < 1e-6f) return;
+    Vec3 nrm = cross(b - a, c - a);
+    const float twice_area = norm(nrm);
+    if (twice_area < 1e-12f) return;
+    nrm = nrm / twice_area;
+    const Vec3 vhat = vrel / speed;
+    float cos_t = dot(nrm, vhat);
+    if (cos_t < 0.0f) nrm = -nrm, cos_t = -cos_t;
+    // Keckeisen et al. 2004: drag against the motion, lift across it, both
+    // growing with the projected area A cos(theta).
+    const float q = 0.5f * rho * speed * speed * 0.5f * twice_area * cos_t;
+    const Vec3 f = vhat * (-q * tri.drag) + (vhat * cos_t - nrm) * (q * tri.lift);
+    for (int e = 0; e < 3; ++e) atomic_add(&F[tri.i[e]], f * (1.0f / 3.0f));
+  });
+  kernel("cloth_aero_apply", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const Vec3 f = F[i];
+    if (f.x == 0.0f && f.y == 0.0f && f.z == 0.0f) return;
+    if (W[i] > 0.0f) V[i] = V[i] + f * (W[i] * h);
+    F[i] = Vec3{0, 0, 0};
+  });
+}
+
+void ParticleSolver::Impl::wake_test() {
+  // Sleeping particles the scene now reaches into (the fused model moved or
+  // grew under them) wake their object.
+  if (!scene.present) return;
+  const Vec3* X = x.data();
+  const uint32_t* PH = phase.data();
+  int* WAKE = object_wake.data();
+  const scene::SceneSdf sdf = scene;
+  const float r = params.radius;
+  kernel("wake_test", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const uint32_t ph = PH[i];
+    if (!(ph & kPhaseAsleep) || (ph & kPhaseRetired)) return;
+    float d;
+    Vec3 nrm;
+    if (sdf.query(X[i], d, nrm) && d < 0.8f * r) WAKE[phase_object(ph)] = 1;
+  });
+}
+
+void ParticleSolver::Impl::update_sleep() {
+  const int nobj = int(objects.size());
+  if (nobj == 0) return;
+  object_speed.fill_zero();
+  const Vec3* V = v.data();
+  const float* W = w.data();
+  const uint32_t* PH = phase.data();
+  int* SPEED = object_speed.data();
+  kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const uint32_t ph = PH[i];
+    if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) return;
+    atomic_max_nonneg(&SPEED[phase_object(ph)], norm(V[i]));
+  });
+  std::vector<int> speed_bits = object_speed.download();
+  std::vector<int> wake = object_wake.download();
+  for (int o = 0; o < nobj; ++o) {
+    ObjectInfo& obj = objects[std::size_t(o)];
+    if (obj.asleep) {
+      if (wake[std::size_t(o)]) {
+        obj.asleep = false;
+        obj.still_frames = 0;
+        asleep_dirty = true;
+      }
+      continue;
+    }
+    float speed;
+    std::memcpy(&speed, &speed_bits[std::size_t(o)], sizeof speed);
+    obj.still_frames = speed < params.sleep_speed ? obj.still_frames + 1 : 0;
+    if (params.sleep_speed > 0.0f && obj.still_frames >= params.sleep_frames) {
+      obj.asleep = true;
+      asleep_dirty = true;
+    }
+  }
+  object_wake.fill_zero();
+  if (!asleep_dirty) return;
+  asleep_dirty = false;
+  std::vector<uint8_t> flags(static_cast<std::size_t>(nobj));
+  for (int o = 0; o < nobj; ++o) flags[std::size_t(o)] = objects[std::size_t(o)].asleep ? 1 : 0;
+  object_asleep.upload(flags);
+  const uint8_t* A = object_asleep.data();
+  uint32_t* PHW = phase.data();
+  Vec3* VW = v.data();
+  kernel("sleep_flags", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const uint32_t ph = PHW[i];
+    if (A[phase_object(ph)]) {
+      PHW[i] = ph | kPhaseAsleep;
+      VW[i] = Vec3{0, 0, 0};
+    } else {
+      PHW[i] = ph & ~kPhaseAsleep;
+    }
+  });
+}
+
+void ParticleSolver::Impl::step(float dt) {
+  require(std::isfinite(dt) && dt > 0.0f && dt <= 1.0f, "step: dt must be in (0, 1] seconds");
+  stats = StepStats{};
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!emitters.empty()) stage("emit", [&] { emit(dt); });
+
+  bool any_awake = false, fluid = false, cloth = false, rigid = false;
+  int solids = 0;
+  for (const auto& o : objects) {
+    if (o.kind != ObjectKind::Fluid) ++solids;
+    if (o.asleep || o.count == 0) continue;
+    any_awake = true;
+    fluid = fluid || o.kind == ObjectKind::Fluid;
+    cloth = cloth || o.kind == ObjectKind::Cloth;
+    rigid = rigid || o.kind == ObjectKind::Rigid;
+  }
+  bool any_fluid = false;
+  for (const auto& o : objects) any_fluid = any_fluid || (o.kind == ObjectKind::Fluid && o.count > 0);
+  if (n > 0 && any_awake) {
+    // Only the stages that what is present and awake calls for.
+    const bool contacts = solids >= 2 || (solids >= 1 && any_fluid) || (cloth && cloth_self_collision);
+    const bool grid = contacts || fluid;
+    const float h = dt / float(params.substeps);
+    for (int s = 0; s < params.substeps; ++s) {
+      stage("predict", [&] { predict(h); });
+      stage("grid", [&] { build_grid(grid); });
+      if (scene.present) stage("scene_stabilise", [&] { scene_contacts(true); });
+      for (int it = 0; it < params.iterations; ++it) {
+        if (scene.present) stage("scene_contacts", [&] {
+            scene_contacts(false, it);
+            if (rigid && it == 0) rigid_scene_friction();
+          });
+        if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
+        if (fluid) stage("fluid_density", [&] { fluid_density(); });
+        if (cloth) stage("cloth_constraints", [&] { cloth_constraints(); });
+        if (rigid) stage("rigid_shape_matching", [&] { shape_matching(); });
+      }
+      stage("velocity_update", [&] { velocity_update(h); });
+      if (fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
+                    params.fluid.surface_tension > 0))
+        stage("fluid_velocity", [&] { fluid_velocity_passes(h); });
+      stage("write_back", [&] { write_back(); });
+      if (cloth && params.air_density > 0.0f) stage("cloth_aerodynamics", [&] { cloth_aerodynamics(h); });
+    }
+  }
+  for (const auto& o : objects)
+    if (o.asleep) {
+      stage("wake_test", [&] { wake_test(); });
+      break;
+    }
+  stage("sleep", [&] { update_sleep(); });
+  time += dt;
+
+  stats.particles = n;
+  for (const auto& o : objects) {
+    ++stats.objects;
+    if (o.asleep) ++stats.asleep_objects;
+    else stats.awake_particles += o.count;
+  }
+  const uint32_t* PH = phase.data();
+  stats.retired_particles = transform_reduce(
+      "count_retired", n, [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return (PH[i] & kPhaseRetired) ? 1 : 0; }, 0,
+      thrust::plus<int>());
+  stats.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// --- public interface ---------------------------------------------------------
+
+ParticleSolver::ParticleSolver(const SolverParams& params, int capacity) : impl_(std::make_unique<Impl>()) {
+  validate(params);
+  require(capacity > 0 && capacity <= (1 << 26), "solver.capacity: 1 to 67108864 particles");
+  impl_->params = params;
+  impl_->capacity = capacity;
+  impl_->allocate();
+  impl_->compute_lattice_sum();
+}
+
+ParticleSolver::~ParticleSolver() = default;
+
+void ParticleSolver::set_params(const SolverParams& params) {
+  validate(params);
+  require(params.radius == impl_->params.radius || impl_->n == 0,
+          "solver.radius: cannot change once particles exist (every object is built at one radius)");
+  require(params.fluid.rest_distance_ratio == impl_->params.fluid.rest_distance_ratio || impl_->n == 0,
+          "fluid.rest_distance_ratio: cannot change once particles exist");
+  impl_->params = params;
+  impl_->compute_lattice_sum();
+}
+const SolverParams& ParticleSolver::params() const { return impl_->params; }
+void ParticleSolver::set_scene(const scene::SceneSdf& s) { impl_->scene = s; }
+
+int ParticleSolver::add_rigid(const RigidDesc& d) {
+  Impl& s = *impl_;
+  const std::string what = "rigid '" + d.name + "'";
+  validate(d.material, what + ".material");
+  require(std::isfinite(d.stiffness) && d.stiffness > 0.0f && d.stiffness <= 1.0f, what + ".stiffness: (0, 1]");
+  require(finite3(d.pose.t) && finite3(d.velocity) && finite3(d.angular_velocity),
+          what + ": pose and velocities must be finite");
+  for (float m : d.pose.R.m) require(std::isfinite(m), what + ".pose: rotation must be finite");
+  for (const Vec3& q : d.local_points) require(finite3(q), what + ".local_points: must be finite (NaN found)");
+  s.require_room(int(d.local_points.size()), what);
+
+  Vec3 com{0, 0, 0};
+  for (const Vec3& q : d.local_points) com += q;
+  com = com / float(d.local_points.size());
+  const int mat = s.add_material(d.material);
+  const int obj = s.new_object(d.name, ObjectKind::Rigid, int(d.local_points.size()));
+  const float w = 1.0f / s.solid_mass_of(d.material);
+  const Vec3 c = d.pose * com;
+  HostParticles hp;
+  for (const Vec3& q : d.local_points) {
+    const Vec3 xw = d.pose * q;
+    const Vec3 vw = d.velocity + cross(d.angular_velocity, xw - c);
+    hp.push(xw, vw, q - com, w, uint32_t(obj) | kPhaseRigid, mat);
+  }
+  RigidBody b;
+  b.first = s.n;
+  b.count = hp.size();
+  b.center = c;
+  b.rotation = quat_from_matrix(d.pose.R);
+  b.stiffness = d.stiffness;
+  b.object = obj;
+  const int body = int(s.bodies.size());
+  s.append(hp);
+  for (int i = b.first; i < b.first + b.count; ++i) s.rigid_particle_body_host[std::size_t(i)] = body;
+  s.bodies.push_back(b);
+  s.body_com_local.push_back(com);
+  s.object_body[std::size_t(obj)] = body;
+  s.d_bodies.upload(s.bodies);
+  backend::copy_to_device(s.rigid_particle_body.data() + b.first, s.rigid_particle_body_host.data() + b.first,
+                          sizeof(int) * std::size_t(b.count));
+  return obj;
+}
+
+int ParticleSolver::add_cloth(const ClothDesc& d) {
+  Impl& s = *impl_;
+  const std::string what = "cloth '" + d.name + "'";
+  validate(d.material, what + ".material");
+  require(d.nu >= 2 && d.nv >= 2, what + ".resolution: at least 2 x 2 particles");
+  require(finite3(d.origin) && finite3(d.edge_u) && finite3(d.edge_v) && finite3(d.velocity),
+          what + ": origin, edges and velocity must be finite");
+  const float area = norm(cross(d.edge_u, d.edge_v));
+  require(area > 0.0f, what + ".size: the two edges must span an area");
+  require(std::isfinite(d.stretch_stiffness) && d.stretch_stiffness > 0.0f && d.stretch_stiffness <= 1.0f,
+          what + ".stretch_stiffness: (0, 1]");
+  require(std::isfinite(d.bend_stiffness) && d.bend_stiffness >= 0.0f && d.bend_stiffness <= 1.0f,
+          what + ".bend_stiffness: [0, 1]");
+  require(std::isfinite(d.drag) && d.drag >= 0.0f, what + ".drag: must be >= 0");
+  require(std::isfinite(d.lift) && d.lift >= 0.0f, what + ".lift: must be >= 0");
+  const int count = d.nu * d.nv;
+  for (int i : d.pinned) require(i >= 0 && i < count, what + ".pinned: index " + std::to_string(i) + " outside 0.." +
+                                                          std::to_string(count - 1));
+  s.require_room(count, what);
+
+  const int mat = s.add_material(d.material);
+  const int obj = s.new_object(d.name, ObjectKind::Cloth, count);
+  const float w = 1.0f / (d.material.density * area / float(count));
+  std::vector<char> pinned(std::size_t(count), 0);
+  for (int i : d.pinned) pinned[std::size_t(i)] = 1;
+  const uint32_t ph = uint32_t(obj) | kPhaseCloth | (d.self_collision ? kPhaseSelfCollide : 0u);
+  HostParticles hp;
+  auto at = [&](int i, int j) {
+    return d.origin + d.edge_u * (float(i) / float(d.nu - 1)) + d.edge_v * (float(j) / float(d.nv - 1));
+  };
+  for (int j = 0; j < d.nv; ++j)
+    for (int i = 0; i < d.nu; ++i) {
+      const Vec3 q = at(i, j);
+      const bool pin = pinned[std::size_t(i + d.nu * j)] != 0;
+      hp.push(q, pin ? Vec3{0, 0, 0} : d.velocity, q, pin ? 0.0f : w, ph, mat);
+    }
+  const int base = s.n;
+  auto id = [&](int i, int j) { return base + i + d.nu * j; };
+  auto edge = [&](int a, int b) {
+    s.stretch_host.push_back(DistanceConstraint{a, b, norm(hp.x[std::size_t(a - base)] - hp.x[std::size_t(b - base)]),
+                                                d.stretch_stiffness});
+  };
+  for (int j = 0; j < d.nv; ++j)
+    for (int i = 0; i < d.nu; ++i) {
+      if (i + 1 < d.nu) edge(id(i, j), id(i + 1, j));
+      if (j + 1 < d.nv) edge(id(i, j), id(i, j + 1));
+      // Shear: both diagonals of each quad.
+      if (i + 1 < d.nu && j + 1 < d.nv) {
+        edge(id(i, j), id(i + 1, j + 1));
+        edge(id(i + 1, j), id(i, j + 1));
+      }
+    }
+  // Triangles (two per quad) for aerodynamics; bending across every interior
+  // edge shared by two triangles of the regular triangulation.
+  for (int j = 0; j + 1 < d.nv; ++j)
+    for (int i = 0; i + 1 < d.nu; ++i) {
+      s.aero_host.push_back(AeroTriangle{{id(i, j), id(i + 1, j), id(i + 1, j + 1)}, d.drag, d.lift});
+      s.aero_host.push_back(AeroTriangle{{id(i, j), id(i + 1, j + 1), id(i, j + 1)}, d.drag, d.lift});
+    }
+  if (d.bend_stiffness > 0.0f) {
+    auto bend = [&](int o1, int o2, int e1, int e2) {
+      s.bend_host.push_back(BendConstraint{{o1, o2, e1, e2}, 0.0f, d.bend_stiffness});
+    };
+    for (int j = 0; j + 1 < d.nv; ++j)
+      for (int i = 0; i + 1 < d.nu; ++i) {
+        // The quad's diagonal (i,j)-(i+1,j+1) between its two triangles.
+        bend(id(i + 1, j), id(i, j + 1), id(i, j), id(i + 1, j + 1));
+        // The quad's right edge, shared with the next quad's left triangle.
+        if (i + 2 < d.nu) bend(id(i, j), id(i + 2, j + 1), id(i + 1, j), id(i + 1, j + 1));
+        // The quad's top edge, shared with the quad above.
+        if (j + 2 < d.nv) bend(id(i + 1, j), id(i, j + 2), id(i + 1, j + 1), id(i, j + 1));
+      }
+    // Rest angles from the initial (flat or not) sheet.
+    for (auto& b : s.bend_host) {
+      if (b.i[0] < base) continue;
+      float theta;
+      Vec3 u[4];
+      if (dihedral_angle(hp.x[std::size_t(b.i[0] - base)], hp.x[std::size_t(b.i[1] - base)],
+                         hp.x[std::size_t(b.i[2] - base)], hp.x[std::size_t(b.i[3] - base)], theta, u))
+        b.rest = theta;
+    }
+  }
+  s.append(hp);
+  s.stretch_colours = colour_constraints(s.stretch_host, s.capacity, [](const DistanceConstraint& c) {
+    return std::array<int, 2>{c.i, c.j};
+  });
+  s.bend_colours = colour_constraints(s.bend_host, s.capacity, [](const BendConstraint& c) {
+    return std::array<int, 4>{c.i[0], c.i[1], c.i[2], c.i[3]};
+  });
+  s.stretch.upload(s.stretch_host);
+  s.bend.upload(s.bend_host);
+  s.aero.upload(s.aero_host);
+  s.cloth_self_collision = s.cloth_self_collision || d.self_collision;
+  return obj;
+}
+
+int ParticleSolver::add_fluid(const FluidDesc& d) {
+  Impl& s = *impl_;
+  const std::string what = "fluid '" + d.name + "'";
+  validate(d.material, what + ".material");
+  require(finite3(d.velocity), what + ".velocity: must be finite");
+  for (const Vec3& q : d.positions) require(finite3(q), what + ".positions: must be finite (NaN found)");
+  s.require_room(int(d.positions.size()), what);
+  const int mat = s.add_material(d.material);
+  const int obj = s.new_object(d.name, ObjectKind::Fluid, int(d.positions.size()));
+  const float w = 1.0f / s.fluid_mass();
+  HostParticles hp;
+  for (const Vec3& q : d.positions) hp.push(q, d.velocity, q, w, uint32_t(obj) | kPhaseFluid, mat);
+  s.append(hp);
+  return obj;
+}
+
+int ParticleSolver::add_emitter(const EmitterDesc& d) {
+  Impl& s = *impl_;
+  const std::string what = "emitter '" + d.name + "'";
+  validate(d.material, what + ".material");
+  require(finite3(d.position), what + ".position: must be finite");
+  require(finite3(d.direction) && norm(d.direction) > 0.0f, what + ".direction: must be a non-zero vector");
+  require(std::isfinite(d.speed) && d.speed > 0.0f, what + ".speed: must be > 0");
+  require(std::isfinite(d.nozzle_radius_m) && d.nozzle_radius_m >= 0.0f, what + ".nozzle_radius_m: must be >= 0");
+  require(d.max_particles > 0, what + ".max_particles: must be > 0");
+  require(d.max_particles <= s.capacity, what + ".max_particles: " + std::to_string(d.max_particles) +
+                                             " exceeds the solver's capacity " + std::to_string(s.capacity));
+  require(std::isfinite(d.start_s) && d.start_s >= 0.0f && d.stop_s >= d.start_s,
+          what + ".start_s/stop_s: 0 <= start <= stop");
+  EmitterState e;
+  e.desc = d;
+  e.material = s.add_material(d.material);
+  e.object = s.new_object(d.name, ObjectKind::Fluid, 0);
+  s.emitters.push_back(e);
+  return e.object;
+}
+
+void ParticleSolver::step(float dt) { impl_->step(dt); }
+int ParticleSolver::particle_count() const { return impl_->n; }
+int ParticleSolver::capacity() const { return impl_->capacity; }
+double ParticleSolver::time() const { return impl_->time; }
+const std::vector<ObjectInfo>& ParticleSolver::objects() const { return impl_->objects; }
+const StepStats& ParticleSolver::last_stats() const { return impl_->stats; }
+float ParticleSolver::fluid_spacing() const { return impl_->fluid_spacing(); }
+float ParticleSolver::kernel_radius() const { return impl_->h_kernel(); }
+
+ParticleSnapshot ParticleSolver::snapshot() const {
+  const Impl& s = *impl_;
+  ParticleSnapshot out;
+  const std::size_t n = std::size_t(s.n);
+  out.positions.resize(n), out.velocities.resize(n), out.phases.resize(n), out.inverse_masses.resize(n);
+  if (n == 0) return out;
+  backend::copy_to_host(out.positions.data(), s.x.data(), n * sizeof(Vec3));
+  backend::copy_to_host(out.velocities.data(), s.v.data(), n * sizeof(Vec3));
+  backend::copy_to_host(out.phases.data(), s.phase.data(), n * sizeof(uint32_t));
+  backend::copy_to_host(out.inverse_masses.data(), s.w.data(), n * sizeof(float));
+  return out;
+}
+
+Rigid3 ParticleSolver::rigid_pose(int object) const {
+  const Impl& s = *impl_;
+  require(object >= 0 && object < int(s.objects.size()) && s.object_body[std::size_t(object)] >= 0,
+          "rigid_pose: object " + std::to_string(object) + " is not a rigid body");
+  const int b = s.object_body[std::size_t(object)];
+  RigidBody body;
+  backend::copy_to_host(&body, s.d_bodies.data() + b, sizeof body);
+  const Mat3 R = quat_to_mat(body.rotation);
+  return Rigid3{R, body.center - R * s.body_com_local[std::size_t(b)]};
+}
+
+std::vector<float> ParticleSolver::fluid_density_ratios() const {
+  const Impl& s = *impl_;
+  // density[] is in grid order; map it back to particle order.
+  std::vector<float> sorted(std::size_t(s.n)), out(std::size_t(s.n), 0.0f);
+  std::vector<int> order(std::size_t(s.n));
+  std::vector<uint32_t> phase(std::size_t(s.n));
+  if (s.n == 0) return out;
+  backend::copy_to_host(sorted.data(), s.density.data(), sizeof(float) * std::size_t(s.n));
+  backend::copy_to_host(order.data(), s.order.data(), sizeof(int) * std::size_t(s.n));
+  backend::copy_to_host(phase.data(), s.sphase.data(), sizeof(uint32_t) * std::size_t(s.n));
+  for (int k = 0; k < s.n; ++k)
+    if (phase[std::size_t(k)] & kPhaseFluid) out[std::size_t(order[std::size_t(k)])] = sorted[std::size_t(k)];
+  return out;
+}
+
+double ParticleSolver::energy() const {
+  const Impl& s = *impl_;
+  const Vec3* X = s.x.data();
+  const Vec3* V = s.v.data();
+  const float* W = s.w.data();
+  const uint32_t* PH = s.phase.data();
+  const Vec3 g = s.params.gravity;
+  return transform_reduce(
+      "energy", s.n,
+      [=] ARSIM_DEVICE_LAMBDA(int i) -> double {
+        if (W[i] <= 0.0f || (PH[i] & kPhaseRetired)) return 0.0;
+        const double m = 1.0 / double(W[i]);
+        return m * (0.5 * double(dot(V[i], V[i])) - double(dot(g, X[i])));
+      },
+      0.0, thrust::plus<double>());
+}
+
+}  // namespace arsim::solver

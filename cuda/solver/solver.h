@@ -1,0 +1,156 @@
+#pragma once
+// The unified particle solver (Macklin, Mueller, Chentanez and Kim 2014):
+// rigid bodies, cloth and fluid as particles of one radius in one system,
+// colliding with each other and with the fused real scene. Host interface in
+// the manner of NVIDIA FleX: describe objects, set parameters, call step(),
+// read particles back. Kernels run on whichever backend the build selects.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/math.h"
+#include "scene/scene_sdf.h"
+#include "solver/pbd.h"
+#include "solver/types.h"
+
+namespace arsim::solver {
+
+// A rigid body: particle centres in the body frame (a voxelised shape), placed
+// at pose, moving with velocity and angular_velocity (world frame, rad/s).
+struct RigidDesc {
+  std::string name;
+  std::vector<Vec3> local_points;
+  Rigid3 pose = rigid_identity();
+  Vec3 velocity{0, 0, 0};
+  Vec3 angular_velocity{0, 0, 0};
+  Material material;
+  float stiffness = 1.0f;  // shape-matching stiffness in (0, 1]; 1 is rigid
+};
+
+// A rectangular cloth sheet of nu x nv particles spanning origin + s*edge_u +
+// t*edge_v (s, t in [0, 1]). material.density is the areal density (kg/m^2).
+struct ClothDesc {
+  std::string name;
+  Vec3 origin{0, 0, 0}, edge_u{1, 0, 0}, edge_v{0, 0, 1};
+  int nu = 20, nv = 20;
+  std::vector<int> pinned;  // particle indices i + nu * j that stay where they are
+  Vec3 velocity{0, 0, 0};
+  Material material{0.6f, 0.5f, 0.2f, 0.0f};
+  float stretch_stiffness = 1.0f;
+  float bend_stiffness = 0.1f;
+  float drag = 1.0f;  // aerodynamic drag coefficient (Keckeisen et al. 2004)
+  float lift = 0.5f;  // aerodynamic lift coefficient
+  bool self_collision = true;
+};
+
+// A block of fluid (particle centres, typically on the fluid lattice).
+struct FluidDesc {
+  std::string name;
+  std::vector<Vec3> positions;
+  Vec3 velocity{0, 0, 0};
+  Material material{0.0f, 0.0f, 1000.0f, 0.0f};
+};
+
+// A nozzle that pours fluid: discs of particles leave `position` along
+// `direction` at `speed` from time start_s (seconds of simulation after the
+// emitter is added) until stop_s or until max_particles have left it.
+struct EmitterDesc {
+  std::string name;
+  Vec3 position{0, 0, 0};
+  Vec3 direction{0, -1, 0};
+  float speed = 1.0f;
+  float nozzle_radius_m = 0.02f;
+  int max_particles = 10000;
+  float start_s = 0.0f, stop_s = 1e30f;
+  Material material{0.0f, 0.0f, 1000.0f, 0.0f};
+};
+
+struct ObjectInfo {
+  std::string name;
+  ObjectKind kind;
+  int first = 0, count = 0;  // its particles (an emitter's keep coming: see ranges)
+  std::vector<std::pair<int, int>> ranges;  // [first, first + count) runs of its particles
+  bool asleep = false;
+  int still_frames = 0;
+};
+
+struct StageStat {
+  std::string name;
+  double ms = 0.0;
+  int launches = 0;
+};
+
+struct StepStats {
+  std::vector<StageStat> stages;  // in order of first use this step
+  int particles = 0;              // allocated (active) particles
+  int awake_particles = 0;
+  int retired_particles = 0;  // left the bounds, no longer simulated
+  int objects = 0, asleep_objects = 0;
+  double total_ms = 0.0;
+  const StageStat* find(const std::string& name) const;
+  int launches(const std::string& name) const;
+};
+
+// Host copy of the particle state, in particle order.
+struct ParticleSnapshot {
+  std::vector<Vec3> positions, velocities;
+  std::vector<uint32_t> phases;  // object id and kind flags (types.h)
+  std::vector<float> inverse_masses;
+};
+
+class ParticleSolver {
+ public:
+  // capacity: the most particles the solver will ever hold.
+  ParticleSolver(const SolverParams& params, int capacity);
+  ~ParticleSolver();
+  ParticleSolver(const ParticleSolver&) = delete;
+  ParticleSolver& operator=(const ParticleSolver&) = delete;
+
+  // Refuses invalid parameters with a message naming the field.
+  void set_params(const SolverParams& params);
+  const SolverParams& params() const;
+  // The real scene to collide with (its storage must outlive the solver's use).
+  void set_scene(const scene::SceneSdf& scene);
+
+  // Each returns the new object's id. They throw std::invalid_argument naming
+  // the offending field (negative mass, NaN positions, counts beyond
+  // capacity...) and leave the solver unchanged.
+  int add_rigid(const RigidDesc& desc);
+  int add_cloth(const ClothDesc& desc);
+  int add_fluid(const FluidDesc& desc);
+  int add_emitter(const EmitterDesc& desc);
+
+  // Advances the simulation by dt seconds (substeps x iterations as set).
+  void step(float dt);
+
+  int particle_count() const;
+  int capacity() const;
+  double time() const;
+  const std::vector<ObjectInfo>& objects() const;
+  const StepStats& last_stats() const;
+  ParticleSnapshot snapshot() const;
+  // Rigid body transform (body frame to world) of an object made by add_rigid.
+  Rigid3 rigid_pose(int object) const;
+  // Fluid density of each particle at the last step, divided by the rest
+  // density (0 for non-fluid particles).
+  std::vector<float> fluid_density_ratios() const;
+  // Kinetic + gravitational potential energy of everything that moves (J).
+  double energy() const;
+  // Fluid lattice spacing and kernel radius implied by the parameters.
+  float fluid_spacing() const;
+  float kernel_radius() const;
+
+  // Opaque; public only because nvcc refuses device lambdas in the member
+  // functions of a private nested class.
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Validation of solver parameters on their own (used by set_params).
+void validate(const SolverParams& params);
+void validate(const Material& material, const std::string& where);
+
+}  // namespace arsim::solver

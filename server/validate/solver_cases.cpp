@@ -1,0 +1,366 @@
+#include "validate/solver_cases.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <sstream>
+
+#include "scene/sdf_grid.h"
+#include "solver/shapes.h"
+#include "solver/solver.h"
+#include "synthetic/room.h"
+
+namespace arsim::validate {
+
+using namespace arsim::solver;
+
+namespace {
+
+constexpr double kG = 9.81;
+constexpr float kFrame = 1.0f / 60.0f;
+
+// A solver with (optionally) a scene of boxes baked into an SDF grid.
+struct World {
+  std::unique_ptr<scene::SdfGrid> grid;
+  std::unique_ptr<ParticleSolver> solver;
+};
+
+struct SceneBox {
+  synthetic::Shape shape;
+  Vec3 center, half;
+};
+
+World make_world(const SolverParams& p, int capacity, const std::vector<SceneBox>& boxes = {}, Vec3 lo = {},
+                 Vec3 hi = {}, float voxel = 0.01f) {
+  World w;
+  w.solver = std::make_unique<ParticleSolver>(p, capacity);
+  if (!boxes.empty()) {
+    synthetic::SceneBuilder b;
+    const int m = b.material(Vec3{0.5f, 0.5f, 0.5f});
+    b.begin_group();
+    for (const auto& s : boxes) b.add(s.shape, s.center, s.half, m);
+    b.end_group(false);
+    const Vec3 ext = hi - lo;
+    const Int3 dims{int(std::ceil(ext.x / voxel)), int(std::ceil(ext.y / voxel)), int(std::ceil(ext.z / voxel))};
+    w.grid = std::make_unique<scene::SdfGrid>(b.scene(), dims, voxel, lo, 3.0f * voxel);
+    w.solver->set_scene(w.grid->view());
+  }
+  return w;
+}
+
+SceneBox floor_box() { return SceneBox{synthetic::Shape::Box, Vec3{0, -0.5f, 0}, Vec3{5, 0.5f, 5}}; }
+
+Rigid3 at(Vec3 t) { return Rigid3{mat3_identity(), t}; }
+
+Vec3 momentum(const ParticleSnapshot& s) {
+  Vec3 p{0, 0, 0};
+  for (std::size_t i = 0; i < s.positions.size(); ++i)
+    if (s.inverse_masses[i] > 0) p += s.velocities[i] * (1.0f / s.inverse_masses[i]);
+  return p;
+}
+
+bool all_finite(const ParticleSnapshot& s) {
+  for (std::size_t i = 0; i < s.positions.size(); ++i)
+    if (!is_finite(s.positions[i]) || !is_finite(s.velocities[i])) return false;
+  return true;
+}
+
+std::string fmt(double v, int digits = 3) {
+  std::ostringstream o;
+  o.precision(digits);
+  o << v;
+  return o.str();
+}
+
+// --- validation cases ---------------------------------------------------------
+
+CaseResult free_fall() {
+  SolverParams p;
+  p.sleep_speed = 0.0f;
+  World w = make_world(p, 64);
+  RigidDesc d;
+  d.name = "ball";
+  d.local_points = box_points(Vec3{0.02f, 0.02f, 0.02f}, 2 * p.radius);
+  d.pose = at(Vec3{0, 1, 0});
+  const int obj = w.solver->add_rigid(d);
+  const double h = kFrame / p.substeps;
+  double worst_discrete = 0, worst_continuous = 0, t_end = 0;
+  for (int f = 1; f <= 30; ++f) {
+    w.solver->step(kFrame);
+    const double t = f * kFrame, n = f * p.substeps;
+    const double y = w.solver->rigid_pose(obj).t.y;
+    // Symplectic Euler's exact discrete answer, and the continuous one.
+    const double y_discrete = 1.0 - kG * h * h * n * (n + 1) / 2;
+    const double y_exact = 1.0 - 0.5 * kG * t * t;
+    worst_discrete = std::max(worst_discrete, std::fabs(y - y_discrete));
+    worst_continuous = std::max(worst_continuous, std::fabs(y - y_exact));
+    t_end = t;
+  }
+  CaseResult r{"free_fall", {}, "a body dropped for 0.5 s, no scene"};
+  r.metrics.push_back({"deviation from the integrator's exact discrete trajectory", worst_discrete, 1e-4, true, "m"});
+  // First-order integrator: |error| = g h t / 2.
+  r.metrics.push_back({"deviation from y0 - g t^2 / 2", worst_continuous, 1.01 * kG * h * t_end / 2 + 1e-5, true, "m"});
+  return r;
+}
+
+CaseResult two_body_momentum() {
+  SolverParams p;
+  p.gravity = Vec3{0, 0, 0};
+  p.sleep_speed = 0.0f;
+  World w = make_world(p, 256);
+  RigidDesc a, b;
+  a.name = "a";
+  a.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  a.pose = at(Vec3{-0.2f, 0, 0});
+  a.velocity = Vec3{1.0f, 0, 0};
+  a.material.density = 800;
+  b.name = "b";
+  b.local_points = box_points(Vec3{0.03f, 0.03f, 0.03f}, 2 * p.radius);
+  b.pose = at(Vec3{0.1f, 0.025f, 0.01f});  // off centre: the collision also spins them
+  b.material.density = 300;
+  w.solver->add_rigid(a);
+  const int ob = w.solver->add_rigid(b);
+  const Vec3 p0 = momentum(w.solver->snapshot());
+  for (int f = 0; f < 40; ++f) w.solver->step(kFrame);
+  const ParticleSnapshot s = w.solver->snapshot();
+  const Vec3 p1 = momentum(s);
+  Vec3 vb{0, 0, 0};
+  int nb = 0;
+  for (std::size_t i = 0; i < s.phases.size(); ++i)
+    if (int(phase_object(s.phases[i])) == ob) vb += s.velocities[i], ++nb;
+  vb = vb / float(nb);
+  CaseResult r{"two_body_momentum", {}, "two boxes of different size and density collide off centre, no gravity"};
+  r.metrics.push_back({"relative change of total momentum", norm(p1 - p0) / norm(p0), 1e-4, true, ""});
+  r.metrics.push_back({"speed the struck body gained", norm(vb), 0.3, false, "m/s"});
+  return r;
+}
+
+CaseResult incline(double degrees) {
+  SolverParams p;
+  const double th = degrees * M_PI / 180.0;
+  // A ramp of angle theta is a floor under gravity tilted by theta.
+  p.gravity = Vec3{float(kG * std::sin(th)), float(-kG * std::cos(th)), 0};
+  p.scene_static_friction = p.scene_dynamic_friction = 0.35f;
+  p.sleep_speed = 0.0f;
+  World w = make_world(p, 128, {floor_box()}, Vec3{-0.5f, -0.1f, -0.5f}, Vec3{2.5f, 0.3f, 0.5f});
+  RigidDesc d;
+  d.name = "box";
+  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  d.pose = at(Vec3{0, 0.04f, 0});
+  d.material.static_friction = d.material.dynamic_friction = 0.35f;
+  const int obj = w.solver->add_rigid(d);
+  // Least-squares fit of x(t) = x0 + v0 t + a t^2 / 2 over the run.
+  std::vector<double> ts, xs;
+  for (int f = 1; f <= 60; ++f) {
+    w.solver->step(kFrame);
+    ts.push_back(f * kFrame);
+    xs.push_back(w.solver->rigid_pose(obj).t.x);
+  }
+  double S[3][3] = {{0}}, B[3] = {0};
+  for (std::size_t i = 0; i < ts.size(); ++i) {
+    const double phi[3] = {1, ts[i], 0.5 * ts[i] * ts[i]};
+    for (int r = 0; r < 3; ++r) {
+      B[r] += phi[r] * xs[i];
+      for (int c = 0; c < 3; ++c) S[r][c] += phi[r] * phi[c];
+    }
+  }
+  // Solve the 3x3 normal equations (Cramer).
+  auto det3 = [](double m[3][3]) {
+    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+           m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  };
+  double M[3][3];
+  std::copy(&S[0][0], &S[0][0] + 9, &M[0][0]);
+  for (int r = 0; r < 3; ++r) M[r][2] = B[r];
+  const double accel = det3(M) / det3(S);
+  const double displacement = xs.back();
+  const double mu = 0.35, expected = kG * (std::sin(th) - mu * std::cos(th));
+  CaseResult r{"incline_" + fmt(degrees, 4), {}, "a box with friction 0.35 on a " + fmt(degrees, 4) + " degree ramp"};
+  if (expected <= 0) {
+    r.metrics.push_back({"distance slid in 1 s (stays put below arctan 0.35)", std::fabs(displacement), 1e-3, true, "m"});
+  } else {
+    r.metrics.push_back({"acceleration / g (sin t - 0.35 cos t) - 1", std::fabs(accel / expected - 1.0), 0.10, true, ""});
+  }
+  return r;
+}
+
+CaseResult box_stack() {
+  SolverParams p;
+  World w = make_world(p, 1024, {floor_box()}, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 1.0f, 0.3f});
+  std::vector<int> ids;
+  const int n_boxes = 10;
+  for (int i = 0; i < n_boxes; ++i) {
+    RigidDesc d;
+    d.name = "box" + std::to_string(i);
+    d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+    d.pose = at(Vec3{0, 0.04f + 0.08f * float(i), 0});
+    ids.push_back(w.solver->add_rigid(d));
+  }
+  auto centres = [&] {
+    std::vector<Vec3> c;
+    for (int id : ids) c.push_back(w.solver->rigid_pose(id).t);
+    return c;
+  };
+  for (int f = 0; f < 30; ++f) w.solver->step(kFrame);  // 0.5 s to settle into contact
+  const std::vector<Vec3> settled = centres();
+  double sink = 0;
+  for (int i = 0; i < n_boxes; ++i) sink = std::max(sink, double(0.04f + 0.08f * i - settled[std::size_t(i)].y));
+  double drift = 0;
+  for (int f = 0; f < 570; ++f) {
+    w.solver->step(kFrame);
+    if (f % 30 == 29) {
+      const auto c = centres();
+      for (int i = 0; i < n_boxes; ++i) drift = std::max(drift, double(norm(c[std::size_t(i)] - settled[std::size_t(i)])));
+    }
+  }
+  CaseResult r{"box_stack", {}, "10 boxes of 4x4x4 particles stacked on the floor for 10 s"};
+  r.metrics.push_back({"drift of any box after settling", drift, 0.5 * p.radius, true, "m"});
+  r.metrics.push_back({"sink while settling", sink, p.radius, true, "m"});
+  return r;
+}
+
+CaseResult cloth_hang() {
+  SolverParams p;
+  World w = make_world(p, 2048);
+  ClothDesc d;
+  d.name = "sheet";
+  d.nu = d.nv = 26;
+  d.origin = Vec3{-0.25f, 1.0f, 0};
+  d.edge_u = Vec3{0.5f, 0, 0};
+  d.edge_v = Vec3{0, -0.5f, 0};
+  d.pinned = {0, d.nu - 1};  // the two top corners
+  w.solver->add_cloth(d);
+  const float rest = 0.5f / float(d.nu - 1);
+  for (int f = 0; f < 180; ++f) w.solver->step(kFrame);
+  const ParticleSnapshot s = w.solver->snapshot();
+  double worst = 0;
+  for (int j = 0; j < d.nv; ++j)
+    for (int i = 0; i < d.nu; ++i) {
+      const Vec3 a = s.positions[std::size_t(i + d.nu * j)];
+      if (i + 1 < d.nu) worst = std::max(worst, double(norm(s.positions[std::size_t(i + 1 + d.nu * j)] - a) / rest - 1));
+      if (j + 1 < d.nv) worst = std::max(worst, double(norm(s.positions[std::size_t(i + d.nu * (j + 1))] - a) / rest - 1));
+    }
+  CaseResult r{"cloth_hang", {}, "a 26x26 sheet hanging from two corners for 3 s"};
+  r.metrics.push_back({"largest edge stretch", worst, 0.05, true, ""});
+  return r;
+}
+
+// Fluid block on the lattice filling [lo, hi].
+std::vector<Vec3> fluid_block(Vec3 lo, Vec3 hi, float s) {
+  std::vector<Vec3> out;
+  for (float z = lo.z + 0.5f * s; z < hi.z; z += s)
+    for (float y = lo.y + 0.5f * s; y < hi.y; y += s)
+      for (float x = lo.x + 0.5f * s; x < hi.x; x += s) out.push_back(Vec3{x, y, z});
+  return out;
+}
+
+CaseResult fluid_tank() {
+  SolverParams p;
+  p.radius = 0.01f;
+  p.sleep_speed = 0.0f;
+  const Vec3 half{0.1f, 0.2f, 0.1f};
+  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
+                       Vec3{-0.15f, -0.05f, -0.15f}, Vec3{0.15f, 0.45f, 0.15f}, 0.005f);
+  FluidDesc f;
+  f.name = "water";
+  const float s = w.solver->fluid_spacing(), h = w.solver->kernel_radius();
+  // Leave the wall's collision radius free around the block.
+  const float m = p.radius - 0.5f * s;
+  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, 0.15f, half.z - m}, s);
+  w.solver->add_fluid(f);
+  double e_prev = 0, e_last = 0;
+  for (int fr = 0; fr < 180; ++fr) {
+    w.solver->step(kFrame);
+    if (fr >= 120 && fr < 150) e_prev += w.solver->energy();
+    if (fr >= 150) e_last += w.solver->energy();
+  }
+  const ParticleSnapshot snap = w.solver->snapshot();
+  const std::vector<float> rho = w.solver->fluid_density_ratios();
+  float top = -1e30f;
+  for (const Vec3& q : snap.positions) top = std::max(top, q.y);
+  double sum = 0, compression = 0, kinetic = 0;
+  int count = 0;
+  for (std::size_t i = 0; i < rho.size(); ++i) {
+    const Vec3 q = snap.positions[i];
+    kinetic += 0.5 * dot(snap.velocities[i], snap.velocities[i]) / snap.inverse_masses[i];
+    compression += std::max(0.0, double(rho[i]) - 1.0);
+    // Interior: a full kernel support away from the walls and the surface.
+    if (std::fabs(q.x) < half.x - h && std::fabs(q.z) < half.z - h && q.y > h && q.y < top - h) sum += rho[i], ++count;
+  }
+  CaseResult r{"fluid_tank", {}, std::to_string(rho.size()) + " fluid particles at rest in a tank for 3 s"};
+  r.metrics.push_back({"|mean interior density / rest density - 1|", count ? std::fabs(sum / count - 1.0) : 1.0, 0.01, true, ""});
+  r.metrics.push_back({"mean compression (rho / rho0 - 1 where > 0)", compression / double(rho.size()), 0.01, true, ""});
+  r.metrics.push_back({"energy growth over the last 0.5 s", (e_last - e_prev) / std::fabs(e_prev), 0.001, true, ""});
+  r.metrics.push_back({"kinetic energy per particle at rest", kinetic / double(rho.size()), 1e-7, true, "J"});
+  return r;
+}
+
+CaseResult dam_break() {
+  SolverParams p;
+  p.radius = 0.005f;
+  p.sleep_speed = 0.0f;
+  const float a = 0.1f;
+  const Vec3 half{0.4f, 0.15f, 0.025f};
+  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{half.x, half.y, 0}, half}},
+                       Vec3{-0.05f, -0.05f, -0.05f}, Vec3{0.85f, 0.35f, 0.05f}, 0.005f);
+  const float s = w.solver->fluid_spacing();
+  const float m = p.radius - 0.5f * s;
+  FluidDesc f;
+  f.name = "column";
+  f.positions = fluid_block(Vec3{m, m, -half.z + m}, Vec3{a, 2 * a, half.z - m}, s);
+  w.solver->add_fluid(f);
+  // Martin and Moyce 1952, n^2 = 2: surge front Z = x / a against T = t sqrt(2 g / a).
+  const double mm[][2] = {{0.41, 1.11}, {0.84, 1.22}, {1.19, 1.44}, {1.43, 1.67}, {1.63, 1.89},
+                          {1.83, 2.11}, {1.98, 2.33}, {2.20, 2.56}, {2.32, 2.78}, {2.51, 3.00},
+                          {2.65, 3.22}, {2.83, 3.44}, {2.98, 3.67}};
+  const double tscale = std::sqrt(2 * kG / a);
+  std::vector<double> T, Z;
+  const float dt = 1.0f / 240.0f;
+  for (int i = 0; i * dt * tscale <= 3.1; ++i) {
+    w.solver->step(dt);
+    std::vector<float> xs;
+    for (const Vec3& q : w.solver->snapshot().positions) xs.push_back(q.x);
+    // The front: the 99.5th percentile of x, so a lone splashed particle does not count.
+    std::nth_element(xs.begin(), xs.begin() + std::ptrdiff_t(0.995 * xs.size()), xs.end());
+    T.push_back((i + 1) * dt * tscale);
+    Z.push_back(xs[std::size_t(0.995 * xs.size())] / a);
+  }
+  double worst = 0;
+  std::string detail;
+  for (const auto& pt : mm) {
+    std::size_t k = 0;
+    while (k + 1 < T.size() && T[k + 1] < pt[0]) ++k;
+    const double frac = k + 1 < T.size() ? (pt[0] - T[k]) / (T[k + 1] - T[k]) : 0.0;
+    const double z = Z[k] + frac * (Z[std::min(k + 1, Z.size() - 1)] - Z[k]);
+    worst = std::max(worst, std::fabs(z / pt[1] - 1));
+    detail += " T=" + fmt(pt[0]) + ":" + fmt(z);
+  }
+  CaseResult r{"dam_break", {}, std::to_string(f.positions.size()) + " particles, a = 0.1 m, n^2 = 2; Z at" + detail};
+  r.metrics.push_back({"worst |Z / Z_Martin-Moyce - 1| for T <= 3", worst, 0.10, true, ""});
+  return r;
+}
+
+}  // namespace
+
+const std::vector<Case>& solver_cases() {
+  static const std::vector<Case> cases = {
+      {"free_fall", "validation", free_fall},
+      {"two_body_momentum", "validation", two_body_momentum},
+      {"incline_11.25", "validation", [] { return incline(11.25); }},
+      {"incline_22.5", "validation", [] { return incline(22.5); }},
+      {"incline_33.75", "validation", [] { return incline(33.75); }},
+      {"box_stack", "validation", box_stack},
+      {"cloth_hang", "validation", cloth_hang},
+      {"fluid_tank", "validation", fluid_tank},
+      {"dam_break", "validation", dam_break},
+  };
+  return cases;
+}
+
+const Case* find_case(const std::string& name) {
+  for (const auto& c : solver_cases())
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+}  // namespace arsim::validate

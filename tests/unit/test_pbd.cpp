@@ -1,0 +1,158 @@
+// The solver's constraint math on its own: each projection against what it
+// must do by construction (finite-difference gradients, Coulomb's law,
+// rotation recovery).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "solver/pbd.h"
+#include "solver/shapes.h"
+
+using namespace arsim;
+using namespace arsim::solver;
+
+namespace {
+Mat3 rotation_about(Vec3 axis, float angle) { return quat_to_mat(quat_axis_angle(normalized(axis), angle)); }
+float max_abs_diff(const Mat3& a, const Mat3& b) {
+  float m = 0;
+  for (int i = 0; i < 9; ++i) m = std::fmax(m, std::fabs(a.m[i] - b.m[i]));
+  return m;
+}
+}  // namespace
+
+TEST(Pbd, FrictionSticksBelowStaticLimitAndSlidesAbove) {
+  const Vec3 n{0, 1, 0};
+  // Tangential motion 1 mm with 10 mm penetration: mu_s = 0.35 holds it.
+  Vec3 c = friction_correction(Vec3{0.001f, -0.002f, 0}, n, 0.01f, 0.35f, 0.3f);
+  EXPECT_NEAR(c.x, 0.001f, 1e-7f);
+  EXPECT_NEAR(c.y, 0.0f, 1e-7f);  // the normal part is not friction's business
+  // 10 mm of tangential motion exceeds 0.35 * 10 mm: reduced by mu_k * depth.
+  c = friction_correction(Vec3{0.01f, 0, 0}, n, 0.01f, 0.35f, 0.3f);
+  EXPECT_NEAR(c.x, 0.003f, 1e-7f);
+}
+
+TEST(Pbd, ContactSplitsPenetrationByInverseMass) {
+  Vec3 c;
+  // Two particles 1.5 cm apart, contact distance 2 cm; i is three times lighter.
+  ASSERT_TRUE(contact_correction(Vec3{0, 0, 0}, Vec3{0.015f, 0, 0}, Vec3{0, 0, 0}, Vec3{0.015f, 0, 0}, 3.0f, 1.0f,
+                                 0.02f, 0, 0, c));
+  EXPECT_NEAR(c.x, -0.005f * 0.75f, 1e-7f);
+  EXPECT_FALSE(contact_correction(Vec3{0, 0, 0}, Vec3{0.025f, 0, 0}, Vec3{}, Vec3{}, 1, 1, 0.02f, 0, 0, c));
+  // A static particle (w = 0) is never moved.
+  EXPECT_FALSE(contact_correction(Vec3{0, 0, 0}, Vec3{0.015f, 0, 0}, Vec3{}, Vec3{}, 0, 1, 0.02f, 0, 0, c));
+}
+
+TEST(Pbd, DistanceConstraintRestoresRestLength) {
+  const Vec3 a{0, 0, 0}, b{0.03f, 0, 0};
+  const Vec3 ca = distance_correction(a, b, 1, 1, 0.02f, 1);
+  const Vec3 cb = distance_correction(b, a, 1, 1, 0.02f, 1);
+  EXPECT_NEAR(norm((b + cb) - (a + ca)), 0.02f, 1e-7f);
+  EXPECT_NEAR(ca.x + cb.x, 0.0f, 1e-9f);  // momentum preserved for equal masses
+}
+
+TEST(Pbd, DihedralGradientsMatchFiniteDifferences) {
+  Vec3 x[4] = {{0.1f, 0.9f, 0.2f}, {0.8f, 0.1f, -0.3f}, {0.0f, 0.0f, 0.0f}, {0.9f, 0.7f, 0.1f}};
+  float theta;
+  Vec3 u[4];
+  ASSERT_TRUE(dihedral_angle(x[0], x[1], x[2], x[3], theta, u));
+  const float h = 1e-3f;
+  for (int v = 0; v < 4; ++v)
+    for (int a = 0; a < 3; ++a) {
+      Vec3 xp[4], xm[4];
+      for (int i = 0; i < 4; ++i) xp[i] = xm[i] = x[i];
+      float* cp = &xp[v].x + a;
+      float* cm = &xm[v].x + a;
+      *cp += h, *cm -= h;
+      float tp, tm;
+      Vec3 dummy[4];
+      ASSERT_TRUE(dihedral_angle(xp[0], xp[1], xp[2], xp[3], tp, dummy));
+      ASSERT_TRUE(dihedral_angle(xm[0], xm[1], xm[2], xm[3], tm, dummy));
+      const float fd = (tp - tm) / (2 * h);
+      EXPECT_NEAR((&u[v].x)[a], fd, 2e-3f) << "vertex " << v << " axis " << a;
+    }
+}
+
+TEST(Pbd, BendingRestoresTheRestAngle) {
+  // A hinge folded by 60 degrees is driven back towards flat (rest 0).
+  Vec3 x[4] = {{0, 0, 1}, {std::cos(1.0472f), std::sin(1.0472f), 0.5f}, {0, 0, 0}, {0, 0, 1}};
+  x[0] = Vec3{-1, 0, 0.5f};
+  x[2] = Vec3{0, 0, 0};
+  x[3] = Vec3{0, 0, 1};
+  x[1] = Vec3{std::cos(1.0472f), std::sin(1.0472f), 0.5f};
+  const float w[4] = {1, 1, 1, 1};
+  float theta0;
+  Vec3 u[4];
+  ASSERT_TRUE(dihedral_angle(x[0], x[1], x[2], x[3], theta0, u));
+  for (int it = 0; it < 20; ++it) {
+    Vec3 dp[4];
+    ASSERT_TRUE(bending_corrections(x, w, 0.0f, 1.0f, dp));
+    for (int i = 0; i < 4; ++i) x[i] += dp[i];
+  }
+  float theta1;
+  ASSERT_TRUE(dihedral_angle(x[0], x[1], x[2], x[3], theta1, u));
+  EXPECT_GT(std::fabs(theta0), 1.0f);
+  EXPECT_LT(std::fabs(theta1), 0.01f);
+}
+
+TEST(Pbd, ExtractRotationRecoversRotationOfDeformedShape) {
+  const Mat3 R = rotation_about(Vec3{0.3f, 1.0f, -0.2f}, 1.2f);
+  // A = R S with S symmetric positive definite: the rotational part is R.
+  const Mat3 S{{1.3f, 0.1f, 0.0f, 0.1f, 0.8f, 0.05f, 0.0f, 0.05f, 1.1f}};
+  const Mat3 A = R * S;
+  const Quat q = extract_rotation(A, quat_identity(), 50);
+  EXPECT_LT(max_abs_diff(quat_to_mat(q), R), 1e-4f);
+}
+
+TEST(Pbd, ExtractRotationStaysFiniteForFlatAndCollinearShapes) {
+  const Mat3 R = rotation_about(Vec3{1, 0, 0}, 0.5f);
+  // Collinear: rank one; flat: rank two; zero: no information at all.
+  const Mat3 line = R * Mat3{{1, 0, 0, 0, 0, 0, 0, 0, 0}};
+  const Mat3 flat = R * Mat3{{1, 0, 0, 0, 1, 0, 0, 0, 0}};
+  const Mat3 zero{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+  for (const Mat3* A : {&line, &flat, &zero}) {
+    const Quat q = extract_rotation(*A, quat_identity(), 20);
+    EXPECT_TRUE(std::isfinite(q.w) && std::isfinite(q.x) && std::isfinite(q.y) && std::isfinite(q.z));
+    EXPECT_NEAR(q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z, 1.0f, 1e-5f);
+  }
+  // The flat shape still pins the rotation down completely.
+  EXPECT_LT(max_abs_diff(quat_to_mat(extract_rotation(flat, quat_identity(), 50)), R), 1e-3f);
+}
+
+TEST(Pbd, SphKernelsAreNormalisedAndPointAway) {
+  // poly6 integrates to one over its support (midpoint rule on shells).
+  const float h = 0.02f;
+  double integral = 0;
+  const int shells = 2000;
+  for (int i = 0; i < shells; ++i) {
+    const double r = (i + 0.5) * h / shells;
+    integral += 4.0 * kPi * r * r * poly6(float(r * r), h) * (h / shells);
+  }
+  EXPECT_NEAR(integral, 1.0, 1e-3);
+  // The spiky gradient of x_i - x_j points from j to i with negative sign
+  // (the kernel falls with distance).
+  const Vec3 g = spiky_gradient(Vec3{0.01f, 0, 0}, 0.01f, h);
+  EXPECT_LT(g.x, 0.0f);
+  EXPECT_EQ(g.y, 0.0f);
+}
+
+TEST(Shapes, BoxAndSphereFillTheirVolume) {
+  const auto box = box_points(Vec3{0.04f, 0.04f, 0.04f}, 0.02f);
+  EXPECT_EQ(box.size(), 64u);  // 4 x 4 x 4 particles of 2 cm in an 8 cm box
+  const auto one = box_points(Vec3{0.005f, 0.005f, 0.005f}, 0.02f);
+  EXPECT_EQ(one.size(), 1u);
+  const auto ball = sphere_points(0.05f, 0.01f);
+  // Volume of the sphere the centres fill, within a lattice cell per unit area.
+  const double expected = 4.0 / 3.0 * kPi * std::pow(0.045, 3) / 1e-6;
+  EXPECT_NEAR(double(ball.size()), expected, 0.15 * expected);
+}
+
+TEST(Shapes, ClosedMeshIsFilledAndAnOpenOneIsRefused) {
+  // A unit-ish cube as 12 triangles.
+  const std::vector<Vec3> v = {{0, 0, 0}, {0.1f, 0, 0}, {0.1f, 0.1f, 0}, {0, 0.1f, 0},
+                               {0, 0, 0.1f}, {0.1f, 0, 0.1f}, {0.1f, 0.1f, 0.1f}, {0, 0.1f, 0.1f}};
+  std::vector<std::array<int, 3>> t = {{0, 2, 1}, {0, 3, 2}, {4, 5, 6}, {4, 6, 7}, {0, 1, 5}, {0, 5, 4},
+                                       {3, 6, 2}, {3, 7, 6}, {0, 4, 7}, {0, 7, 3}, {1, 2, 6}, {1, 6, 5}};
+  const auto pts = mesh_points(v, t, 0.02f);
+  EXPECT_EQ(pts.size(), 125u);  // 5 per axis: particles of 2 cm across a 10 cm cube
+  EXPECT_THROW(mesh_points(v, {{0, 2, 1}, {0, 1, 9}}, 0.02f), std::invalid_argument);
+}
