@@ -29,7 +29,8 @@ arsim_test(test_kernels unit
   unit/test_marching_cubes.cpp
   unit/test_synthetic.cpp)
 arsim_test(test_solver_unit unit
-  unit/test_pbd.cpp)
+  unit/test_pbd.cpp
+  unit/test_solver.cpp)
 target_link_libraries(test_solver_unit PRIVATE arsim_solver)
 arsim_test(test_host unit
   unit/test_io.cpp

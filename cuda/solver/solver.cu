@@ -41,6 +41,15 @@ struct BendConstraint {
   float rest, stiffness;
 };
 
+// A long-range attachment (Kim, Chentanez and Mueller 2012): particle i may
+// be at most `rest` from the pinned particle `pin` (its distance in the rest
+// sheet), a unilateral constraint that stops a hanging cloth from stretching
+// under its own weight however few iterations pass the load down the sheet.
+struct Tether {
+  int i, pin;
+  float rest;
+};
+
 struct AeroTriangle {
   int i[3];
   float drag, lift;
@@ -124,6 +133,16 @@ const StageStat* StepStats::find(const std::string& name) const {
 int StepStats::launches(const std::string& name) const {
   const StageStat* s = find(name);
   return s ? s->launches : 0;
+}
+int StepStats::total_launches() const {
+  int n = 0;
+  for (const auto& s : stages) n += s.launches;
+  return n;
+}
+long long StepStats::total_items() const {
+  long long n = 0;
+  for (const auto& s : stages) n += s.items;
+  return n;
 }
 
 void validate(const Material& m, const std::string& where) {
@@ -213,6 +232,9 @@ struct ParticleSolver::Impl {
   std::vector<DistanceConstraint> stretch_host;
   std::vector<BendConstraint> bend_host;
   std::vector<int> stretch_colours, bend_colours;  // offsets of each colour's run
+  std::vector<Tether> tether_host;
+  std::vector<int> tether_groups;  // offsets of each pin's run (one launch each: no particle twice)
+  DeviceBuffer<Tether> tethers;
   std::vector<AeroTriangle> aero_host;
   DeviceBuffer<DistanceConstraint> stretch;
   DeviceBuffer<BendConstraint> bend;
@@ -223,9 +245,11 @@ struct ParticleSolver::Impl {
 
   StepStats stats;
   int launches = 0;
+  long long items = 0;  // elements processed by kernels, summed
   int capacity_dropped = 0;  // emitted particles that found no room
   bool asleep_dirty = false;  // object sleep flags changed: refresh the particles' phases
-  float lattice_sum = 1.0f;  // kernel sum of a particle in a full fluid lattice
+  float lattice_sum = 1.0f;    // kernel sum of a particle in a full fluid lattice
+  float lattice_grad2 = 1.0f;  // sum of squared density-constraint gradients there
 
   // --- derived sizes ----------------------------------------------------------
   float h_kernel() const { return 2.0f * params.radius; }
@@ -247,6 +271,19 @@ struct ParticleSolver::Impl {
       for (int j = -r; j <= r; ++j)
         for (int k = -r; k <= r; ++k) sum += poly6(s * s * float(i * i + j * j + k * k), h);
     lattice_sum = float(sum);
+    // sum_k |grad_k C|^2 of a particle in the full lattice (C = rho/rho0 - 1).
+    Vec3 self{0, 0, 0};
+    double others = 0.0;
+    for (int i = -r; i <= r; ++i)
+      for (int j = -r; j <= r; ++j)
+        for (int k = -r; k <= r; ++k) {
+          if (i == 0 && j == 0 && k == 0) continue;
+          const Vec3 d{s * float(i), s * float(j), s * float(k)};
+          const Vec3 g = spiky_gradient(d, norm(d), h) * (1.0f / lattice_sum);
+          self += g;
+          others += double(dot(g, g));
+        }
+    lattice_grad2 = float(others + double(dot(self, self)));
   }
 
   // --- stage bookkeeping ------------------------------------------------------
@@ -254,6 +291,7 @@ struct ParticleSolver::Impl {
   void stage(const char* name, F&& body) {
     backend::synchronize();
     const int before = launches;
+    const long long items_before = items;
     const auto t0 = std::chrono::steady_clock::now();
     body();
     backend::synchronize();
@@ -267,11 +305,13 @@ struct ParticleSolver::Impl {
     }
     s->ms += ms;
     s->launches += launches - before;
+    s->items += items - items_before;
   }
   template <class F>
   void kernel(const char* name, int count, F f) {
     if (count <= 0) return;
     ++launches;
+    items += count;
     parallel_for(name, count, f);
   }
 
@@ -289,9 +329,6 @@ struct ParticleSolver::Impl {
     density.fill_zero();
     rigid_particle_body_host.assign(c, -1);
     rigid_particle_body.upload(rigid_particle_body_host);
-    table_size = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(capacity)));
-    cell_start.resize(table_size);
-    cell_end.resize(table_size);
   }
 
   int add_material(const Material& m) {
@@ -414,6 +451,8 @@ void ParticleSolver::Impl::predict(float h) {
   const float damp = fmaxf(0.0f, 1.0f - params.damping * h);
   const float vmax = params.max_speed;
   const Vec3 lo = params.bounds_min, hi = params.bounds_max;
+  const int* PB = rigid_particle_body.data();
+  const RigidBody* B = d_bodies.data();
   kernel("predict", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     const uint32_t ph = PH[i];
     if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) {
@@ -425,7 +464,10 @@ void ParticleSolver::Impl::predict(float h) {
     const float s = norm(vi);
     if (s > vmax) vi = vi * (vmax / s);
     const Vec3 pi = X[i] + vi * h;
-    if (!is_finite(pi) || pi.x < lo.x || pi.y < lo.y || pi.z < lo.z || pi.x > hi.x || pi.y > hi.y || pi.z > hi.z) {
+    // A rigid body leaves as a whole, when its centre does.
+    const Vec3 q = PB[i] >= 0 ? B[PB[i]].center : pi;
+    if (!is_finite(pi) || !is_finite(q) || q.x < lo.x || q.y < lo.y || q.z < lo.z || q.x > hi.x || q.y > hi.y ||
+        q.z > hi.z) {
       // Left the simulated region (or was fed a non-finite state): retire it
       // where it is rather than let it wander the neighbour grid forever.
       PH[i] = ph | kPhaseRetired;
@@ -448,6 +490,14 @@ void ParticleSolver::Impl::build_grid(bool sort) {
   const int* M = material.data();
   uint32_t* K = keys.data();
   int* O = order.data();
+  // The hash table follows the particles present, not the capacity, so an
+  // almost empty solver clears an almost empty table.
+  const uint32_t wanted = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(n)));
+  if (wanted != table_size) {
+    table_size = wanted;
+    cell_start.resize(table_size);
+    cell_end.resize(table_size);
+  }
   const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
   kernel("grid_hash", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     K[i] = sort ? gv.hash(gv.cell_of(P[i])) : 0u;
@@ -455,9 +505,11 @@ void ParticleSolver::Impl::build_grid(bool sort) {
   });
   if (sort) {
     ++launches;
+    items += n;
     thrust::sort_by_key(thrust::device, K, K + n, O);
     check_launch("grid_sort");
     backend::fill_bytes(cell_start.data(), 0xff, sizeof(int) * table_size);
+    items += table_size;
     int* CS = cell_start.data();
     int* CE = cell_end.data();
     const int count = n;
@@ -778,6 +830,11 @@ void ParticleSolver::Impl::fluid_density() {
   const float dq = params.fluid.artificial_pressure_dq * h;
   const float w_dq = poly6(dq * dq, h);
   const float ap_k = params.fluid.artificial_pressure_k;
+  // s_corr enters beside the lambdas, so it is measured in their unit: the
+  // lambda of a unit density error in a full neighbourhood. Taken raw
+  // (Macklin and Mueller's k = 0.1) it would outweigh lambdas by ~1e4 at a
+  // 2 cm kernel and blow the fluid apart.
+  const float inv_lattice_grad2 = 1.0f / lattice_grad2;
   const int ap_n = params.fluid.artificial_pressure_n;
   kernel("fluid_position_delta", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const Vec3 pk = SP[k];
@@ -798,7 +855,7 @@ void ParticleSolver::Impl::fluid_density() {
         float ratio = poly6(r2, h) / w_dq;
         float pw = 1.0f;
         for (int e = 0; e < ap_n; ++e) pw *= ratio;
-        scorr = -ap_k * pw;
+        scorr = -ap_k * pw * inv_lattice_grad2;
       }
       dp += spiky_gradient(d, sqrtf(r2), h) * ((lk + L[j] + scorr) * inv_lattice);
     });
@@ -841,6 +898,18 @@ void ParticleSolver::Impl::cloth_constraints() {
       const Vec3 pi = SP[i], pj = SP[j];
       SP[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
       SP[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
+    });
+  }
+  const Tether* TE = tethers.data();
+  for (std::size_t g = 0; g + 1 < tether_groups.size(); ++g) {
+    const int first = tether_groups[g];
+    kernel("cloth_tethers", tether_groups[g + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+      const Tether t = TE[first + e];
+      const int i = RK[t.i];
+      if (SW[i] <= 0.0f) return;
+      const Vec3 d = SP[i] - SP[RK[t.pin]];
+      const float len = norm(d);
+      if (len > t.rest) SP[i] = SP[i] - d * ((len - t.rest) / len);
     });
   }
   const BendConstraint* BE = bend.data();
@@ -916,7 +985,8 @@ void ParticleSolver::Impl::shape_matching() {
     // particles, which needs many iterations to converge, lets a box sink
     // and creep down a ramp it should stand on, and weakens its friction by
     // the ratio of contact to other particles (the idea of Macklin 2014's
-    // mass scaling, applied to the scene's contacts).
+    // mass scaling, applied to the static scene's contacts; between two
+    // bodies it would break the conservation of momentum).
     // Sums of offsets from the last centre rather than of positions: the
     // float rounding of a centroid at ~1 m from the origin is a bias of
     // ~1e-7 m per iteration, which becomes a velocity error of 1e-5 m/s.
@@ -1426,6 +1496,19 @@ int ParticleSolver::add_cloth(const ClothDesc& d) {
   s.bend_colours = colour_constraints(s.bend_host, s.capacity, [](const BendConstraint& c) {
     return std::array<int, 4>{c.i[0], c.i[1], c.i[2], c.i[3]};
   });
+  // Tethers from every free particle to each pin, grouped by pin.
+  for (int pin : d.pinned)
+    for (int q = 0; q < count; ++q)
+      if (!pinned[std::size_t(q)])
+        s.tether_host.push_back(Tether{base + q, base + pin, norm(hp.x[std::size_t(q)] - hp.x[std::size_t(pin)])});
+  std::stable_sort(s.tether_host.begin(), s.tether_host.end(),
+                   [](const Tether& a, const Tether& b) { return a.pin < b.pin; });
+  s.tether_groups.clear();
+  for (std::size_t e = 0; e < s.tether_host.size(); ++e)
+    if (e == 0 || s.tether_host[e].pin != s.tether_host[e - 1].pin) s.tether_groups.push_back(int(e));
+  s.tether_groups.push_back(int(s.tether_host.size()));
+  if (s.tether_host.empty()) s.tether_groups.clear();
+  s.tethers.upload(s.tether_host);
   s.stretch.upload(s.stretch_host);
   s.bend.upload(s.bend_host);
   s.aero.upload(s.aero_host);

@@ -79,6 +79,7 @@ struct StageStat {
   std::string name;
   double ms = 0.0;
   int launches = 0;
+  long long items = 0;  // elements (particles, constraints, bodies, table cells) the launches processed
 };
 
 struct StepStats {
@@ -90,6 +91,8 @@ struct StepStats {
   double total_ms = 0.0;
   const StageStat* find(const std::string& name) const;
   int launches(const std::string& name) const;
+  int total_launches() const;
+  long long total_items() const;
 };
 
 // Host copy of the particle state, in particle order.

@@ -46,8 +46,11 @@ struct FluidParams {
 struct SolverParams {
   float radius = 0.01f;  // particle radius; the neighbour grid's cell is the diameter
   Vec3 gravity{0.0f, -9.81f, 0.0f};
-  int substeps = 2;
-  int iterations = 4;
+  // Small steps beat iterations (Macklin et al. 2019), measured here too: a
+  // fluid tank at rest compresses 2.3% with 2 substeps x 8 iterations, 1.1%
+  // with 4 x 4, 0.46% with 8 x 2 (docs/benchmarks.md).
+  int substeps = 6;
+  int iterations = 2;
   float sor = 1.0f;         // Jacobi over-relaxation omega applied to averaged corrections
   float max_speed = 10.0f;  // m/s clamp; scene contacts sweep the whole step, so no tunnelling below it
   float sleep_speed = 0.02f;  // an object slower than this for sleep_frames frames falls asleep

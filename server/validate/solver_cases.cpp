@@ -227,8 +227,8 @@ CaseResult cloth_hang() {
   d.nu = d.nv = 26;
   d.origin = Vec3{-0.25f, 1.0f, 0};
   d.edge_u = Vec3{0.5f, 0, 0};
-  d.edge_v = Vec3{0, -0.5f, 0};
-  d.pinned = {0, d.nu - 1};  // the two top corners
+  d.edge_v = Vec3{0, 0, 0.5f};  // horizontal: it falls, swings and hangs
+  d.pinned = {0, d.nu - 1};      // two corners of one edge
   w.solver->add_cloth(d);
   const float rest = 0.5f / float(d.nu - 1);
   for (int f = 0; f < 180; ++f) w.solver->step(kFrame);
@@ -240,8 +240,12 @@ CaseResult cloth_hang() {
       if (i + 1 < d.nu) worst = std::max(worst, double(norm(s.positions[std::size_t(i + 1 + d.nu * j)] - a) / rest - 1));
       if (j + 1 < d.nv) worst = std::max(worst, double(norm(s.positions[std::size_t(i + d.nu * (j + 1))] - a) / rest - 1));
     }
-  CaseResult r{"cloth_hang", {}, "a 26x26 sheet hanging from two corners for 3 s"};
+  CaseResult r{"cloth_hang", {}, "a horizontal 26x26 sheet pinned at two corners falls, swings and hangs for 3 s"};
   r.metrics.push_back({"largest edge stretch", worst, 0.05, true, ""});
+  float lowest = 1e30f;
+  for (const Vec3& q : s.positions) lowest = std::min(lowest, q.y);
+  // It must really hang: the free edge ends up about its 0.5 m width below the pins.
+  r.metrics.push_back({"depth the sheet hangs below its pins", 1.0 - lowest, 0.45, false, "m"});
   return r;
 }
 
@@ -278,11 +282,10 @@ CaseResult fluid_tank() {
   const std::vector<float> rho = w.solver->fluid_density_ratios();
   float top = -1e30f;
   for (const Vec3& q : snap.positions) top = std::max(top, q.y);
-  double sum = 0, compression = 0, kinetic = 0;
+  double sum = 0, compression = 0;
   int count = 0;
   for (std::size_t i = 0; i < rho.size(); ++i) {
     const Vec3 q = snap.positions[i];
-    kinetic += 0.5 * dot(snap.velocities[i], snap.velocities[i]) / snap.inverse_masses[i];
     compression += std::max(0.0, double(rho[i]) - 1.0);
     // Interior: a full kernel support away from the walls and the surface.
     if (std::fabs(q.x) < half.x - h && std::fabs(q.z) < half.z - h && q.y > h && q.y < top - h) sum += rho[i], ++count;
@@ -291,7 +294,9 @@ CaseResult fluid_tank() {
   r.metrics.push_back({"|mean interior density / rest density - 1|", count ? std::fabs(sum / count - 1.0) : 1.0, 0.01, true, ""});
   r.metrics.push_back({"mean compression (rho / rho0 - 1 where > 0)", compression / double(rho.size()), 0.01, true, ""});
   r.metrics.push_back({"energy growth over the last 0.5 s", (e_last - e_prev) / std::fabs(e_prev), 0.001, true, ""});
-  r.metrics.push_back({"kinetic energy per particle at rest", kinetic / double(rho.size()), 1e-7, true, "J"});
+  double v2 = 0;
+  for (const Vec3& v : snap.velocities) v2 += dot(v, v);
+  r.metrics.push_back({"rms particle speed after 3 s at rest", std::sqrt(v2 / double(rho.size())), 0.01, true, "m/s"});
   return r;
 }
 
@@ -299,6 +304,8 @@ CaseResult dam_break() {
   SolverParams p;
   p.radius = 0.005f;
   p.sleep_speed = 0.0f;
+  // Martin and Moyce's tank was smooth glass: no friction on its walls.
+  p.scene_static_friction = p.scene_dynamic_friction = 0.0f;
   const float a = 0.1f;
   const Vec3 half{0.4f, 0.15f, 0.025f};
   World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{half.x, half.y, 0}, half}},

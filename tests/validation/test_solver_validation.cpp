@@ -23,3 +23,5 @@ TEST(SolverValidation, IsolatedCollisionConservesMomentum) { expect_case("two_bo
 TEST(SolverValidation, BoxStaysOnARampBelowTheFrictionAngle) { expect_case("incline_11.25"); }
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt22Degrees) { expect_case("incline_22.5"); }
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_case("incline_33.75"); }
+TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_case("cloth_hang"); }
+TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_case("dam_break"); }

@@ -1,0 +1,181 @@
+// The solver's scheduling and bookkeeping: only the stages a scene calls for
+// run, cost follows the particles present rather than the capacity, sleeping
+// scenes cost a wake test, and bad input is refused with the field named.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+
+#include "scene/sdf_grid.h"
+#include "solver/shapes.h"
+#include "solver/solver.h"
+#include "synthetic/room.h"
+
+using namespace arsim;
+using namespace arsim::solver;
+
+namespace {
+
+std::unique_ptr<scene::SdfGrid> floor_grid() {
+  synthetic::SceneBuilder b;
+  const int m = b.material(Vec3{0.5f, 0.5f, 0.5f});
+  b.begin_group();
+  b.add(synthetic::Shape::Box, Vec3{0, -0.5f, 0}, Vec3{5, 0.5f, 5}, m);
+  b.end_group(false);
+  return std::make_unique<scene::SdfGrid>(b.scene(), Int3{60, 40, 60}, 0.01f, Vec3{-0.3f, -0.1f, -0.3f}, 0.03f);
+}
+
+RigidDesc box_at(Vec3 c, float radius) {
+  RigidDesc d;
+  d.name = "box";
+  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * radius);
+  d.pose = Rigid3{mat3_identity(), c};
+  return d;
+}
+
+bool has_stage_prefix(const StepStats& s, const std::string& prefix) {
+  for (const auto& st : s.stages)
+    if (st.name.rfind(prefix, 0) == 0 && st.launches > 0) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST(SolverSchedule, RigidOnlySceneLaunchesNoFluidOrClothStage) {
+  auto grid = floor_grid();
+  SolverParams p;
+  ParticleSolver s(p, 1000);
+  s.set_scene(grid->view());
+  s.add_rigid(box_at(Vec3{0, 0.05f, 0}, p.radius));
+  s.add_rigid(box_at(Vec3{0.02f, 0.15f, 0}, p.radius));
+  s.step(1.0f / 60.0f);
+  const StepStats& st = s.last_stats();
+  EXPECT_FALSE(has_stage_prefix(st, "fluid"));
+  EXPECT_FALSE(has_stage_prefix(st, "cloth"));
+  EXPECT_GT(st.launches("rigid_shape_matching"), 0);
+  EXPECT_GT(st.launches("particle_contacts"), 0);  // two bodies: they may touch
+  EXPECT_GT(st.launches("scene_contacts"), 0);
+}
+
+TEST(SolverSchedule, OneBodyNeedsNoNeighbourSearch) {
+  auto grid = floor_grid();
+  SolverParams p;
+  ParticleSolver s(p, 1000);
+  s.set_scene(grid->view());
+  s.add_rigid(box_at(Vec3{0, 0.05f, 0}, p.radius));
+  s.step(1.0f / 60.0f);
+  EXPECT_EQ(s.last_stats().launches("particle_contacts"), 0);
+}
+
+TEST(SolverSchedule, FluidSceneRunsTheDensityStages) {
+  SolverParams p;
+  ParticleSolver s(p, 1000);
+  FluidDesc f;
+  f.name = "drop";
+  const float sp = s.fluid_spacing();
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 5; ++k) f.positions.push_back(Vec3{i * sp, 1.0f + j * sp, k * sp});
+  s.add_fluid(f);
+  s.step(1.0f / 60.0f);
+  EXPECT_EQ(s.last_stats().launches("fluid_density"), 2 * p.substeps * p.iterations);
+  EXPECT_FALSE(has_stage_prefix(s.last_stats(), "rigid"));
+}
+
+TEST(SolverSchedule, CostFollowsParticlesPresentNotCapacity) {
+  auto grid = floor_grid();
+  SolverParams p;
+  auto run = [&](int capacity) {
+    ParticleSolver s(p, capacity);
+    s.set_scene(grid->view());
+    s.add_rigid(box_at(Vec3{0, 0.05f, 0}, p.radius));
+    s.add_rigid(box_at(Vec3{0.02f, 0.15f, 0}, p.radius));
+    s.step(1.0f / 60.0f);
+    return std::make_pair(s.last_stats().total_launches(), s.last_stats().total_items());
+  };
+  const auto small = run(200), large = run(2000000);
+  EXPECT_EQ(small.first, large.first);
+  EXPECT_EQ(small.second, large.second);  // the same elements processed, whatever the capacity
+  EXPECT_LT(small.second, 200000);
+}
+
+TEST(SolverSchedule, EverythingAsleepCostsOnlyTheWakeTest) {
+  auto grid = floor_grid();
+  SolverParams p;
+  p.sleep_frames = 5;
+  ParticleSolver s(p, 1000);
+  s.set_scene(grid->view());
+  s.add_rigid(box_at(Vec3{0, 0.04f, 0}, p.radius));  // resting on the floor
+  int frames = 0;
+  while (s.last_stats().asleep_objects == 0 && frames < 200) s.step(1.0f / 60.0f), ++frames;
+  ASSERT_LT(frames, 200) << "the resting box never fell asleep";
+  s.step(1.0f / 60.0f);
+  const StepStats& st = s.last_stats();
+  for (const auto& stage : st.stages)
+    EXPECT_TRUE(stage.name == "wake_test" || stage.name == "sleep") << "stage " << stage.name << " ran while asleep";
+  EXPECT_EQ(st.launches("wake_test"), 1);
+  // A body dropped onto it wakes it.
+  s.add_rigid(box_at(Vec3{0, 0.2f, 0}, p.radius));
+  bool woke = false;
+  for (int f = 0; f < 30; ++f) {
+    s.step(1.0f / 60.0f);
+    woke = woke || !s.objects()[0].asleep;
+  }
+  EXPECT_TRUE(woke) << "the sleeping box did not wake when another landed on it";
+}
+
+TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
+  SolverParams p;
+  p.radius = 0.0f;
+  try {
+    ParticleSolver s(p, 10);
+    FAIL() << "zero radius accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("radius"), std::string::npos) << e.what();
+  }
+  p = SolverParams{};
+  p.iterations = 0;
+  EXPECT_THROW(ParticleSolver(p, 10), std::invalid_argument);
+
+  ParticleSolver s(SolverParams{}, 100);
+  RigidDesc d = box_at(Vec3{0, 1, 0}, 0.01f);
+  d.material.density = -1.0f;
+  try {
+    s.add_rigid(d);
+    FAIL() << "negative mass accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("density"), std::string::npos) << e.what();
+  }
+  d = box_at(Vec3{0, 1, 0}, 0.01f);
+  d.local_points[3].y = std::numeric_limits<float>::quiet_NaN();
+  try {
+    s.add_rigid(d);
+    FAIL() << "NaN position accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("local_points"), std::string::npos) << e.what();
+  }
+  d = box_at(Vec3{0, 1, 0}, 0.01f);
+  d.local_points = box_points(Vec3{0.1f, 0.1f, 0.1f}, 0.02f);  // 1000 particles into a capacity of 100
+  try {
+    s.add_rigid(d);
+    FAIL() << "over capacity accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("capacity"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(s.particle_count(), 0);  // nothing half-added
+  EXPECT_THROW(s.step(std::numeric_limits<float>::quiet_NaN()), std::invalid_argument);
+}
+
+TEST(SolverInput, ParticlesLeavingTheBoundsAreRetiredNotLost) {
+  SolverParams p;
+  p.bounds_min = Vec3{-1, -1, -1};
+  p.bounds_max = Vec3{1, 1, 1};
+  ParticleSolver s(p, 100);
+  RigidDesc d = box_at(Vec3{0.9f, 0, 0}, p.radius);
+  d.velocity = Vec3{5, 0, 0};
+  s.add_rigid(d);
+  for (int f = 0; f < 10; ++f) s.step(1.0f / 60.0f);
+  EXPECT_EQ(s.last_stats().retired_particles, s.particle_count());
+  for (const Vec3& q : s.snapshot().positions) EXPECT_TRUE(std::isfinite(q.x) && std::isfinite(q.y));
+}
