@@ -125,46 +125,40 @@ TEST(SolverSchedule, EverythingAsleepCostsOnlyTheWakeTest) {
   EXPECT_TRUE(woke) << "the sleeping box did not wake when another landed on it";
 }
 
-TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
-  SolverParams p;
-  p.radius = 0.0f;
+// f() must throw std::invalid_argument whose message names `field`.
+template <class F>
+void expect_refused(F f, const std::string& field) {
   try {
-    ParticleSolver s(p, 10);
-    FAIL() << "zero radius accepted";
+    f();
+    ADD_FAILURE() << "accepted; expected a refusal naming " << field;
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("radius"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
   }
-  p = SolverParams{};
-  p.iterations = 0;
-  EXPECT_THROW(ParticleSolver(p, 10), std::invalid_argument);
+}
+
+TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
+  SolverParams zero_radius;
+  zero_radius.radius = 0.0f;
+  expect_refused([&] { ParticleSolver s(zero_radius, 10); }, "radius");
+  SolverParams no_iterations;
+  no_iterations.iterations = 0;
+  expect_refused([&] { ParticleSolver s(no_iterations, 10); }, "iterations");
 
   ParticleSolver s(SolverParams{}, 100);
-  RigidDesc d = box_at(Vec3{0, 1, 0}, 0.01f);
-  d.material.density = -1.0f;
-  try {
-    s.add_rigid(d);
-    FAIL() << "negative mass accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("density"), std::string::npos) << e.what();
-  }
-  d = box_at(Vec3{0, 1, 0}, 0.01f);
-  d.local_points[3].y = std::numeric_limits<float>::quiet_NaN();
-  try {
-    s.add_rigid(d);
-    FAIL() << "NaN position accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("local_points"), std::string::npos) << e.what();
-  }
-  d = box_at(Vec3{0, 1, 0}, 0.01f);
-  d.local_points = box_points(Vec3{0.1f, 0.1f, 0.1f}, 0.02f);  // 1000 particles into a capacity of 100
-  try {
-    s.add_rigid(d);
-    FAIL() << "over capacity accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("capacity"), std::string::npos) << e.what();
-  }
+  RigidDesc negative_mass = box_at(Vec3{0, 1, 0}, 0.01f);
+  negative_mass.material.density = -1.0f;
+  expect_refused([&] { s.add_rigid(negative_mass); }, "density");
+  RigidDesc nan_point = box_at(Vec3{0, 1, 0}, 0.01f);
+  nan_point.local_points[3].y = std::numeric_limits<float>::quiet_NaN();
+  expect_refused([&] { s.add_rigid(nan_point); }, "local_points");
+  RigidDesc too_big = box_at(Vec3{0, 1, 0}, 0.01f);
+  too_big.local_points = box_points(Vec3{0.1f, 0.1f, 0.1f}, 0.02f);  // 1000 particles into a capacity of 100
+  expect_refused([&] { s.add_rigid(too_big); }, "capacity");
+  ClothDesc bad_pin;
+  bad_pin.pinned = {10000};
+  expect_refused([&] { s.add_cloth(bad_pin); }, "pinned");
   EXPECT_EQ(s.particle_count(), 0);  // nothing half-added
-  EXPECT_THROW(s.step(std::numeric_limits<float>::quiet_NaN()), std::invalid_argument);
+  expect_refused([&] { s.step(std::numeric_limits<float>::quiet_NaN()); }, "dt");
 }
 
 TEST(SolverInput, ParticlesLeavingTheBoundsAreRetiredNotLost) {
