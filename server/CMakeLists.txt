@@ -1,5 +1,5 @@
 # Host-side libraries: file formats, RGB-D sources, evaluation, configuration.
-add_library(arsim_io STATIC io/image_io.cpp io/trajectory.cpp io/ply.cpp)
+add_library(arsim_io STATIC io/image_io.cpp io/trajectory.cpp io/ply.cpp io/obj.cpp)
 target_include_directories(arsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_io PUBLIC arsim_kernels Eigen3::Eigen PRIVATE PNG::PNG arsim_turbojpeg)
 
@@ -19,9 +19,9 @@ add_library(arsim_eval STATIC eval/ate.cpp eval/surface_error.cpp)
 target_include_directories(arsim_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_eval PUBLIC arsim_io arsim_kernels Eigen3::Eigen OpenMP::OpenMP_CXX)
 
-add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp)
+add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp scene_file.cpp sim_runner.cpp)
 target_include_directories(arsim_server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_sources arsim_eval nlohmann_json::nlohmann_json)
+target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_solver arsim_sources arsim_eval nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
 
 add_executable(arsim-server main.cpp)
 target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog::spdlog fmt::fmt Threads::Threads)

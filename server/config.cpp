@@ -1,4 +1,5 @@
 #include "config.h"
+#include "json_util.h"
 
 #include <cmath>
 #include <cstdio>
@@ -30,25 +31,9 @@ json tidy_floats(const json& j) {
 
 json vec3_json(Vec3 v) { return json::array({v.x, v.y, v.z}); }
 
-template <class T>
-T get(const json& j, const std::string& key) {
-  try {
-    return j.get<T>();
-  } catch (const json::exception&) {
-    throw ConfigError(key + ": wrong type (got " + j.dump() + ")");
-  }
-}
-
-Vec3 get_vec3(const json& j, const std::string& key) {
-  if (!j.is_array() || j.size() != 3) throw ConfigError(key + ": expected [x, y, z]");
-  return Vec3{get<float>(j[0], key), get<float>(j[1], key), get<float>(j[2], key)};
-}
-
-void check_keys(const json& j, const std::string& where, const std::set<std::string>& known) {
-  if (!j.is_object()) throw ConfigError((where.empty() ? std::string("configuration") : where) + ": expected an object");
-  for (auto it = j.begin(); it != j.end(); ++it)
-    if (!known.count(it.key())) throw ConfigError((where.empty() ? "" : where + ".") + it.key() + ": unknown key");
-}
+using json_util::check_keys;
+using json_util::get;
+using json_util::get_vec3;
 
 std::string tracking_recovery(fusion::RecoveryPolicy p) { return fusion::to_string(p); }
 

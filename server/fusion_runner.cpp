@@ -45,6 +45,7 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
       if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked)
         r.trajectory.push_back({f.timestamp, rep.pose});
       r.frames.push_back({f.index, f.timestamp, rep});
+      if (opt.after_frame) opt.after_frame(f, *r.fusion);
     }
     if (opt.progress) {
       RunProgress p;

@@ -20,6 +20,7 @@
 #include "io/ply.h"
 #include "io/trajectory.h"
 #include "report.h"
+#include "sim_runner.h"
 #include "synthetic/room.h"
 
 namespace {
@@ -49,7 +50,7 @@ std::vector<T> parse_list(const std::string& s, const std::string& what, std::si
 int main(int argc, char** argv) {
   using namespace arsim;
   CLI::App app{"arsim-server: fuses an RGB-D stream into a 3D model of the room (KinectFusion)"};
-  std::string config_file, source, trajectory_file, groundtruth_file, mesh_file, stats_file;
+  std::string config_file, source, trajectory_file, groundtruth_file, mesh_file, stats_file, scene_file, dump_dir;
   int frames = -1;
   bool loop = false, no_stream = false, print_config = false, quiet = false;
   std::string voxel_size, dims, center, icp_iterations, intrinsics, tum_camera, initial_pose, recovery, truncation;
@@ -78,6 +79,8 @@ int main(int argc, char** argv) {
   app.add_option("--freenect-lib", freenect_lib, "path of the libfreenect (or fakenect) library to load");
   app.add_flag("--print-config", print_config, "print the effective configuration as JSON and exit");
   app.add_flag("--quiet", quiet, "no progress line");
+  app.add_option("--scene", scene_file, "simulate the virtual objects of this scene file (docs/scenes.md) in the fused scene");
+  app.add_option("--dump-particles", dump_dir, "write every frame's particles as PLY files into this folder (needs --scene)");
   CLI11_PARSE(app, argc, argv);
 
   spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
@@ -130,6 +133,20 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  if (!dump_dir.empty() && scene_file.empty()) {
+    std::cerr << "arsim-server: --dump-particles needs --scene\n";
+    return 2;
+  }
+  std::unique_ptr<SimRunner> sim;
+  if (!scene_file.empty()) {
+    try {
+      sim = std::make_unique<SimRunner>(load_scene_file(scene_file), dump_dir);
+    } catch (const std::exception& e) {
+      std::cerr << "arsim-server: " << e.what() << "\n";
+      return 2;
+    }
+  }
+
   spdlog::info("arsim-server {} on {} ({})", "0.1.0", backend::name(), backend::device_description());
   spdlog::info("effective configuration: {}", effective.dump());
 
@@ -162,6 +179,8 @@ int main(int argc, char** argv) {
   opt.loop = cfg.loop;
   opt.initial_pose_from_groundtruth = cfg.initial_pose == "groundtruth";
   opt.stop = &g_stop;
+  if (sim)
+    opt.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf) { sim->advance(f.timestamp, kf.volume()); };
   int last_printed = 0;
   opt.progress = [&](const RunProgress& p) {
     if (quiet) return;
@@ -240,5 +259,12 @@ int main(int argc, char** argv) {
   std::cout << "frames: read " << result.read << ", processed " << result.processed << ", tracked " << result.tracked
             << ", lost " << result.lost << ", skipped " << result.skipped << " in " << result.wall_seconds << " s\n";
   print_timing_table(std::cout, all_stage_times(result));
+  if (sim) {
+    const auto& st = sim->solver().last_stats();
+    std::cout << "solver: " << sim->frames() << " frames, " << sim->spawned() << " objects spawned, " << sim->refused()
+              << " refused, " << st.particles << " particles (" << st.awake_particles << " awake, "
+              << st.retired_particles << " retired)" << (dump_dir.empty() ? "" : ", particles in " + dump_dir) << "\n";
+    print_timing_table(std::cout, sim->times());
+  }
   return rc;
 }

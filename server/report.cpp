@@ -1,5 +1,7 @@
 #include "report.h"
 
+#include <algorithm>
+
 #include <cstdio>
 
 #include "core/backend.h"
@@ -17,13 +19,16 @@ StageTimes all_stage_times(const RunResult& r) {
 }
 
 void print_timing_table(std::ostream& out, const StageTimes& times) {
-  char line[160];
-  std::snprintf(line, sizeof line, "%-12s %8s %10s %10s %10s\n", "stage", "frames", "median ms", "p95 ms", "mean ms");
+  int width = 12;
+  for (const auto& s : times.stages()) width = std::max(width, int(s.size()));
+  char line[256];
+  std::snprintf(line, sizeof line, "%-*s %8s %10s %10s %10s\n", width, "stage", "frames", "median ms", "p95 ms",
+                "mean ms");
   out << line;
   for (const auto& s : times.stages()) {
     const StageSummary m = times.summary(s);
-    std::snprintf(line, sizeof line, "%-12s %8zu %10.2f %10.2f %10.2f\n", s.c_str(), m.count, m.median_ms, m.p95_ms,
-                  m.mean_ms);
+    std::snprintf(line, sizeof line, "%-*s %8zu %10.2f %10.2f %10.2f\n", width, s.c_str(), m.count, m.median_ms,
+                  m.p95_ms, m.mean_ms);
     out << line;
   }
 }

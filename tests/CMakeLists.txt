@@ -35,7 +35,8 @@ target_link_libraries(test_solver_unit PRIVATE arsim_solver)
 arsim_test(test_host unit
   unit/test_io.cpp
   unit/test_ate.cpp
-  unit/test_config.cpp)
+  unit/test_config.cpp
+  unit/test_scene_file.cpp)
 arsim_test(test_sources integration
   integration/test_sources.cpp
   integration/test_server_cli.cpp)

@@ -100,6 +100,13 @@ class DenseTsdfVolume final : public TsdfVolume {
   Mesh extract_mesh() const override;
   void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
                   std::vector<uint8_t>& known) const override;
+  scene::SceneSdf scene_sdf() const override {
+    scene::SceneSdf s;
+    s.grid = view();
+    s.truncation_m = config_.integration.truncation_m;
+    s.present = true;
+    return s;
+  }
 
  private:
   DenseGridView view() const {

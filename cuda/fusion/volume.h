@@ -11,6 +11,7 @@
 #include "core/math.h"
 #include "fusion/intrinsics.h"
 #include "fusion/mesh.h"
+#include "scene/scene_sdf.h"
 
 namespace arsim::fusion {
 
@@ -67,6 +68,10 @@ class TsdfVolume {
   // points; known[i] is 0 where the volume has not observed the point.
   virtual void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
                           std::vector<uint8_t>& known) const = 0;
+
+  // The view physics collides with (valid while the volume lives and is not
+  // resized). A sparse volume would return its own view type here.
+  virtual scene::SceneSdf scene_sdf() const = 0;
 };
 
 struct DenseVolumeConfig {

@@ -19,7 +19,6 @@ namespace arsim::solver {
 
 namespace {
 
-constexpr uint32_t kPhaseRetired = 1u << 29;  // left the bounds: ignored from then on
 constexpr float kContactWeight = 1e4f;         // shape-matching weight of a particle touching the scene
 constexpr float kUndecided = 3.0f;             // scene_push: a rigid contact waiting for its body's friction
 

@@ -17,6 +17,7 @@ constexpr uint32_t kPhaseRigid = 1u << 25;
 constexpr uint32_t kPhaseCloth = 1u << 26;
 constexpr uint32_t kPhaseSelfCollide = 1u << 27;  // cloth: collide with particles of the same object
 constexpr uint32_t kPhaseAsleep = 1u << 28;       // treated as fixed until woken
+constexpr uint32_t kPhaseRetired = 1u << 29;      // left the bounds: no longer simulated
 
 ARSIM_HD inline uint32_t phase_object(uint32_t phase) { return phase & kPhaseObjectMask; }
 

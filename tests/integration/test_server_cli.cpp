@@ -66,3 +66,31 @@ TEST(ServerCli, PrintsItsEffectiveConfiguration) {
   EXPECT_EQ(j["volume"]["voxel_size_m"], 0.03);  // the flag overrides the file
   EXPECT_EQ(j["tracking"]["iterations"][2], 2);
 }
+
+TEST(ServerCli, SimulatesASceneAndDumpsEveryFramesParticles) {
+  test::TempDir tmp;
+  std::string out;
+  const int rc = server("--no-stream --quiet --source synthetic:room --initial-pose groundtruth --frames 12"
+                        " --config " + std::string(ARSIM_CONFIG_DIR) + "/synthetic_room.json --scene " +
+                        std::string(ARSIM_CONFIG_DIR) + "/../scenes/desk_drop.json --dump-particles " + tmp.file("p"),
+                        out);
+  ASSERT_EQ(rc, 0) << out;
+  EXPECT_TRUE(contains(out, "solver: 12 frames")) << out;
+  EXPECT_TRUE(contains(out, "solver.scene_contacts")) << out;
+  const std::string ply = test::read_text(tmp.file("p/particles_000011.ply"));
+  EXPECT_EQ(ply.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
+  // Frame 11 is 0.37 s in: the crate (125 particles), the napkin (441) and the
+  // brick (96, at 0.3 s) are there; the ball comes at 0.6 s.
+  EXPECT_TRUE(contains(ply, "element vertex 662\n")) << ply.substr(0, 200);
+  EXPECT_TRUE(contains(ply, "property uchar phase\nproperty int object\n"));
+}
+
+TEST(ServerCli, RefusesABadSceneNamingTheField) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("s.json"), R"({"objects": [{"type": "rigid", "shape": "box", "half_extents": [0.1, 0.1]}]})");
+  std::string out;
+  EXPECT_EQ(server("--no-stream --source synthetic:room --frames 1 --scene " + tmp.file("s.json"), out), 2);
+  EXPECT_TRUE(contains(out, "objects[0].half_extents: expected [x, y, z]")) << out;
+  EXPECT_EQ(server("--no-stream --source synthetic:room --frames 1 --dump-particles " + tmp.file("p"), out), 2);
+  EXPECT_TRUE(contains(out, "--dump-particles needs --scene")) << out;
+}

@@ -1,0 +1,85 @@
+#include "sim_runner.h"
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+namespace arsim {
+
+SimRunner::SimRunner(SceneSpec spec, std::string dump_dir) : spec_(std::move(spec)), dump_dir_(std::move(dump_dir)) {
+  solver_ = std::make_unique<solver::ParticleSolver>(spec_.params, spec_.capacity);
+  if (!dump_dir_.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(dump_dir_, ec);
+    if (ec) throw std::runtime_error(dump_dir_ + ": cannot create the particle folder: " + ec.message());
+  }
+}
+
+void SimRunner::advance(double timestamp, const fusion::TsdfVolume& volume) {
+  if (frames_ == 0) start_ = last_ = timestamp;
+  // Recorded frames carry their capture times; a gap (a dropped frame) is
+  // simulated in one step, but never more than 0.1 s at once.
+  const double dt = frames_ == 0 ? 1.0 / 30.0 : std::clamp(timestamp - last_, 1e-3, 0.1);
+  last_ = timestamp;
+  const double t = timestamp - start_;
+  solver_->set_scene(volume.scene_sdf());
+  while (next_object_ < spec_.objects.size() && spec_.objects[next_object_].appear_s <= t) {
+    const TimedObject& o = spec_.objects[next_object_++];
+    try {
+      std::visit(
+          [&](const auto& d) {
+            using D = std::decay_t<decltype(d)>;
+            if constexpr (std::is_same_v<D, solver::RigidDesc>) solver_->add_rigid(d);
+            else if constexpr (std::is_same_v<D, solver::ClothDesc>) solver_->add_cloth(d);
+            else if constexpr (std::is_same_v<D, solver::FluidDesc>) solver_->add_fluid(d);
+            else solver_->add_emitter(d);
+          },
+          o.desc);
+      ++spawned_;
+    } catch (const std::invalid_argument& e) {
+      // A refused object is reported and the simulation goes on without it.
+      ++refused_;
+      spdlog::error("scene object refused at t = {:.2f} s: {}", t, e.what());
+    }
+  }
+  solver_->step(float(dt));
+  const solver::StepStats& st = solver_->last_stats();
+  times_.add("solver", st.total_ms);
+  for (const auto& s : st.stages) times_.add("solver." + s.name, s.ms);
+  if (!dump_dir_.empty()) dump(frames_);
+  ++frames_;
+}
+
+void SimRunner::dump(int frame) const {
+  char name[64];
+  std::snprintf(name, sizeof name, "/particles_%06d.ply", frame);
+  write_particles_ply(dump_dir_ + name, solver_->snapshot(), solver_->time());
+}
+
+void write_particles_ply(const std::string& path, const solver::ParticleSnapshot& s, double time_s) {
+  std::size_t count = 0;
+  for (uint32_t ph : s.phases)
+    if (!(ph & solver::kPhaseRetired)) ++count;
+  std::ofstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(path + ": cannot write");
+  f << "ply\nformat binary_little_endian 1.0\ncomment arsim particles, simulation time " << time_s
+    << " s\nelement vertex " << count
+    << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar phase\nproperty int object\nend_header\n";
+  for (std::size_t i = 0; i < s.positions.size(); ++i) {
+    const uint32_t ph = s.phases[i];
+    if (ph & solver::kPhaseRetired) continue;
+    const float xyz[3] = {s.positions[i].x, s.positions[i].y, s.positions[i].z};
+    const uint8_t kind = (ph & solver::kPhaseFluid) ? 2 : (ph & solver::kPhaseCloth) ? 1 : 0;
+    const int32_t object = int32_t(solver::phase_object(ph));
+    f.write(reinterpret_cast<const char*>(xyz), sizeof xyz);
+    f.write(reinterpret_cast<const char*>(&kind), 1);
+    f.write(reinterpret_cast<const char*>(&object), sizeof object);
+  }
+  if (!f) throw std::runtime_error(path + ": write failed");
+}
+
+}  // namespace arsim

@@ -1,0 +1,46 @@
+#pragma once
+// Drives the particle solver alongside fusion: spawns a scene file's objects
+// when their time comes, steps the solver once per processed frame against
+// the fused volume, and optionally writes every frame's particles as PLY.
+#include <memory>
+#include <string>
+
+#include "core/stage_timer.h"
+#include "fusion/volume.h"
+#include "scene_file.h"
+#include "solver/solver.h"
+
+namespace arsim {
+
+class SimRunner {
+ public:
+  // dump_dir: "" for no particle files; it is created if missing.
+  SimRunner(SceneSpec spec, std::string dump_dir);
+
+  // One frame: timestamp in seconds (the source's), volume the fused scene.
+  void advance(double timestamp, const fusion::TsdfVolume& volume);
+
+  const solver::ParticleSolver& solver() const { return *solver_; }
+  // Per-stage solver times (ms per frame) and the whole step ("solver").
+  const StageTimes& times() const { return times_; }
+  int frames() const { return frames_; }
+  int spawned() const { return spawned_; }
+  int refused() const { return refused_; }  // objects the solver refused (logged with the reason)
+
+ private:
+  void dump(int frame) const;
+
+  SceneSpec spec_;
+  std::string dump_dir_;
+  std::unique_ptr<solver::ParticleSolver> solver_;
+  StageTimes times_;
+  std::size_t next_object_ = 0;
+  double start_ = 0, last_ = 0;
+  int frames_ = 0, spawned_ = 0, refused_ = 0;
+};
+
+// One frame's particles as binary little-endian PLY: float x, y, z, uchar
+// phase (0 rigid, 1 cloth, 2 fluid), int object. Retired particles are left out.
+void write_particles_ply(const std::string& path, const solver::ParticleSnapshot& s, double time_s);
+
+}  // namespace arsim
