@@ -62,7 +62,7 @@ if [ "$what" = quick ]; then
     --benchmark_out_format=json 2>&1 | tee "$out/kernels.txt" | tail -12 || status=1
   build-gpu/server/arsim-bench-fusion --source synthetic:room --frames 100 --volume-size 4.096 --voxel-sizes 0.008 \
     --icp-iterations "10,5,4" --json "$out/synthetic_512.json" --markdown "$out/synthetic_512.md" 2>&1 | tail -4 || status=1
-  ctest --test-dir build-gpu --output-on-failure --timeout 300 -L validation -E "SevenScenes|Fakenect" 2>&1 \
+  ctest --test-dir build-gpu --output-on-failure --timeout 300 -L "validation|stability" -E "SevenScenes|Fakenect" 2>&1 \
     | tee "$out/validation.log" | tail -15 || status=1
 fi
 exit $status

@@ -36,3 +36,6 @@ target_link_libraries(arsim_validate PUBLIC arsim_solver)
 
 add_executable(arsim-validate validate/validate_main.cpp)
 target_link_libraries(arsim-validate PRIVATE arsim_validate CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+add_executable(arsim-bench-solver bench_solver.cpp)
+target_link_libraries(arsim-bench-solver PRIVATE arsim_solver CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -44,6 +44,9 @@ add_dependencies(test_sources arsim-server)
 arsim_test(test_solver_validation validation
   validation/test_solver_validation.cpp)
 target_link_libraries(test_solver_validation PRIVATE arsim_validate)
+arsim_test(test_solver_stability stability
+  validation/test_solver_stability.cpp)
+target_link_libraries(test_solver_stability PRIVATE arsim_validate)
 arsim_test(test_fusion_acceptance validation
   validation/test_fusion_acceptance.cpp)
 

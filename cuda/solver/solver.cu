@@ -20,6 +20,7 @@ namespace arsim::solver {
 namespace {
 
 constexpr float kContactWeight = 1e4f;         // shape-matching weight of a particle touching the scene
+constexpr int kStabilisePasses = 4;            // particle pre-stabilisation passes per frame
 constexpr float kUndecided = 3.0f;             // scene_push: a rigid contact waiting for its body's friction
 
 struct RigidBody {
@@ -207,7 +208,7 @@ struct ParticleSolver::Impl {
 
   // Working copies in neighbour-grid order, rebuilt every substep.
   DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, delta;
-  DeviceBuffer<float> sw, delta_count, lambda, density, scene_push, contact_depth;
+  DeviceBuffer<float> sw, delta_count, lambda, density, scene_push, contact_depth, stabilised;
   DeviceBuffer<Vec3> contact_normal;
   DeviceBuffer<uint32_t> sphase, keys;
   DeviceBuffer<int> smat, order, rank, cell_start, cell_end, contact_count;
@@ -224,7 +225,7 @@ struct ParticleSolver::Impl {
   std::vector<RigidBody> bodies;
   std::vector<Vec3> body_com_local;  // centre of mass in the description's body frame
   std::vector<int> object_body;      // object -> body index (-1 if not rigid)
-  DeviceBuffer<RigidBody> d_bodies;
+  DeviceBuffer<RigidBody> d_bodies, start_bodies;
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
 
@@ -319,7 +320,7 @@ struct ParticleSolver::Impl {
     const std::size_t c = std::size_t(capacity);
     for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &delta, &omega, &fluid_normal})
       b->resize(c);
-    for (auto* b : {&w, &sw, &delta_count, &lambda, &density, &scene_push, &contact_depth}) b->resize(c);
+    for (auto* b : {&w, &sw, &delta_count, &lambda, &density, &scene_push, &contact_depth, &stabilised}) b->resize(c);
     contact_normal.resize(c);
     phase.resize(c), sphase.resize(c), keys.resize(c);
     for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count}) b->resize(c);
@@ -380,10 +381,10 @@ struct ParticleSolver::Impl {
   void build_grid(bool sort);
   void scene_contacts(bool stabilise, int iteration = 0);
   void rigid_scene_friction();
-  void particle_contacts();
+  void particle_contacts(bool stabilise = false);
   void fluid_density();
   void cloth_constraints();
-  void shape_matching();
+  void shape_matching(bool on_start = false);
   void velocity_update(float h);
   void fluid_velocity_passes(float h);
   void write_back();
@@ -526,8 +527,10 @@ void ParticleSolver::Impl::build_grid(bool sort) {
   int* SM = smat.data();
   int* RK = rank.data();
   float* PUSH = scene_push.data();
+  float* MOVED = stabilised.data();
   kernel("grid_gather", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     PUSH[k] = 0.0f;
+    MOVED[k] = 0.0f;
     const int i = O[k];
     SP[k] = P[i];
     SX[k] = X[i];
@@ -594,6 +597,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration) {
   const scene::SceneSdf sdf = scene;
   const float r = params.radius + params.collision_margin;
   const float smu = params.scene_static_friction, kmu = params.scene_dynamic_friction;
+  float* MOVED = stabilised.data();
   if (stabilise) {
     // Pre-stabilisation (Macklin 2014, 4.4): penetration already present at
     // the start of the step (a spawn into the scene, the scene moving) is
@@ -607,6 +611,11 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration) {
       const Vec3 push = nrm * (r - d);
       SX[k] = SX[k] + push;
       SP[k] = SP[k] + push;
+      // Only a real push makes the particle lead its body's match: one that
+      // merely rests on the surface (quantisation puts it a hair inside)
+      // would otherwise pull the body back down as hard as the sunk ones
+      // push it up.
+      if (r - d > 0.01f * r) MOVED[k] = 1.0f;
     });
     return;
   }
@@ -706,8 +715,13 @@ struct ContactFilter {
   }
 };
 
-void ParticleSolver::Impl::particle_contacts() {
-  const Vec3* SP = sp.data();
+// stabilise: Macklin 2014 4.4 for contacts between particles: overlap present
+// at the start of the step (objects spawned into each other) is resolved by
+// moving the start and the predicted positions together, so it adds no
+// velocity; without it a half-overlapping spawn leaves at the clamp speed.
+void ParticleSolver::Impl::particle_contacts(bool stabilise) {
+  Vec3* SPW = sp.data();
+  const Vec3* SP = stabilise ? sx.data() : sp.data();
   Vec3* OUT = sp_next.data();
   const Vec3* SX = sx.data();
   const float* SW = sw.data();
@@ -716,6 +730,8 @@ void ParticleSolver::Impl::particle_contacts() {
   const Material* MAT = d_materials.data();
   int* WAKE = object_wake.data();
   int* CC = contact_count.data();
+  float* MOVED = stabilised.data();
+  const float r_particle = params.radius;
   const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
   const ContactFilter filter{SP, srest.data(), SPH, 2.0f * params.radius, params.radius + 0.5f * fluid_spacing()};
   const float omega = params.sor;
@@ -727,7 +743,7 @@ void ParticleSolver::Impl::particle_contacts() {
   // contacts. Scaling each pair by the larger of its two counts instead keeps
   // the pair's two corrections equal and opposite in momentum (the plain
   // per-particle average does not), and still never overshoots.
-  kernel("contact_counts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  kernel(stabilise ? "stabilise_counts" : "contact_counts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = SPH[k];
     int count = 0;
     if (!(phk & kPhaseRetired)) {
@@ -741,7 +757,7 @@ void ParticleSolver::Impl::particle_contacts() {
     }
     CC[k] = count;
   });
-  kernel("particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  kernel(stabilise ? "particle_stabilise" : "particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const Vec3 pk = SP[k];
     const uint32_t phk = SPH[k];
     OUT[k] = pk;
@@ -750,7 +766,7 @@ void ParticleSolver::Impl::particle_contacts() {
     const bool asleep = (phk & kPhaseAsleep) != 0;
     if (wk <= 0.0f && !asleep) return;
     const Material mk = MAT[SM[k]];
-    const Vec3 xk = SX[k];
+    const Vec3 xk = stabilise ? pk : SX[k];
     const float hk = dot(pk, up);
     const int ck = CC[k];
     Vec3 sum{0, 0, 0};
@@ -773,7 +789,7 @@ void ParticleSolver::Impl::particle_contacts() {
       if (scaling && !((phk | phj) & kPhaseFluid) && wj > 0.0f) wj *= expf(ks * (dot(pj, up) - hk));
       const Material mj = MAT[SM[j]];
       Vec3 c;
-      if (contact_correction(pk, pj, xk, SX[j], wk, wj, dist, 0.5f * (mk.static_friction + mj.static_friction),
+      if (contact_correction(pk, pj, xk, stabilise ? pj : SX[j], wk, wj, dist, 0.5f * (mk.static_friction + mj.static_friction),
                              0.5f * (mk.dynamic_friction + mj.dynamic_friction), c)) {
         const int cj = CC[j];
         sum += c * (1.0f / float(ck > cj ? ck : cj));
@@ -781,8 +797,13 @@ void ParticleSolver::Impl::particle_contacts() {
     });
     if (woken) WAKE[phase_object(phk)] = 1;
     OUT[k] = pk + sum * omega;
+    if (stabilise) {
+      SPW[k] = SPW[k] + sum * omega;
+      if (norm(sum * omega) > 0.01f * r_particle) MOVED[k] = 1.0f;
+    }
   });
-  std::swap(sp, sp_next);
+  if (stabilise) std::swap(sx, sp_next);
+  else std::swap(sp, sp_next);
 }
 
 void ParticleSolver::Impl::fluid_density() {
@@ -967,16 +988,23 @@ std::vector<int> colour_constraints(std::vector<C>& items, int particle_count, P
   return offsets;
 }
 
-void ParticleSolver::Impl::shape_matching() {
-  Vec3* SP = sp.data();
+// on_start: match the start positions instead (after pre-stabilisation moved
+// some of a body's particles, the rest must follow, or the body's step would
+// turn the push into velocity); the bodies' state is left as it is.
+void ParticleSolver::Impl::shape_matching(bool on_start) {
+  Vec3* SP = on_start ? sx.data() : sp.data();
+  Vec3* PRED = sp.data();
+  if (on_start) start_bodies.resize(bodies.size());
+  const RigidBody* BIN = d_bodies.data();
+  RigidBody* B = on_start ? start_bodies.data() : d_bodies.data();
+  const float* MOVED = stabilised.data();
   const Vec3* R = rest.data();
   const float* W = w.data();
   const int* RK = rank.data();
   const uint8_t* ASLEEP = object_asleep.data();
-  RigidBody* B = d_bodies.data();
-  const float* STICK = scene_push.data();
-  kernel("rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
-    RigidBody body = B[b];
+  const float* STICK = on_start ? MOVED : scene_push.data();
+  kernel(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    RigidBody body = BIN[b];
     if (ASLEEP[body.object]) return;
     // Particles touching the scene count as much heavier in the match: the
     // body then moves and turns to satisfy its contacts (their push and their
@@ -1017,15 +1045,17 @@ void ParticleSolver::Impl::shape_matching() {
     B[b] = body;
   });
   const int* PB = rigid_particle_body.data();
-  kernel("rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+  kernel(on_start ? "rigid_goal_start" : "rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     const int b = PB[i];
     if (b < 0) return;
     const RigidBody body = B[b];
-    if (ASLEEP[body.object]) return;
+    if (ASLEEP[BIN[b].object]) return;
     const int k = RK[i];
     // goal - p as (R q) - (p - c): differences of nearby points round less.
     const Vec3 to_goal = quat_to_mat(body.rotation) * R[i] - (SP[k] - body.center);
     SP[k] = SP[k] + to_goal * body.stiffness;
+    // Moving a start position moves its prediction along: no velocity.
+    if (on_start) PRED[k] = PRED[k] + to_goal * body.stiffness;
   });
 }
 
@@ -1298,7 +1328,20 @@ void ParticleSolver::Impl::step(float dt) {
     for (int s = 0; s < params.substeps; ++s) {
       stage("predict", [&] { predict(h); });
       stage("grid", [&] { build_grid(grid); });
-      if (scene.present) stage("scene_stabilise", [&] { scene_contacts(true); });
+      if (scene.present) stage("scene_stabilise", [&] {
+          scene_contacts(true);
+          if (rigid) shape_matching(true);
+        });
+      // Deep overlap (a spawn into another object) takes a few passes, each
+      // followed by the bodies' match, to undo; they are charged to the
+      // frame's first substep only.
+      if (contacts && s == 0)
+        stage("particle_stabilise", [&] {
+          for (int pass = 0; pass < kStabilisePasses; ++pass) {
+            particle_contacts(true);
+            if (rigid) shape_matching(true);
+          }
+        });
       for (int it = 0; it < params.iterations; ++it) {
         if (scene.present) stage("scene_contacts", [&] {
             scene_contacts(false, it);

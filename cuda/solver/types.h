@@ -60,7 +60,9 @@ struct SolverParams {
   float scene_static_friction = 0.5f, scene_dynamic_friction = 0.4f;  // the real scene's surface
   float collision_margin = 0.0f;  // extra distance kept from the scene
   bool mass_scaling = true;       // Macklin 2014 5.2: lower particles heavier in contacts, for stacks
-  float mass_scaling_k = 2.0f;    // per metre of height along -gravity
+  // Per metre of height along -gravity: e^(k 2r) is how much heavier the lower
+  // of two touching particles counts (about 150 at the default radius).
+  float mass_scaling_k = 250.0f;
   Vec3 bounds_min{-50, -50, -50}, bounds_max{50, 50, 50};  // particles leaving these are retired
   Vec3 wind{0, 0, 0};
   float air_density = 1.2f;  // kg/m^3, for cloth aerodynamics

@@ -347,6 +347,275 @@ CaseResult dam_break() {
   return r;
 }
 
+
+// --- stability cases -----------------------------------------------------------
+
+// Watches a run for the stability suite's three properties: nothing becomes
+// NaN or Inf; the energy of a passive system (kinetic plus potential above
+// y = 0) never grows by more than 1% over any second once `settle_s` has
+// passed; and at the end, resting particles penetrate neither the scene nor
+// other objects by more than 0.1 radius.
+struct Monitor {
+  double settle_s = 0.5;
+  bool passive = true;
+  bool finite = true;
+  double worst_growth = 0.0;  // per second, relative
+  std::vector<double> energy;
+
+  void run(World& w, int frames, float dt = kFrame) {
+    for (int f = 0; f < frames; ++f) {
+      w.solver->step(dt);
+      const ParticleSnapshot s = w.solver->snapshot();
+      finite = finite && all_finite(s);
+      energy.push_back(w.solver->energy());
+      const int per_second = int(std::lround(1.0 / dt));
+      const int k = int(energy.size()) - 1;
+      if (passive && k - per_second >= 0 && (k - per_second) * dt >= settle_s) {
+        const double e0 = energy[std::size_t(k - per_second)];
+        worst_growth = std::max(worst_growth, (energy[std::size_t(k)] - e0) / std::max(std::fabs(e0), 1e-6));
+      }
+    }
+  }
+};
+
+double scene_penetration(const World& w, const synthetic::SceneDesc& scene, float radius) {
+  double worst = 0.0;
+  for (const Vec3& q : w.solver->snapshot().positions)
+    worst = std::max(worst, double(radius - synthetic::scene_sdf(scene, q)));
+  return worst;
+}
+
+double particle_penetration(const World& w, float radius) {
+  const ParticleSnapshot s = w.solver->snapshot();
+  double worst = 0.0;
+  for (std::size_t i = 0; i < s.positions.size(); ++i)
+    for (std::size_t j = i + 1; j < s.positions.size(); ++j) {
+      if (phase_object(s.phases[i]) == phase_object(s.phases[j])) continue;
+      if ((s.phases[i] | s.phases[j]) & kPhaseRetired) continue;
+      worst = std::max(worst, double(2 * radius - norm(s.positions[i] - s.positions[j])));
+    }
+  return worst;
+}
+
+synthetic::SceneDesc scene_of(const std::vector<SceneBox>& boxes) {
+  synthetic::SceneBuilder b;
+  const int m = b.material(Vec3{0.5f, 0.5f, 0.5f});
+  b.begin_group();
+  for (const auto& s : boxes) b.add(s.shape, s.center, s.half, m);
+  b.end_group(false);
+  return b.scene();
+}
+
+void add_stability_metrics(CaseResult& r, const Monitor& m, double scene_pen, double particle_pen, float radius) {
+  r.metrics.push_back({"non-finite positions or velocities (0 = none)", m.finite ? 0.0 : 1.0, 0.0, true, ""});
+  if (m.passive) r.metrics.push_back({"largest energy growth over one second", m.worst_growth, 0.01, true, ""});
+  if (scene_pen >= -1e9) r.metrics.push_back({"penetration of the scene at rest", scene_pen, 0.1 * radius, true, "m"});
+  if (particle_pen >= -1e9)
+    r.metrics.push_back({"penetration between objects at rest", particle_pen, 0.1 * radius, true, "m"});
+}
+
+CaseResult projectile_thin_wall() {
+  SolverParams p;
+  const std::vector<SceneBox> boxes = {floor_box(), SceneBox{synthetic::Shape::Box, Vec3{0.5f, 0.5f, 0}, Vec3{0.005f, 0.5f, 0.5f}}};
+  World w = make_world(p, 256, boxes, Vec3{-0.6f, -0.1f, -0.6f}, Vec3{1.0f, 1.1f, 0.6f}, 0.005f);
+  RigidDesc d;
+  d.name = "bullet";
+  d.local_points = sphere_points(0.02f, 2 * p.radius);
+  d.pose = at(Vec3{0, 0.5f, 0});
+  d.velocity = Vec3{p.max_speed, 0, 0};  // the clamp speed: 4 cm a substep against a 1 cm wall
+  w.solver->add_rigid(d);
+  Monitor m;
+  m.passive = false;
+  m.run(w, 60);
+  double beyond = 0;
+  for (const Vec3& q : w.solver->snapshot().positions) beyond = std::max(beyond, double(q.x - 0.495f));
+  CaseResult r{"projectile_thin_wall", {}, "a sphere at the clamp speed (10 m/s) against a 1 cm wall, 5 mm voxels"};
+  r.metrics.push_back({"deepest particle past the wall's near face", beyond, 0.0, true, "m"});
+  add_stability_metrics(r, m, -1e10, -1e10, p.radius);
+  return r;
+}
+
+CaseResult mass_ratio_stack() {
+  SolverParams p;
+  const std::vector<SceneBox> boxes = {floor_box()};
+  World w = make_world(p, 512, boxes, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 0.5f, 0.3f});
+  RigidDesc light, heavy;
+  light.name = "light";
+  light.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  light.pose = at(Vec3{0, 0.04f, 0});
+  light.material.density = 100;
+  heavy = light;
+  heavy.name = "heavy";
+  heavy.pose = at(Vec3{0, 0.12f, 0});
+  heavy.material.density = 10000;  // 1:100, the heavy one on top
+  w.solver->add_rigid(light);
+  w.solver->add_rigid(heavy);
+  Monitor m;
+  m.run(w, 180);
+  CaseResult r{"mass_ratio_stack", {}, "a box 100 times heavier resting on a light one, 3 s"};
+  add_stability_metrics(r, m, scene_penetration(w, scene_of(boxes), p.radius), particle_penetration(w, p.radius), p.radius);
+  return r;
+}
+
+CaseResult long_pour() {
+  SolverParams p;
+  p.sleep_speed = 0;
+  const Vec3 half{0.1f, 0.2f, 0.1f};
+  const std::vector<SceneBox> boxes = {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}};
+  World w = make_world(p, 4000, boxes, Vec3{-0.15f, -0.05f, -0.15f}, Vec3{0.15f, 0.45f, 0.15f}, 0.005f);
+  EmitterDesc e;
+  e.name = "tap";
+  e.position = Vec3{0, 0.3f, 0};
+  e.direction = Vec3{0, -1, 0};
+  e.speed = 1.0f;
+  e.nozzle_radius_m = 0.012f;
+  e.max_particles = 3000;
+  w.solver->add_emitter(e);
+  Monitor m;
+  m.passive = false;  // energy flows in with the stream
+  const int frames = 10000 / p.substeps + 1;  // 10,000 solver substeps
+  m.run(w, frames);
+  CaseResult r{"long_pour", {}, "fluid poured into a tank for 10,000 substeps (" + std::to_string(w.solver->particle_count()) +
+                                    " particles)"};
+  double escaped = 0;
+  for (const Vec3& q : w.solver->snapshot().positions)
+    if (std::fabs(q.x) > half.x || std::fabs(q.z) > half.z || q.y < 0) escaped += 1;
+  r.metrics.push_back({"particles outside the tank", escaped, 0, true, ""});
+  add_stability_metrics(r, m, -1e10, -1e10, p.radius);
+  return r;
+}
+
+CaseResult cloth_pulled_hard() {
+  SolverParams p;
+  p.wind = Vec3{0, 0, 30};  // a gale across the sheet
+  World w = make_world(p, 1024);
+  ClothDesc d;
+  d.name = "flag";
+  d.nu = d.nv = 21;
+  d.origin = Vec3{0, 1, 0};
+  d.edge_u = Vec3{0, -0.4f, 0};
+  d.edge_v = Vec3{0.4f, 0, 0};
+  for (int i = 0; i < d.nu; ++i) d.pinned.push_back(i);  // the pole
+  w.solver->add_cloth(d);
+  Monitor m;
+  m.passive = false;
+  m.run(w, 180);
+  const ParticleSnapshot s = w.solver->snapshot();
+  const float rest = 0.4f / float(d.nu - 1);
+  double worst = 0;
+  for (int j = 0; j < d.nv; ++j)
+    for (int i = 0; i + 1 < d.nu; ++i)
+      worst = std::max(worst, double(norm(s.positions[std::size_t(i + 1 + d.nu * j)] - s.positions[std::size_t(i + d.nu * j)]) / rest - 1));
+  CaseResult r{"cloth_pulled_hard", {}, "a flag pinned along one edge in a 30 m/s wind, 3 s"};
+  r.metrics.push_back({"largest edge stretch", worst, 0.10, true, ""});
+  add_stability_metrics(r, m, -1e10, -1e10, p.radius);
+  return r;
+}
+
+CaseResult spawned_overlapping(bool into_each_other) {
+  SolverParams p;
+  const std::vector<SceneBox> boxes = {floor_box()};
+  World w = make_world(p, 512, boxes, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 0.5f, 0.3f});
+  RigidDesc a;
+  a.name = "sunk";
+  a.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  a.pose = at(Vec3{0, 0.02f, 0});  // half its height into the floor
+  w.solver->add_rigid(a);
+  if (into_each_other) {
+    RigidDesc b = a;
+    b.name = "overlap";
+    b.pose = at(Vec3{0.04f, 0.05f, 0.0f});  // half inside the first box
+    w.solver->add_rigid(b);
+  }
+  Monitor m;
+  m.settle_s = 1.0;
+  m.run(w, 180);
+  double vmax = 0;
+  for (const Vec3& v : w.solver->snapshot().velocities) vmax = std::max(vmax, double(norm(v)));
+  CaseResult r{into_each_other ? "spawned_into_each_other" : "spawned_into_scene", {},
+               into_each_other ? "a box spawned half into the floor and another half into it, 3 s"
+                               : "a box spawned half into the floor, 3 s"};
+  r.metrics.push_back({"fastest particle at the end", vmax, 0.05, true, "m/s"});
+  add_stability_metrics(r, m, scene_penetration(w, scene_of(boxes), p.radius),
+                        into_each_other ? particle_penetration(w, p.radius) : -1e10, p.radius);
+  return r;
+}
+
+CaseResult leaving_the_grid() {
+  SolverParams p;
+  p.bounds_min = Vec3{-1, -1, -1};
+  p.bounds_max = Vec3{1, 2, 1};
+  const std::vector<SceneBox> boxes = {floor_box()};
+  World w = make_world(p, 512, boxes, Vec3{-1.0f, -0.1f, -1.0f}, Vec3{1.0f, 0.5f, 1.0f}, 0.02f);
+  RigidDesc thrown;
+  thrown.name = "thrown";
+  thrown.local_points = box_points(Vec3{0.03f, 0.03f, 0.03f}, 2 * p.radius);
+  thrown.pose = at(Vec3{0, 0.3f, 0});
+  thrown.velocity = Vec3{8, 3, 0};
+  RigidDesc stays = thrown;
+  stays.name = "stays";
+  stays.pose = at(Vec3{-0.5f, 0.03f, 0});
+  stays.velocity = Vec3{0, 0, 0};
+  w.solver->add_rigid(thrown);
+  const int kept = w.solver->add_rigid(stays);
+  Monitor m;
+  m.passive = false;
+  m.run(w, 120);
+  const Vec3 c = w.solver->rigid_pose(kept).t;
+  CaseResult r{"leaving_the_grid", {}, "a box thrown out of the simulated region beside one at rest"};
+  r.metrics.push_back({"particles retired", double(w.solver->last_stats().retired_particles),
+                       double(thrown.local_points.size()), false, ""});
+  r.metrics.push_back({"motion of the box at rest", double(norm(c - Vec3{-0.5f, 0.03f, 0})), 0.5 * p.radius, true, "m"});
+  add_stability_metrics(r, m, -1e10, -1e10, p.radius);
+  return r;
+}
+
+CaseResult time_steps(float dt, const std::string& name) {
+  SolverParams p;
+  const std::vector<SceneBox> boxes = {floor_box()};
+  World w = make_world(p, 256, boxes, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 0.5f, 0.3f});
+  RigidDesc d;
+  d.name = "box";
+  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  d.pose = at(Vec3{0, 0.2f, 0});
+  d.pose.R = Mat3{{0.8f, -0.6f, 0, 0.6f, 0.8f, 0, 0, 0, 1}};  // lands on an edge
+  w.solver->add_rigid(d);
+  Monitor m;
+  m.settle_s = 1.0;
+  m.run(w, int(std::lround(3.0 / dt)), dt);
+  CaseResult r{name, {}, "a box dropped on its edge with frames of " + fmt(dt * 1000, 3) + " ms, 3 s"};
+  add_stability_metrics(r, m, scene_penetration(w, scene_of(boxes), p.radius), -1e10, p.radius);
+  return r;
+}
+
+CaseResult degenerate_shapes() {
+  SolverParams p;
+  const std::vector<SceneBox> boxes = {floor_box()};
+  World w = make_world(p, 256, boxes, Vec3{-0.4f, -0.1f, -0.4f}, Vec3{0.4f, 0.5f, 0.4f});
+  RigidDesc flat, line, dot;
+  flat.name = "flat";
+  flat.local_points = box_points(Vec3{0.04f, 0.01f, 0.04f}, 2 * p.radius);  // one layer
+  flat.pose = at(Vec3{-0.2f, 0.15f, 0});
+  flat.angular_velocity = Vec3{1, 0, 2};
+  line = flat;
+  line.name = "line";
+  line.local_points = box_points(Vec3{0.05f, 0.01f, 0.01f}, 2 * p.radius);  // collinear
+  line.pose = at(Vec3{0.1f, 0.2f, 0});
+  dot = flat;
+  dot.name = "dot";
+  dot.local_points = {Vec3{0, 0, 0}};  // a single particle
+  dot.pose = at(Vec3{0.25f, 0.1f, 0.1f});
+  w.solver->add_rigid(flat);
+  w.solver->add_rigid(line);
+  w.solver->add_rigid(dot);
+  Monitor m;
+  m.settle_s = 1.0;
+  m.run(w, 180);
+  CaseResult r{"degenerate_shapes", {}, "a flat, a collinear and a one-particle rigid body dropped spinning, 3 s"};
+  add_stability_metrics(r, m, scene_penetration(w, scene_of(boxes), p.radius), particle_penetration(w, p.radius), p.radius);
+  return r;
+}
+
 }  // namespace
 
 const std::vector<Case>& solver_cases() {
@@ -360,6 +629,16 @@ const std::vector<Case>& solver_cases() {
       {"cloth_hang", "validation", cloth_hang},
       {"fluid_tank", "validation", fluid_tank},
       {"dam_break", "validation", dam_break},
+      {"projectile_thin_wall", "stability", projectile_thin_wall},
+      {"mass_ratio_stack", "stability", mass_ratio_stack},
+      {"long_pour", "stability", long_pour},
+      {"cloth_pulled_hard", "stability", cloth_pulled_hard},
+      {"spawned_into_scene", "stability", [] { return spawned_overlapping(false); }},
+      {"spawned_into_each_other", "stability", [] { return spawned_overlapping(true); }},
+      {"leaving_the_grid", "stability", leaving_the_grid},
+      {"small_time_step", "stability", [] { return time_steps(1e-4f, "small_time_step"); }},
+      {"large_time_step", "stability", [] { return time_steps(0.1f, "large_time_step"); }},
+      {"degenerate_shapes", "stability", degenerate_shapes},
   };
   return cases;
 }

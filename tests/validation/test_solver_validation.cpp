@@ -25,3 +25,4 @@ TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt22Degrees) { expect_cas
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_case("incline_33.75"); }
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_case("cloth_hang"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_case("dam_break"); }
+TEST(SolverValidation, TenBoxStackStandsForTenSeconds) { expect_case("box_stack"); }
