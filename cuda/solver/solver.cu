@@ -207,8 +207,8 @@ struct ParticleSolver::Impl {
   DeviceBuffer<int> material;
 
   // Working copies in neighbour-grid order, rebuilt every substep.
-  DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, delta;
-  DeviceBuffer<float> sw, delta_count, lambda, density, scene_push, contact_depth, stabilised;
+  DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, aero_force;
+  DeviceBuffer<float> sw, lambda, density, scene_push, contact_depth, stabilised;
   DeviceBuffer<Vec3> contact_normal;
   DeviceBuffer<uint32_t> sphase, keys;
   DeviceBuffer<int> smat, order, rank, cell_start, cell_end, contact_count;
@@ -318,14 +318,13 @@ struct ParticleSolver::Impl {
   // --- allocation -------------------------------------------------------------
   void allocate() {
     const std::size_t c = std::size_t(capacity);
-    for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &delta, &omega, &fluid_normal})
+    for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &aero_force, &omega, &fluid_normal})
       b->resize(c);
-    for (auto* b : {&w, &sw, &delta_count, &lambda, &density, &scene_push, &contact_depth, &stabilised}) b->resize(c);
+    for (auto* b : {&w, &sw, &lambda, &density, &scene_push, &contact_depth, &stabilised}) b->resize(c);
     contact_normal.resize(c);
     phase.resize(c), sphase.resize(c), keys.resize(c);
     for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count}) b->resize(c);
-    delta.fill_zero();
-    delta_count.fill_zero();
+    aero_force.fill_zero();
     density.fill_zero();
     rigid_particle_body_host.assign(c, -1);
     rigid_particle_body.upload(rigid_particle_body_host);
@@ -391,7 +390,6 @@ struct ParticleSolver::Impl {
   void cloth_aerodynamics(float h);
   void update_sleep();
   void wake_test();
-  void apply_deltas();
 };
 
 // ---------------------------------------------------------------------------
@@ -884,21 +882,6 @@ void ParticleSolver::Impl::fluid_density() {
   std::swap(sp, sp_next);
 }
 
-void ParticleSolver::Impl::apply_deltas() {
-  Vec3* SP = sp.data();
-  Vec3* DL = delta.data();
-  float* DC = delta_count.data();
-  const float omega = params.sor;
-  kernel("apply_deltas", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    const float c = DC[k];
-    if (c > 0.0f) {
-      SP[k] = SP[k] + DL[k] * (omega / c);
-      DL[k] = Vec3{0, 0, 0};
-      DC[k] = 0.0f;
-    }
-  });
-}
-
 void ParticleSolver::Impl::cloth_constraints() {
   // Gauss-Seidel by colour: the constraints of one colour share no particle,
   // so each colour is projected in place in one launch, at full strength. A
@@ -1203,7 +1186,7 @@ void ParticleSolver::Impl::cloth_aerodynamics(float h) {
   const Vec3 wind = params.wind;
   const float rho = params.air_density;
   // Per-triangle forces from the velocities at the start of the pass.
-  Vec3* F = delta.data();  // reused as a force accumulator (particle order)
+  Vec3* F = aero_force.data();  // particle order, zeroed again as it is applied
   kernel("cloth_aero_forces", int(aero_host.size()), [=] ARSIM_DEVICE_LAMBDA(int t) {
     const AeroTriangle tri = T[t];
     const Vec3 a = X[tri.i[0]], b = X[tri.i[1]], c = X[tri.i[2]];
