@@ -247,6 +247,7 @@ struct ParticleSolver::Impl {
   int launches = 0;
   long long items = 0;  // elements processed by kernels, summed
   int capacity_dropped = 0;  // emitted particles that found no room
+  int retired = 0;           // particles that left the bounds so far
   bool asleep_dirty = false;  // object sleep flags changed: refresh the particles' phases
   float lattice_sum = 1.0f;    // kernel sum of a particle in a full fluid lattice
   float lattice_grad2 = 1.0f;  // sum of squared density-constraint gradients there
@@ -1240,11 +1241,15 @@ void ParticleSolver::Impl::update_sleep() {
   const float* W = w.data();
   const uint32_t* PH = phase.data();
   int* SPEED = object_speed.data();
-  kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    const uint32_t ph = PH[i];
-    if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) return;
-    atomic_max_nonneg(&SPEED[phase_object(ph)], norm(V[i]));
-  });
+  bool any_awake = false;
+  for (const auto& o : objects) any_awake = any_awake || !o.asleep;
+  // With everything asleep there is nothing to measure: only wake flags count.
+  if (any_awake)
+    kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+      const uint32_t ph = PH[i];
+      if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) return;
+      atomic_max_nonneg(&SPEED[phase_object(ph)], norm(V[i]));
+    });
   std::vector<int> speed_bits = object_speed.download();
   std::vector<int> wake = object_wake.download();
   for (int o = 0; o < nobj; ++o) {
@@ -1357,10 +1362,14 @@ void ParticleSolver::Impl::step(float dt) {
     if (o.asleep) ++stats.asleep_objects;
     else stats.awake_particles += o.count;
   }
-  const uint32_t* PH = phase.data();
-  stats.retired_particles = transform_reduce(
-      "count_retired", n, [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return (PH[i] & kPhaseRetired) ? 1 : 0; }, 0,
-      thrust::plus<int>());
+  // Particles retire only while simulated: a sleeping scene keeps its count.
+  if (n > 0 && any_awake) {
+    const uint32_t* PH = phase.data();
+    retired = transform_reduce(
+        "count_retired", n, [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return (PH[i] & kPhaseRetired) ? 1 : 0; }, 0,
+        thrust::plus<int>());
+  }
+  stats.retired_particles = retired;
   stats.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 

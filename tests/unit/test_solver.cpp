@@ -113,7 +113,8 @@ TEST(SolverSchedule, EverythingAsleepCostsOnlyTheWakeTest) {
   s.step(1.0f / 60.0f);
   const StepStats& st = s.last_stats();
   for (const auto& stage : st.stages)
-    EXPECT_TRUE(stage.name == "wake_test" || stage.name == "sleep") << "stage " << stage.name << " ran while asleep";
+    EXPECT_TRUE(stage.name == "wake_test" || stage.launches == 0) << "stage " << stage.name << " launched while asleep";
+  EXPECT_EQ(st.total_launches(), 1);  // the wake test, nothing else
   EXPECT_EQ(st.launches("wake_test"), 1);
   // A body dropped onto it wakes it.
   s.add_rigid(box_at(Vec3{0, 0.2f, 0}, p.radius));
