@@ -21,7 +21,7 @@ using nlohmann::json;
 namespace {
 
 Mat3 rotation_from_degrees(Vec3 deg) {
-  // Intrinsic rotations about x, then y, then z.
+  // Rotations about the fixed axes x, then y, then z: R = Rz Ry Rx.
   const float k = 3.14159265358979f / 180.0f;
   const float a = deg.x * k, b = deg.y * k, c = deg.z * k;
   const Mat3 rx{{1, 0, 0, 0, std::cos(a), -std::sin(a), 0, std::sin(a), std::cos(a)}};
