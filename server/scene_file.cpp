@@ -31,12 +31,11 @@ Mat3 rotation_from_degrees(Vec3 deg) {
 }
 
 solver::Material parse_material(const json& j, const std::string& where, solver::Material m) {
-  check_keys(j, where, {"static_friction", "dynamic_friction", "friction", "density", "restitution"});
+  check_keys(j, where, {"static_friction", "dynamic_friction", "friction", "density"});
   if (j.contains("friction")) m.static_friction = m.dynamic_friction = get<float>(j["friction"], where + ".friction");
   if (j.contains("static_friction")) m.static_friction = get<float>(j["static_friction"], where + ".static_friction");
   if (j.contains("dynamic_friction")) m.dynamic_friction = get<float>(j["dynamic_friction"], where + ".dynamic_friction");
   if (j.contains("density")) m.density = get<float>(j["density"], where + ".density");
-  if (j.contains("restitution")) m.restitution = get<float>(j["restitution"], where + ".restitution");
   try {
     solver::validate(m, where);
   } catch (const std::invalid_argument& e) {

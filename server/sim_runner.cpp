@@ -50,7 +50,15 @@ void SimRunner::advance(double timestamp, const fusion::TsdfVolume& volume) {
   const solver::StepStats& st = solver_->last_stats();
   times_.add("solver", st.total_ms);
   for (const auto& s : st.stages) times_.add("solver." + s.name, s.ms);
-  if (!dump_dir_.empty()) dump(frames_);
+  if (!dump_dir_.empty()) {
+    try {
+      dump(frames_);
+    } catch (const std::exception& e) {
+      // A full disk ends the particle files, not the run.
+      spdlog::error("particle dump stopped: {}", e.what());
+      dump_dir_.clear();
+    }
+  }
   ++frames_;
 }
 

@@ -151,8 +151,6 @@ void validate(const Material& m, const std::string& where) {
   require(std::isfinite(m.dynamic_friction) && m.dynamic_friction >= 0.0f,
           where + ".dynamic_friction: must be a finite number >= 0");
   require(std::isfinite(m.density) && m.density > 0.0f, where + ".density: must be > 0 (a positive mass)");
-  require(std::isfinite(m.restitution) && m.restitution >= 0.0f && m.restitution <= 1.0f,
-          where + ".restitution: 0 to 1");
 }
 
 void validate(const SolverParams& p) {
@@ -690,7 +688,6 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration) {
 
 // Which neighbour pairs touch, shared by the two contact kernels.
 struct ContactFilter {
-  const Vec3* SP;
   const Vec3* SR;
   const uint32_t* SPH;
   float solid_d, fluid_solid_d;
@@ -732,7 +729,7 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise) {
   float* MOVED = stabilised.data();
   const float r_particle = params.radius;
   const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
-  const ContactFilter filter{SP, srest.data(), SPH, 2.0f * params.radius, params.radius + 0.5f * fluid_spacing()};
+  const ContactFilter filter{srest.data(), SPH, 2.0f * params.radius, params.radius + 0.5f * fluid_spacing()};
   const float omega = params.sor;
   const bool scaling = params.mass_scaling;
   const float gl = norm(params.gravity);

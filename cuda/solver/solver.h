@@ -36,7 +36,7 @@ struct ClothDesc {
   int nu = 20, nv = 20;
   std::vector<int> pinned;  // particle indices i + nu * j that stay where they are
   Vec3 velocity{0, 0, 0};
-  Material material{0.6f, 0.5f, 0.2f, 0.0f};
+  Material material{0.6f, 0.5f, 0.2f};
   float stretch_stiffness = 1.0f;
   float bend_stiffness = 0.1f;
   float drag = 1.0f;  // aerodynamic drag coefficient (Keckeisen et al. 2004)
@@ -49,7 +49,7 @@ struct FluidDesc {
   std::string name;
   std::vector<Vec3> positions;
   Vec3 velocity{0, 0, 0};
-  Material material{0.0f, 0.0f, 1000.0f, 0.0f};
+  Material material{0.0f, 0.0f, 1000.0f};
 };
 
 // A nozzle that pours fluid: discs of particles leave `position` along
@@ -63,7 +63,7 @@ struct EmitterDesc {
   float nozzle_radius_m = 0.02f;
   int max_particles = 10000;
   float start_s = 0.0f, stop_s = 1e30f;
-  Material material{0.0f, 0.0f, 1000.0f, 0.0f};
+  Material material{0.0f, 0.0f, 1000.0f};
 };
 
 struct ObjectInfo {

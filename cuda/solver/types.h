@@ -27,7 +27,6 @@ struct Material {
   float static_friction = 0.5f;   // Coulomb mu_s: tangential motion under mu_s * penetration is cancelled
   float dynamic_friction = 0.4f;  // mu_k: beyond that, motion is reduced by mu_k * penetration
   float density = 500.0f;         // kg/m^3 of the object's solid (or fluid) volume
-  float restitution = 0.0f;       // reserved for velocity-level restitution; 0 = perfectly plastic
 };
 
 // The fluid model's parameters (one fluid phase per solver).
