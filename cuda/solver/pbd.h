@@ -3,6 +3,7 @@
 // comes from, so every one can be tested on its own apart from the
 // bookkeeping of the kernels that call it.
 #include <cmath>
+#include <cstdint>
 
 #include "core/hd.h"
 #include "core/math.h"
@@ -26,6 +27,14 @@ ARSIM_HD inline Vec3 friction_correction(Vec3 relative_displacement, Vec3 normal
 }
 
 // --- Particle-particle contact ----------------------------------------------
+// The correction of particle i for a contact of normal n (the way i moves)
+// and penetration depth: its share (w_i / (w_i + w_j)) of the push and of
+// the friction on the pair's relative motion over the step.
+ARSIM_HD inline Vec3 contact_response(Vec3 n, float depth, Vec3 relative_displacement, float share, float mu_s,
+                                      float mu_k) {
+  return (n * depth - friction_correction(relative_displacement, n, depth, mu_s, mu_k)) * share;
+}
+
 // Non-penetration |p_i - p_j| >= distance with friction, the correction of
 // particle i alone (its neighbour computes its own half, so the kernel needs
 // no atomics). w are inverse masses; x the positions at the start of the step.
@@ -37,11 +46,51 @@ ARSIM_HD inline bool contact_correction(Vec3 pi, Vec3 pj, Vec3 xi, Vec3 xj, floa
   const float len2 = dot(d, d);
   if (len2 >= distance * distance || len2 < 1e-20f) return false;
   const float len = sqrtf(len2);
-  const Vec3 n = d / len;
-  const float depth = distance - len;
-  const float share = wi / wsum;
-  const Vec3 rel = (pi - xi) - (pj - xj);
-  correction = n * (depth * share) - friction_correction(rel, n, depth, mu_s, mu_k) * share;
+  correction = contact_response(d / len, distance - len, (pi - xi) - (pj - xj), wi / wsum, mu_s, mu_k);
+  return true;
+}
+
+// --- Contact between two rigid bodies (Macklin et al. 2014, section 5.1) -----
+// Where two bodies overlap deeply, the directions between their overlapping
+// particles point every way and their pushes cancel (exactly, for two lattice
+// shapes half inside each other), so the overlap never resolves and comes out
+// as speed. Each particle instead carries its depth below its body's surface
+// and the way out (rigid_surface). One particle of the pair is the reference
+// (rigid_contact_reference): if it is inside its body (depth > 0), the other
+// is pushed out along the reference's normal to one contact distance beyond
+// that body's outer layer; if it is on the outer layer, the pair direction is
+// used but reflected so that it never points into the reference's body
+// (which is what stops particles catching on the edges of the other shape).
+// n_i, depth_i: i's world normal and depth; j likewise. Returns false if the
+// pair does not touch; else n (the direction i moves) and the penetration.
+// Which of a pair of rigid particles is the reference: one inside its body
+// if only one is (a particle that close to another body's inner particle is
+// deep in that body, whatever the pair direction says; Macklin's smaller
+// depth would pick the outer one and push along its surface's normal, which
+// from deep inside is often the wrong way out); else the one nearer its
+// surface, ties broken by object so both sides of the pair agree.
+ARSIM_HD inline bool rigid_contact_reference(float depth_i, float depth_j, uint32_t object_i, uint32_t object_j) {
+  if ((depth_i > 0.0f) != (depth_j > 0.0f)) return depth_i > 0.0f;
+  return depth_i < depth_j || (depth_i == depth_j && object_i < object_j);
+}
+
+ARSIM_HD inline bool rigid_contact_frame(Vec3 pi, Vec3 pj, Vec3 ni, float depth_i, Vec3 nj, float depth_j,
+                                         bool i_is_reference, float distance, Vec3& n, float& depth) {
+  const Vec3 d = pi - pj;
+  const float len2 = dot(d, d);
+  if (len2 >= distance * distance) return false;
+  const Vec3 nr = i_is_reference ? ni * -1.0f : nj;  // the way i leaves the reference's body
+  const float dr = i_is_reference ? depth_i : depth_j;
+  if (dr > 0.0f) {
+    depth = dr + distance - dot(d, nr);
+    n = nr;
+    return depth > 0.0f;
+  }
+  if (len2 < 1e-20f) return false;
+  const float into = dot(d, nr);
+  const Vec3 dir = into < 0.0f ? d - nr * (2.0f * into) : d;
+  n = dir / sqrtf(len2);
+  depth = distance - sqrtf(len2);
   return true;
 }
 
@@ -162,12 +211,20 @@ ARSIM_HD inline Mat3 quat_to_mat(Quat q) {
 }
 ARSIM_HD inline Vec3 column(const Mat3& m, int c) { return Vec3{m.m[c], m.m[3 + c], m.m[6 + c]}; }
 
-// The rotation of a deformation A (the polar decomposition's R), by Mueller,
-// Bender, Chentanez and Macklin 2016, "A robust method to extract the
-// rotational part of deformations": starting from a guess q (last step's
-// rotation), rotate by the angular "torque" that aligns R's columns with A's.
-// Unlike an SVD or a Newton polar iteration it stays defined for flat and
-// collinear particle sets (A singular), where it keeps the guess's freedom.
+// The rotation of a deformation A (the polar decomposition's R): the R that
+// maximises tr(R^T A), found from a guess q (last step's rotation) by
+// rotating by the "torque" tau = sum_c R_c x A_c that aligns R's columns with
+// A's, as in Mueller, Bender, Chentanez and Macklin 2016, "A robust method to
+// extract the rotational part of deformations". Their step is tau / tr(M),
+// M = A R^T, which converges slowly about any axis along which A is small
+// next to the rest: a box standing on one edge, whose edge particles weigh
+// most in the match, then takes thousands of steps to topple and seems to
+// balance. Here the step is Newton's, tau solved against the second
+// derivative H = tr(M) I - sym(M), which converges in a few steps whatever
+// the anisotropy. Near-singular H (flat and collinear shapes, where A leaves
+// some rotation free) is damped by a small multiple of tr(M), and where H is
+// not positive definite (far from the optimum) the step is Mueller's. Both
+// stay defined for singular A, where the guess's freedom is kept.
 ARSIM_HD inline Quat extract_rotation(const Mat3& A, Quat q, int iterations) {
   for (int it = 0; it < iterations; ++it) {
     const Mat3 R = quat_to_mat(q);
@@ -177,10 +234,38 @@ ARSIM_HD inline Quat extract_rotation(const Mat3& A, Quat q, int iterations) {
       torque += cross(column(R, c), column(A, c));
       align += dot(column(R, c), column(A, c));
     }
-    const Vec3 omega = torque / (fabsf(align) + 1e-9f);
-    const float angle = norm(omega);
-    if (!(angle > 1e-9f)) break;
-    q = quat_normalized(quat_axis_angle(omega / angle, angle) * q);
+    // H = tr(M) I - (M + M^T) / 2 with M = A R^T, plus the damping.
+    const Mat3 M = A * transpose(R);
+    const float tr = M.m[0] + M.m[4] + M.m[8];
+    const float damp = 1e-4f * fabsf(tr) + 1e-12f;
+    const float h00 = tr - M.m[0] + damp, h11 = tr - M.m[4] + damp, h22 = tr - M.m[8] + damp;
+    const float h01 = -0.5f * (M.m[1] + M.m[3]), h02 = -0.5f * (M.m[2] + M.m[6]), h12 = -0.5f * (M.m[5] + M.m[7]);
+    // Cholesky of H; fails where H is not positive definite.
+    Vec3 omega;
+    const float l00s = h00;
+    bool newton = l00s > 0.0f;
+    if (newton) {
+      const float l00 = sqrtf(l00s), l10 = h01 / l00, l20 = h02 / l00;
+      const float l11s = h11 - l10 * l10;
+      newton = l11s > 0.0f;
+      if (newton) {
+        const float l11 = sqrtf(l11s), l21 = (h12 - l20 * l10) / l11;
+        const float l22s = h22 - l20 * l20 - l21 * l21;
+        newton = l22s > 0.0f;
+        if (newton) {
+          const float l22 = sqrtf(l22s);
+          const float y0 = torque.x / l00, y1 = (torque.y - l10 * y0) / l11, y2 = (torque.z - l20 * y0 - l21 * y1) / l22;
+          omega.z = y2 / l22;
+          omega.y = (y1 - l21 * omega.z) / l11;
+          omega.x = (y0 - l10 * omega.y - l20 * omega.z) / l00;
+        }
+      }
+    }
+    if (!newton) omega = torque / (fabsf(align) + 1e-9f);
+    float angle = norm(omega);
+    if (!(angle > 1e-9f) || !std::isfinite(angle)) break;
+    const float step = fminf(angle, 1.0f);  // a Newton step beyond a radian is outside its quadratic model
+    q = quat_normalized(quat_axis_angle(omega / angle, step) * q);
   }
   return q;
 }

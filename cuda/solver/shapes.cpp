@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <unordered_map>
 
 namespace arsim::solver {
 
@@ -93,6 +94,78 @@ std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std:
       }
     }
   if (out.empty()) throw std::invalid_argument("mesh: encloses no particle at this particle size (is it closed?)");
+  return out;
+}
+
+}  // namespace arsim::solver
+
+namespace arsim::solver {
+
+std::vector<SurfacePoint> rigid_surface(const std::vector<Vec3>& points, float spacing) {
+  if (!(spacing > 0.0f)) throw std::invalid_argument("rigid surface: spacing must be > 0");
+  const std::size_t n = points.size();
+  // Neighbours through a hash of lattice cells one spacing wide.
+  auto cell = [&](Vec3 q) {
+    return std::array<long, 3>{long(std::floor(q.x / spacing)), long(std::floor(q.y / spacing)),
+                               long(std::floor(q.z / spacing))};
+  };
+  auto key = [](const std::array<long, 3>& c) {
+    return (uint64_t(c[0] & 0x1fffff) << 42) | (uint64_t(c[1] & 0x1fffff) << 21) | uint64_t(c[2] & 0x1fffff);
+  };
+  std::unordered_map<uint64_t, std::vector<int>> cells;
+  for (std::size_t i = 0; i < n; ++i) cells[key(cell(points[i]))].push_back(int(i));
+  const float reach = 1.5f * spacing;
+  std::vector<SurfacePoint> out(n, SurfacePoint{Vec3{0, 0, 0}, 0.0f});
+  std::vector<int> outer;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 q = points[i];
+    const std::array<long, 3> c = cell(q);
+    bool side[6] = {false, false, false, false, false, false};
+    Vec3 mean{0, 0, 0};
+    int count = 0;
+    for (long dz = -2; dz <= 2; ++dz)
+      for (long dy = -2; dy <= 2; ++dy)
+        for (long dx = -2; dx <= 2; ++dx) {
+          const auto it = cells.find(key({c[0] + dx, c[1] + dy, c[2] + dz}));
+          if (it == cells.end()) continue;
+          for (int j : it->second) {
+            const Vec3 d = points[std::size_t(j)] - q;
+            if (j == int(i) || dot(d, d) > reach * reach) continue;
+            mean += d;
+            ++count;
+            const float a[3] = {d.x, d.y, d.z};
+            for (int axis = 0; axis < 3; ++axis) {
+              if (a[axis] > 0.5f * spacing) side[2 * axis] = true;
+              if (a[axis] < -0.5f * spacing) side[2 * axis + 1] = true;
+            }
+          }
+        }
+    const bool inner = side[0] && side[1] && side[2] && side[3] && side[4] && side[5];
+    if (inner) continue;
+    outer.push_back(int(i));
+    // Out of the shape is away from the neighbours. Where they surround the
+    // particle evenly (inside a flat or collinear shape, or alone) either
+    // side is out: no normal, and contacts there use the pair direction.
+    const Vec3 nrm = count > 0 ? mean * (-1.0f / float(count)) : Vec3{0, 0, 0};
+    if (norm(nrm) < 0.1f * spacing) continue;
+    out[i].normal = normalized(nrm);
+  }
+  if (outer.empty()) throw std::invalid_argument("rigid surface: the shape has no outer particles");
+  // Inner particles: the way out is towards the nearest outer particle.
+  std::vector<char> is_outer(n, 0);
+  for (int i : outer) is_outer[std::size_t(i)] = 1;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (is_outer[i]) continue;
+    float best = 1e30f;
+    int nearest = outer.front();
+    for (int j : outer) {
+      const Vec3 d = points[std::size_t(j)] - points[i];
+      const float d2 = dot(d, d);
+      if (d2 < best) best = d2, nearest = j;
+    }
+    out[i].depth = std::sqrt(best);
+    out[i].normal = normalized(points[std::size_t(nearest)] - points[i]);
+  }
   return out;
 }
 

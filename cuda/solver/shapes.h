@@ -20,4 +20,18 @@ std::vector<Vec3> sphere_points(float radius, float spacing);
 std::vector<Vec3> mesh_points(const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& triangles,
                               float spacing);
 
+// Where each particle of a rigid shape lies relative to the shape's surface,
+// the per-particle signed distance field of Macklin et al. 2014 (section 5.1):
+// `depth` is how far the particle is below the outer layer of particles (0 on
+// it), `normal` the body-frame direction out of the shape from there. A
+// particle is on the outer layer unless it has a neighbour within 1.5 spacing
+// on both sides of every body axis, so flat and collinear shapes are all
+// surface; where out is either way (inside such a shape) the normal is zero. Contacts between two bodies use it to push deep overlap out the
+// near way instead of along the directions of overlapping pairs, which cancel.
+struct SurfacePoint {
+  Vec3 normal;
+  float depth;
+};
+std::vector<SurfacePoint> rigid_surface(const std::vector<Vec3>& points, float spacing);
+
 }  // namespace arsim::solver

@@ -14,13 +14,14 @@
 #include "core/buffer.h"
 #include "core/parallel.h"
 #include "solver/grid.h"
+#include "solver/shapes.h"
 
 namespace arsim::solver {
 
 namespace {
 
 constexpr float kContactWeight = 1e4f;         // shape-matching weight of a particle touching the scene
-constexpr int kStabilisePasses = 4;            // particle pre-stabilisation passes per frame
+constexpr int kMaxStabilisePasses = 32;        // particle pre-stabilisation passes per frame, at most
 constexpr float kUndecided = 3.0f;             // scene_push: a rigid contact waiting for its body's friction
 
 struct RigidBody {
@@ -208,6 +209,11 @@ struct ParticleSolver::Impl {
   DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, aero_force;
   DeviceBuffer<float> sw, lambda, density, scene_push, contact_depth, stabilised;
   DeviceBuffer<Vec3> contact_normal;
+  // Rigid particles' place in their body (rigid_surface): body-frame normal and
+  // depth per particle, and the world normal in grid order for the contacts.
+  DeviceBuffer<Vec3> surface_normal, ssurface_normal;
+  DeviceBuffer<float> surface_depth, ssurface_depth;
+  DeviceBuffer<int> moved_count;  // one counter: particles a stabilisation pass moved
   DeviceBuffer<uint32_t> sphase, keys;
   DeviceBuffer<int> smat, order, rank, cell_start, cell_end, contact_count;
   DeviceBuffer<Vec3> omega, fluid_normal;
@@ -317,10 +323,14 @@ struct ParticleSolver::Impl {
   // --- allocation -------------------------------------------------------------
   void allocate() {
     const std::size_t c = std::size_t(capacity);
-    for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &aero_force, &omega, &fluid_normal})
+    for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &aero_force, &omega, &fluid_normal,
+                    &surface_normal, &ssurface_normal})
       b->resize(c);
-    for (auto* b : {&w, &sw, &lambda, &density, &scene_push, &contact_depth, &stabilised}) b->resize(c);
+    for (auto* b : {&w, &sw, &lambda, &density, &scene_push, &contact_depth, &stabilised, &surface_depth,
+                    &ssurface_depth})
+      b->resize(c);
     contact_normal.resize(c);
+    moved_count.resize(1);
     phase.resize(c), sphase.resize(c), keys.resize(c);
     for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count}) b->resize(c);
     aero_force.fill_zero();
@@ -376,10 +386,11 @@ struct ParticleSolver::Impl {
   void step(float dt);
   void emit(float dt);
   void predict(float h);
-  void build_grid(bool sort);
+  void build_grid(bool sort, bool rigid_frames);
   void scene_contacts(bool stabilise, int iteration = 0);
   void rigid_scene_friction();
-  void particle_contacts(bool stabilise = false);
+  // Returns, when stabilising, how many particles the pass moved.
+  int particle_contacts(bool stabilise = false);
   void fluid_density();
   void cloth_constraints();
   void shape_matching(bool on_start = false);
@@ -478,7 +489,9 @@ void ParticleSolver::Impl::predict(float h) {
   });
 }
 
-void ParticleSolver::Impl::build_grid(bool sort) {
+// rigid_frames: also turn the rigid particles' surface normals into world
+// space for contacts between bodies.
+void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   const Vec3* P = p.data();
   const Vec3* X = x.data();
   const Vec3* R = rest.data();
@@ -525,6 +538,12 @@ void ParticleSolver::Impl::build_grid(bool sort) {
   int* RK = rank.data();
   float* PUSH = scene_push.data();
   float* MOVED = stabilised.data();
+  const int* PB = rigid_particle_body.data();
+  const RigidBody* B = d_bodies.data();
+  const Vec3* N = surface_normal.data();
+  const float* D = surface_depth.data();
+  Vec3* SN = ssurface_normal.data();
+  float* SD = ssurface_depth.data();
   kernel("grid_gather", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     PUSH[k] = 0.0f;
     MOVED[k] = 0.0f;
@@ -537,6 +556,10 @@ void ParticleSolver::Impl::build_grid(bool sort) {
     SW[k] = (ph & (kPhaseRetired | kPhaseAsleep)) ? 0.0f : W[i];
     SM[k] = M[i];
     RK[i] = k;
+    if (rigid_frames && PB[i] >= 0) {
+      SN[k] = quat_to_mat(B[PB[i]].rotation) * N[i];
+      SD[k] = D[i];
+    }
   });
 }
 
@@ -715,7 +738,7 @@ struct ContactFilter {
 // at the start of the step (objects spawned into each other) is resolved by
 // moving the start and the predicted positions together, so it adds no
 // velocity; without it a half-overlapping spawn leaves at the clamp speed.
-void ParticleSolver::Impl::particle_contacts(bool stabilise) {
+int ParticleSolver::Impl::particle_contacts(bool stabilise) {
   Vec3* SPW = sp.data();
   const Vec3* SP = stabilise ? sx.data() : sp.data();
   Vec3* OUT = sp_next.data();
@@ -727,9 +750,13 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise) {
   int* WAKE = object_wake.data();
   int* CC = contact_count.data();
   float* MOVED = stabilised.data();
+  int* MOVED_COUNT = moved_count.data();
+  if (stabilise) moved_count.fill_zero();
   const float r_particle = params.radius;
   const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
   const ContactFilter filter{srest.data(), SPH, 2.0f * params.radius, params.radius + 0.5f * fluid_spacing()};
+  const Vec3* SN = ssurface_normal.data();
+  const float* SD = ssurface_depth.data();
   const float omega = params.sor;
   const bool scaling = params.mass_scaling;
   const float gl = norm(params.gravity);
@@ -784,9 +811,22 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise) {
       const uint32_t phj = SPH[j];
       if (scaling && !((phk | phj) & kPhaseFluid) && wj > 0.0f) wj *= expf(ks * (dot(pj, up) - hk));
       const Material mj = MAT[SM[j]];
+      const float mu_s = 0.5f * (mk.static_friction + mj.static_friction);
+      const float mu_k = 0.5f * (mk.dynamic_friction + mj.dynamic_friction);
+      const Vec3 xj = stabilise ? pj : SX[j];
       Vec3 c;
-      if (contact_correction(pk, pj, xk, stabilise ? pj : SX[j], wk, wj, dist, 0.5f * (mk.static_friction + mj.static_friction),
-                             0.5f * (mk.dynamic_friction + mj.dynamic_friction), c)) {
+      bool touching;
+      if ((phk & phj & kPhaseRigid) && wk + wj > 0.0f) {
+        // Two bodies: through their surface fields (deep overlap resolves).
+        const bool k_ref = rigid_contact_reference(SD[k], SD[j], phase_object(phk), phase_object(phj));
+        Vec3 nrm;
+        float depth;
+        touching = rigid_contact_frame(pk, pj, SN[k], SD[k], SN[j], SD[j], k_ref, dist, nrm, depth);
+        if (touching) c = contact_response(nrm, depth, (pk - xk) - (pj - xj), wk / (wk + wj), mu_s, mu_k);
+      } else {
+        touching = contact_correction(pk, pj, xk, xj, wk, wj, dist, mu_s, mu_k, c);
+      }
+      if (touching) {
         const int cj = CC[j];
         sum += c * (1.0f / float(ck > cj ? ck : cj));
       }
@@ -795,11 +835,20 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise) {
     OUT[k] = pk + sum * omega;
     if (stabilise) {
       SPW[k] = SPW[k] + sum * omega;
-      if (norm(sum * omega) > 0.01f * r_particle) MOVED[k] = 1.0f;
+      if (norm(sum * omega) > 0.01f * r_particle) {
+        MOVED[k] = 1.0f;
+        atomic_add(MOVED_COUNT, 1);
+      }
     }
   });
-  if (stabilise) std::swap(sx, sp_next);
-  else std::swap(sp, sp_next);
+  if (!stabilise) {
+    std::swap(sp, sp_next);
+    return 0;
+  }
+  std::swap(sx, sp_next);
+  int moved = 0;
+  moved_count.download(&moved);
+  return moved;
 }
 
 void ParticleSolver::Impl::fluid_density() {
@@ -1312,18 +1361,18 @@ void ParticleSolver::Impl::step(float dt) {
     const float h = dt / float(params.substeps);
     for (int s = 0; s < params.substeps; ++s) {
       stage("predict", [&] { predict(h); });
-      stage("grid", [&] { build_grid(grid); });
+      stage("grid", [&] { build_grid(grid, contacts && bodies.size() >= 2); });
       if (scene.present) stage("scene_stabilise", [&] {
           scene_contacts(true);
           if (rigid) shape_matching(true);
         });
-      // Deep overlap (a spawn into another object) takes a few passes, each
-      // followed by the bodies' match, to undo; they are charged to the
-      // frame's first substep only.
+      // Deep overlap (a spawn into another object) takes passes, each
+      // followed by the bodies' match, until nothing moves; they run in the
+      // frame's first substep only, and without overlap it is one pass.
       if (contacts && s == 0)
         stage("particle_stabilise", [&] {
-          for (int pass = 0; pass < kStabilisePasses; ++pass) {
-            particle_contacts(true);
+          for (int pass = 0; pass < kMaxStabilisePasses; ++pass) {
+            if (particle_contacts(true) == 0) break;
             if (rigid) shape_matching(true);
           }
         });
@@ -1409,6 +1458,10 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   Vec3 com{0, 0, 0};
   for (const Vec3& q : d.local_points) com += q;
   com = com / float(d.local_points.size());
+  std::vector<Vec3> normals;
+  std::vector<float> depths;
+  for (const SurfacePoint& q : rigid_surface(d.local_points, 2.0f * s.params.radius))
+    normals.push_back(q.normal), depths.push_back(q.depth);
   const int mat = s.add_material(d.material);
   const int obj = s.new_object(d.name, ObjectKind::Rigid, int(d.local_points.size()));
   const float w = 1.0f / s.solid_mass_of(d.material);
@@ -1435,6 +1488,8 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   s.d_bodies.upload(s.bodies);
   backend::copy_to_device(s.rigid_particle_body.data() + b.first, s.rigid_particle_body_host.data() + b.first,
                           sizeof(int) * std::size_t(b.count));
+  backend::copy_to_device(s.surface_normal.data() + b.first, normals.data(), sizeof(Vec3) * normals.size());
+  backend::copy_to_device(s.surface_depth.data() + b.first, depths.data(), sizeof(float) * depths.size());
   return obj;
 }
 

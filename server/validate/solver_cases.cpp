@@ -219,6 +219,30 @@ CaseResult box_stack() {
   return r;
 }
 
+// A box released at rest on one edge, tilted 0.3 rad, its centre of mass 2 cm
+// beside the edge: gravity's torque must tip it back onto its face. (Before
+// the shape match's rotation step was Newton's, it balanced on the edge.)
+CaseResult box_on_edge() {
+  SolverParams p;
+  World w = make_world(p, 128, {floor_box()}, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 0.3f, 0.3f});
+  RigidDesc d;
+  d.name = "box";
+  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  const float t = 0.3f, c = std::cos(t), s = std::sin(t);
+  // The lowest particle centres (local x = y = -3 cm) one radius above the floor.
+  d.pose = Rigid3{Mat3{{c, -s, 0, s, c, 0, 0, 0, 1}}, Vec3{0, p.radius + 0.03f * (c + s), 0}};
+  const int obj = w.solver->add_rigid(d);
+  for (int f = 0; f < 60; ++f) w.solver->step(kFrame);
+  const Rigid3 pose = w.solver->rigid_pose(obj);
+  double upright = 0;
+  for (int col = 0; col < 3; ++col) upright = std::max(upright, double(std::fabs(pose.R.m[3 + col])));
+  CaseResult r{"box_on_edge", {}, "a box released at rest on one edge, tilted 0.3 rad, 1 s"};
+  r.metrics.push_back({"tilt of its faces from level after 1 s", std::acos(std::min(upright, 1.0)) * 180.0 / M_PI,
+                       1.0, true, "deg"});
+  r.metrics.push_back({"height of its centre above lying flat", std::fabs(pose.t.y - 0.04), 0.1 * p.radius, true, "m"});
+  return r;
+}
+
 CaseResult cloth_hang() {
   SolverParams p;
   World w = make_world(p, 2048);
@@ -626,6 +650,7 @@ const std::vector<Case>& solver_cases() {
       {"incline_22.5", "validation", [] { return incline(22.5); }},
       {"incline_33.75", "validation", [] { return incline(33.75); }},
       {"box_stack", "validation", box_stack},
+      {"box_on_edge", "validation", box_on_edge},
       {"cloth_hang", "validation", cloth_hang},
       {"fluid_tank", "validation", fluid_tank},
       {"dam_break", "validation", dam_break},

@@ -118,6 +118,48 @@ TEST(Pbd, ExtractRotationStaysFiniteForFlatAndCollinearShapes) {
   EXPECT_LT(max_abs_diff(quat_to_mat(extract_rotation(flat, quat_identity(), 50)), R), 1e-3f);
 }
 
+TEST(Pbd, ExtractRotationConvergesWhereOneAxisDominates) {
+  // A box standing on one edge: its edge particles weigh 1e4 times the rest in
+  // the match, so A is ~1e4 along the edge and ~1 across it. The rotation
+  // about the edge must still come out within a few steps (Mueller 2016's
+  // scalar step needs ~1e4 of them, which held such a box on its edge).
+  const Mat3 R = rotation_about(Vec3{0, 0, 1}, 0.3f);
+  const Mat3 A = R * Mat3{{1, 0, 0, 0, 1, 0, 0, 0, 1e4f}};
+  EXPECT_LT(max_abs_diff(quat_to_mat(extract_rotation(A, quat_identity(), 8)), R), 1e-4f);
+  // A rotation beyond half a turn from the guess is still found.
+  const Mat3 far = rotation_about(Vec3{1, 1, 0}, 2.8f);
+  EXPECT_LT(max_abs_diff(quat_to_mat(extract_rotation(far, quat_identity(), 20)), far), 1e-4f);
+}
+
+TEST(Pbd, RigidContactPushesDeepOverlapOutAlongTheSurfaceNormal) {
+  Vec3 n;
+  float depth;
+  const float d = 0.02f;
+  // i (outer layer of its body) sits 5 mm above j, which is one layer (2 cm)
+  // deep inside its body whose way out is +x: i leaves along +x, to one
+  // contact distance beyond j's outer layer, whatever the pair direction says.
+  ASSERT_TRUE(rigid_contact_frame(Vec3{0, 0.005f, 0}, Vec3{0, 0, 0}, Vec3{0, 1, 0}, 0.0f, Vec3{1, 0, 0}, 0.02f,
+                                  rigid_contact_reference(0.0f, 0.02f, 1, 0), d, n, depth));
+  EXPECT_NEAR(n.x, 1.0f, 1e-6f);
+  EXPECT_NEAR(depth, 0.04f, 1e-6f);
+  // j's side of the same pair picks the same reference: equal and opposite.
+  Vec3 nj;
+  float depth_j;
+  ASSERT_TRUE(rigid_contact_frame(Vec3{0, 0, 0}, Vec3{0, 0.005f, 0}, Vec3{1, 0, 0}, 0.02f, Vec3{0, 1, 0}, 0.0f,
+                                  rigid_contact_reference(0.02f, 0.0f, 0, 1), d, nj, depth_j));
+  EXPECT_NEAR(nj.x, -1.0f, 1e-6f);
+  EXPECT_NEAR(depth_j, depth, 1e-7f);
+  // Two outer particles: the pair direction, reflected out of the reference's
+  // body when it points in (i below j's surface of normal +y goes up).
+  ASSERT_TRUE(rigid_contact_frame(Vec3{0.01f, -0.005f, 0}, Vec3{0, 0, 0}, Vec3{0, -1, 0}, 0.0f, Vec3{0, 1, 0}, 0.0f,
+                                  false, d, n, depth));
+  EXPECT_GT(n.y, 0.0f);
+  EXPECT_NEAR(depth, d - std::sqrt(0.01f * 0.01f + 0.005f * 0.005f), 1e-6f);
+  // Apart by more than the contact distance: no contact, however deep.
+  EXPECT_FALSE(rigid_contact_frame(Vec3{0, 0.03f, 0}, Vec3{0, 0, 0}, Vec3{0, 1, 0}, 0.0f, Vec3{1, 0, 0}, 0.02f,
+                                   true, d, n, depth));
+}
+
 TEST(Pbd, SphKernelsAreNormalisedAndPointAway) {
   // poly6 integrates to one over its support (midpoint rule on shells).
   const float h = 0.02f;
@@ -155,4 +197,35 @@ TEST(Shapes, ClosedMeshIsFilledAndAnOpenOneIsRefused) {
   const auto pts = mesh_points(v, t, 0.02f);
   EXPECT_EQ(pts.size(), 125u);  // 5 per axis: particles of 2 cm across a 10 cm cube
   EXPECT_THROW(mesh_points(v, {{0, 2, 1}, {0, 1, 9}}, 0.02f), std::invalid_argument);
+}
+
+TEST(Shapes, RigidSurfaceGivesDepthAndTheWayOut) {
+  const auto box = box_points(Vec3{0.04f, 0.04f, 0.04f}, 0.02f);  // 4 x 4 x 4
+  const auto surf = rigid_surface(box, 0.02f);
+  ASSERT_EQ(surf.size(), box.size());
+  int inner = 0;
+  for (std::size_t i = 0; i < box.size(); ++i) {
+    const Vec3 q = box[i];
+    const bool on_outer = std::fabs(q.x) > 0.02f || std::fabs(q.y) > 0.02f || std::fabs(q.z) > 0.02f;
+    if (on_outer) {
+      EXPECT_EQ(surf[i].depth, 0.0f);
+      // Out of the box: the normal points away from the centre.
+      EXPECT_GT(dot(surf[i].normal, q), 0.0f);
+      EXPECT_NEAR(norm(surf[i].normal), 1.0f, 1e-5f);
+    } else {
+      ++inner;
+      EXPECT_NEAR(surf[i].depth, 0.02f, 1e-6f);  // one layer below the outer one
+      EXPECT_NEAR(norm(surf[i].normal), 1.0f, 1e-5f);
+    }
+  }
+  EXPECT_EQ(inner, 8);
+  // The middle of a face points straight out of it.
+  for (std::size_t i = 0; i < box.size(); ++i)
+    if (box[i].y > 0.02f && std::fabs(box[i].x) < 0.02f && std::fabs(box[i].z) < 0.02f)
+      EXPECT_GT(surf[i].normal.y, 0.99f);
+  // A flat sheet is all surface, and inside it out is either way: no normal.
+  const auto sheet = box_points(Vec3{0.05f, 0.005f, 0.05f}, 0.02f);
+  for (const SurfacePoint& p : rigid_surface(sheet, 0.02f)) EXPECT_EQ(p.depth, 0.0f);
+  const auto flat = rigid_surface(sheet, 0.02f);
+  EXPECT_EQ(norm(flat[sheet.size() / 2].normal), 0.0f);
 }

@@ -12,3 +12,4 @@ TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_sol
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_solver_case("cloth_hang"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_solver_case("dam_break"); }
 TEST(SolverValidation, TenBoxStackStandsForTenSeconds) { expect_solver_case("box_stack"); }
+TEST(SolverValidation, BoxReleasedOnItsEdgeTipsOntoItsFace) { expect_solver_case("box_on_edge"); }
