@@ -58,8 +58,8 @@ solver::Material material_of(const json& o, const std::string& where, const std:
 }
 
 void parse_solver(const json& j, solver::SolverParams& p, int& capacity) {
-  check_keys(j, "solver", {"radius", "gravity", "substeps", "iterations", "sor", "max_speed", "sleep_speed",
-                           "sleep_frames", "damping", "scene_friction", "scene_static_friction",
+  check_keys(j, "solver", {"radius", "gravity", "substeps", "iterations", "cloth_stretch_passes", "sor",
+                           "max_speed", "sleep_speed", "sleep_frames", "damping", "scene_friction", "scene_static_friction",
                            "scene_dynamic_friction", "collision_margin", "mass_scaling", "mass_scaling_k",
                            "bounds_min", "bounds_max", "wind", "air_density", "capacity", "fluid"});
   auto f = [&](const char* key, float& v) {
@@ -75,6 +75,7 @@ void parse_solver(const json& j, solver::SolverParams& p, int& capacity) {
   v3("gravity", p.gravity);
   i("substeps", p.substeps);
   i("iterations", p.iterations);
+  i("cloth_stretch_passes", p.cloth_stretch_passes);
   f("sor", p.sor);
   f("max_speed", p.max_speed);
   f("sleep_speed", p.sleep_speed);

@@ -159,6 +159,7 @@ void validate(const SolverParams& p) {
   require(finite3(p.gravity), "solver.gravity: must be finite");
   require(p.substeps >= 1 && p.substeps <= 64, "solver.substeps: 1 to 64");
   require(p.iterations >= 1 && p.iterations <= 100, "solver.iterations: 1 to 100");
+  require(p.cloth_stretch_passes >= 1 && p.cloth_stretch_passes <= 16, "solver.cloth_stretch_passes: 1 to 16");
   require(std::isfinite(p.sor) && p.sor > 0.0f && p.sor < 2.0f, "solver.sor: between 0 and 2");
   require(std::isfinite(p.max_speed) && p.max_speed > 0.0f, "solver.max_speed: must be > 0");
   require(std::isfinite(p.sleep_speed) && p.sleep_speed >= 0.0f, "solver.sleep_speed: must be >= 0");
@@ -938,17 +939,19 @@ void ParticleSolver::Impl::cloth_constraints() {
   const float* SW = sw.data();
   const int* RK = rank.data();
   const DistanceConstraint* ST = stretch.data();
-  for (std::size_t c = 0; c + 1 < stretch_colours.size(); ++c) {
-    const int first = stretch_colours[c];
-    kernel("cloth_stretch", stretch_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
-      const DistanceConstraint dc = ST[first + e];
-      const int i = RK[dc.i], j = RK[dc.j];
-      const float wi = SW[i], wj = SW[j];
-      if (wi + wj <= 0.0f) return;
-      const Vec3 pi = SP[i], pj = SP[j];
-      SP[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
-      SP[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
-    });
+  for (int pass = 0; pass < params.cloth_stretch_passes; ++pass) {
+    for (std::size_t c = 0; c + 1 < stretch_colours.size(); ++c) {
+      const int first = stretch_colours[c];
+      kernel("cloth_stretch", stretch_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+        const DistanceConstraint dc = ST[first + e];
+        const int i = RK[dc.i], j = RK[dc.j];
+        const float wi = SW[i], wj = SW[j];
+        if (wi + wj <= 0.0f) return;
+        const Vec3 pi = SP[i], pj = SP[j];
+        SP[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
+        SP[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
+      });
+    }
   }
   const Tether* TE = tethers.data();
   for (std::size_t g = 0; g + 1 < tether_groups.size(); ++g) {

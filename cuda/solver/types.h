@@ -51,6 +51,10 @@ struct SolverParams {
   // with 4 x 4, 0.46% with 8 x 2 (docs/benchmarks.md).
   int substeps = 6;
   int iterations = 2;
+  // Gauss-Seidel sweeps of the cloth's stretch constraints per iteration: the
+  // stiffest constraint, and cheap next to contacts. A flag in a 30 m/s gale
+  // stretches its worst edge 10.7% with one sweep, 4.6% with two.
+  int cloth_stretch_passes = 2;
   float sor = 1.0f;         // Jacobi over-relaxation omega applied to averaged corrections
   float max_speed = 10.0f;  // m/s clamp; scene contacts sweep the whole step, so no tunnelling below it
   float sleep_speed = 0.02f;  // an object slower than this for sleep_frames frames falls asleep

@@ -144,6 +144,9 @@ TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
   SolverParams no_iterations;
   no_iterations.iterations = 0;
   expect_refused([&] { ParticleSolver s(no_iterations, 10); }, "iterations");
+  SolverParams no_stretch;
+  no_stretch.cloth_stretch_passes = 0;
+  expect_refused([&] { ParticleSolver s(no_stretch, 10); }, "cloth_stretch_passes");
 
   ParticleSolver s(SolverParams{}, 100);
   RigidDesc negative_mass = box_at(Vec3{0, 1, 0}, 0.01f);

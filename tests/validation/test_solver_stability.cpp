@@ -10,6 +10,7 @@ TEST(SolverStability, HundredfoldMassRatioStackRests) { expect_solver_case("mass
 TEST(SolverStability, FluidPouredForTenThousandSteps) { expect_solver_case("long_pour"); }
 TEST(SolverStability, BoxSpawnedIntoTheSceneIsPushedOutWithoutVelocity) { expect_solver_case("spawned_into_scene"); }
 TEST(SolverStability, BoxesSpawnedHalfIntoEachOtherSeparateAndRest) { expect_solver_case("spawned_into_each_other"); }
+TEST(SolverStability, ClothPinnedAndPulledHardByAGale) { expect_solver_case("cloth_pulled_hard"); }
 TEST(SolverStability, ParticlesLeavingTheGridAreRetired) { expect_solver_case("leaving_the_grid"); }
 TEST(SolverStability, VerySmallTimeStep) { expect_solver_case("small_time_step"); }
 TEST(SolverStability, VeryLargeTimeStep) { expect_solver_case("large_time_step"); }
