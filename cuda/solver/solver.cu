@@ -810,6 +810,8 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
         return;
       }
       const uint32_t phj = SPH[j];
+      // Not between fluid and solids: it makes the water under a body count
+      // heavier, so a box of 3000 kg/m^3 floated 8 cm up in water (tried).
       if (scaling && !((phk | phj) & kPhaseFluid) && wj > 0.0f) wj *= expf(ks * (dot(pj, up) - hk));
       const Material mj = MAT[SM[j]];
       const float mu_s = 0.5f * (mk.static_friction + mj.static_friction);

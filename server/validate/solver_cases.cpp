@@ -324,6 +324,51 @@ CaseResult fluid_tank() {
   return r;
 }
 
+// Archimedes: a box of density rho in water floats with rho / rho_water of
+// its height submerged; denser than water, it sinks to the bottom.
+CaseResult buoyancy(float density) {
+  SolverParams p;
+  p.sleep_speed = 0.0f;
+  const Vec3 half{0.08f, 0.15f, 0.08f};
+  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
+                       Vec3{-0.12f, -0.05f, -0.12f}, Vec3{0.12f, 0.35f, 0.12f}, 0.005f);
+  FluidDesc f;
+  f.name = "water";
+  const float s = w.solver->fluid_spacing();
+  const float m = p.radius - 0.5f * s;
+  const float depth = 0.1f;
+  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
+  w.solver->add_fluid(f);
+  RigidDesc box;
+  box.name = "box";
+  box.local_points = box_points(Vec3{0.03f, 0.03f, 0.03f}, 2 * p.radius);  // 3 x 3 x 3, 6 cm across
+  box.material.density = density;
+  box.pose = at(Vec3{0, depth + 0.03f + 0.005f, 0});  // just above the surface
+  const int obj = w.solver->add_rigid(box);
+  for (int fr = 0; fr < 240; ++fr) w.solver->step(kFrame);
+  // The water level: the top of the fluid away from the box.
+  const ParticleSnapshot snap = w.solver->snapshot();
+  std::vector<float> tops;
+  for (std::size_t i = 0; i < snap.positions.size(); ++i) {
+    const Vec3 q = snap.positions[i];
+    if ((snap.phases[i] & kPhaseFluid) && (std::fabs(q.x) > 0.05f || std::fabs(q.z) > 0.05f)) tops.push_back(q.y);
+  }
+  std::sort(tops.begin(), tops.end());
+  const float level = tops.empty() ? 0.0f : tops[std::size_t(0.98 * double(tops.size() - 1))] + 0.5f * s;
+  const Rigid3 pose = w.solver->rigid_pose(obj);
+  const double bottom = pose.t.y - 0.03;
+  const double submerged = std::clamp((double(level) - bottom) / 0.06, 0.0, 1.0);
+  const std::string name = "buoyancy_" + std::to_string(int(density));
+  CaseResult r{name, {}, "a 6 cm box of " + std::to_string(int(density)) + " kg/m^3 dropped into water, 4 s"};
+  if (density < 1000.0f) {
+    r.metrics.push_back({"submerged fraction / (rho / rho_water) - 1",
+                         std::fabs(submerged / (density / 1000.0) - 1.0), 0.15, true, ""});
+  } else {
+    r.metrics.push_back({"height of its bottom above the tank floor", bottom, p.radius, true, "m"});
+  }
+  return r;
+}
+
 CaseResult dam_break() {
   SolverParams p;
   p.radius = 0.005f;
@@ -509,6 +554,52 @@ CaseResult long_pour() {
   return r;
 }
 
+// Two-way coupling of cloth and fluid: a sheet pinned at its four corners
+// catches a block of water poured onto it, sags under the weight and lets
+// none of it through.
+CaseResult cloth_catches_fluid() {
+  SolverParams p;
+  p.sleep_speed = 0.0f;
+  World w = make_world(p, 8192);
+  ClothDesc c;
+  c.name = "hammock";
+  c.nu = c.nv = 41;
+  c.origin = Vec3{-0.2f, 0.5f, -0.2f};
+  c.edge_u = Vec3{0.4f, 0, 0};
+  c.edge_v = Vec3{0, 0, 0.4f};
+  c.pinned = {0, c.nu - 1, c.nu * (c.nv - 1), c.nu * c.nv - 1};
+  w.solver->add_cloth(c);
+  FluidDesc f;
+  f.name = "water";
+  const float s = w.solver->fluid_spacing();
+  f.positions = fluid_block(Vec3{-0.06f, 0.55f, -0.06f}, Vec3{0.06f, 0.61f, 0.06f}, s);
+  w.solver->add_fluid(f);
+  const std::size_t cloth_n = std::size_t(c.nu * c.nv);
+  Monitor m;
+  m.passive = false;
+  m.run(w, 180);
+  const ParticleSnapshot snap = w.solver->snapshot();
+  // Below the sheet: under the lowest cloth particle within 3 cm sideways.
+  int through = 0;
+  float sag = 0;
+  for (std::size_t i = 0; i < cloth_n; ++i) sag = std::max(sag, 0.5f - snap.positions[i].y);
+  for (std::size_t i = cloth_n; i < snap.positions.size(); ++i) {
+    const Vec3 q = snap.positions[i];
+    float under = 1e30f;
+    for (std::size_t k = 0; k < cloth_n; ++k) {
+      const Vec3 d = snap.positions[k] - q;
+      if (d.x * d.x + d.z * d.z < 0.03f * 0.03f) under = std::min(under, snap.positions[k].y);
+    }
+    if (under == 1e30f || q.y < under - p.radius) ++through;
+  }
+  CaseResult r{"cloth_catches_fluid", {}, std::to_string(f.positions.size()) +
+                                              " fluid particles poured onto a sheet pinned at its corners, 3 s"};
+  r.metrics.push_back({"fluid particles through or off the sheet", double(through), 0, true, ""});
+  r.metrics.push_back({"sag of the sheet under the water", sag, 0.02, false, "m"});
+  add_stability_metrics(r, m, -1e10, -1e10, p.radius);
+  return r;
+}
+
 CaseResult cloth_pulled_hard() {
   SolverParams p;
   p.wind = Vec3{0, 0, 30};  // a gale across the sheet
@@ -654,6 +745,10 @@ const std::vector<Case>& solver_cases() {
       {"cloth_hang", "validation", cloth_hang},
       {"fluid_tank", "validation", fluid_tank},
       {"dam_break", "validation", dam_break},
+      {"cloth_catches_fluid", "validation", cloth_catches_fluid},
+      {"buoyancy_300", "validation", [] { return buoyancy(300.0f); }},
+      {"buoyancy_600", "validation", [] { return buoyancy(600.0f); }},
+      {"buoyancy_3000", "validation", [] { return buoyancy(3000.0f); }},
       {"projectile_thin_wall", "stability", projectile_thin_wall},
       {"mass_ratio_stack", "stability", mass_ratio_stack},
       {"long_pour", "stability", long_pour},

@@ -11,5 +11,6 @@ TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt22Degrees) { expect_sol
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_solver_case("incline_33.75"); }
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_solver_case("cloth_hang"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_solver_case("dam_break"); }
+TEST(SolverValidation, BoxDenserThanWaterSinksToTheBottom) { expect_solver_case("buoyancy_3000"); }
 TEST(SolverValidation, TenBoxStackStandsForTenSeconds) { expect_solver_case("box_stack"); }
 TEST(SolverValidation, BoxReleasedOnItsEdgeTipsOntoItsFace) { expect_solver_case("box_on_edge"); }
