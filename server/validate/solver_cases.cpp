@@ -282,20 +282,29 @@ std::vector<Vec3> fluid_block(Vec3 lo, Vec3 hi, float s) {
   return out;
 }
 
+// An open tank of inner half extents `half` (floor at y = 0, 5 mm voxels)
+// filled with still water to `depth`.
+World water_tank(const SolverParams& p, Vec3 half, float depth) {
+  const Vec3 margin{0.05f, 0.05f, 0.05f};
+  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
+                       Vec3{-half.x, 0, -half.z} - margin, Vec3{half.x, 2 * half.y, half.z} + margin, 0.005f);
+  FluidDesc f;
+  f.name = "water";
+  const float s = w.solver->fluid_spacing();
+  // Leave the wall's collision radius free around the block.
+  const float m = p.radius - 0.5f * s;
+  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
+  w.solver->add_fluid(f);
+  return w;
+}
+
 CaseResult fluid_tank() {
   SolverParams p;
   p.radius = 0.01f;
   p.sleep_speed = 0.0f;
   const Vec3 half{0.1f, 0.2f, 0.1f};
-  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
-                       Vec3{-0.15f, -0.05f, -0.15f}, Vec3{0.15f, 0.45f, 0.15f}, 0.005f);
-  FluidDesc f;
-  f.name = "water";
-  const float s = w.solver->fluid_spacing(), h = w.solver->kernel_radius();
-  // Leave the wall's collision radius free around the block.
-  const float m = p.radius - 0.5f * s;
-  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, 0.15f, half.z - m}, s);
-  w.solver->add_fluid(f);
+  World w = water_tank(p, half, 0.15f);
+  const float h = w.solver->kernel_radius();
   double e_prev = 0, e_last = 0;
   for (int fr = 0; fr < 180; ++fr) {
     w.solver->step(kFrame);
@@ -329,16 +338,9 @@ CaseResult fluid_tank() {
 CaseResult buoyancy(float density) {
   SolverParams p;
   p.sleep_speed = 0.0f;
-  const Vec3 half{0.08f, 0.15f, 0.08f};
-  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
-                       Vec3{-0.12f, -0.05f, -0.12f}, Vec3{0.12f, 0.35f, 0.12f}, 0.005f);
-  FluidDesc f;
-  f.name = "water";
-  const float s = w.solver->fluid_spacing();
-  const float m = p.radius - 0.5f * s;
   const float depth = 0.1f;
-  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
-  w.solver->add_fluid(f);
+  World w = water_tank(p, Vec3{0.08f, 0.15f, 0.08f}, depth);
+  const float s = w.solver->fluid_spacing();
   RigidDesc box;
   box.name = "box";
   box.local_points = box_points(Vec3{0.03f, 0.03f, 0.03f}, 2 * p.radius);  // 3 x 3 x 3, 6 cm across
