@@ -44,9 +44,7 @@ FluidDesc block(const ParticleSolver& s, Vec3 half, float height, float radius) 
   FluidDesc f;
   f.name = "water";
   const float sp = s.fluid_spacing(), m = radius - 0.5f * sp;
-  for (float z = -half.z + m + 0.5f * sp; z < half.z - m; z += sp)
-    for (float y = m + 0.5f * sp; y < height; y += sp)
-      for (float x = -half.x + m + 0.5f * sp; x < half.x - m; x += sp) f.positions.push_back(Vec3{x, y, z});
+  f.positions = fluid_block_points(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, height, half.z - m}, sp);
   return f;
 }
 

@@ -244,9 +244,7 @@ SceneSpec parse_scene(const json& j, const std::string& base_dir) {
       solver::FluidDesc d;
       d.name = name;
       const float s = spec.params.fluid.rest_distance_ratio * diameter;
-      for (float z = lo.z + 0.5f * s; z < hi.z; z += s)
-        for (float y = lo.y + 0.5f * s; y < hi.y; y += s)
-          for (float x = lo.x + 0.5f * s; x < hi.x; x += s) d.positions.push_back(Vec3{x, y, z});
+      d.positions = solver::fluid_block_points(lo, hi, s);
       if (d.positions.empty()) throw ConfigError(where + ": the block is smaller than one fluid particle spacing");
       read_field(o, "velocity", where, d.velocity);
       d.material = material_of(o, where, named, d.material);

@@ -101,6 +101,15 @@ std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std:
 
 namespace arsim::solver {
 
+std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing) {
+  if (!(spacing > 0.0f)) throw std::invalid_argument("fluid block: spacing must be > 0");
+  std::vector<Vec3> out;
+  for (float z = lo.z + 0.5f * spacing; z < hi.z; z += spacing)
+    for (float y = lo.y + 0.5f * spacing; y < hi.y; y += spacing)
+      for (float x = lo.x + 0.5f * spacing; x < hi.x; x += spacing) out.push_back(Vec3{x, y, z});
+  return out;
+}
+
 std::vector<SurfacePoint> rigid_surface(const std::vector<Vec3>& points, float spacing) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("rigid surface: spacing must be > 0");
   const std::size_t n = points.size();

@@ -20,6 +20,10 @@ std::vector<Vec3> sphere_points(float radius, float spacing);
 std::vector<Vec3> mesh_points(const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& triangles,
                               float spacing);
 
+// Fluid particle centres on the cubic lattice of `spacing` filling the box
+// [lo, hi], the first half a spacing in from lo (empty if it fits none).
+std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing);
+
 // Where each particle of a rigid shape lies relative to the shape's surface,
 // the per-particle signed distance field of Macklin et al. 2014 (section 5.1):
 // `depth` is how far the particle is below the outer layer of particles (0 on

@@ -273,15 +273,6 @@ CaseResult cloth_hang() {
   return r;
 }
 
-// Fluid block on the lattice filling [lo, hi].
-std::vector<Vec3> fluid_block(Vec3 lo, Vec3 hi, float s) {
-  std::vector<Vec3> out;
-  for (float z = lo.z + 0.5f * s; z < hi.z; z += s)
-    for (float y = lo.y + 0.5f * s; y < hi.y; y += s)
-      for (float x = lo.x + 0.5f * s; x < hi.x; x += s) out.push_back(Vec3{x, y, z});
-  return out;
-}
-
 // An open tank of inner half extents `half` (floor at y = 0, 5 mm voxels)
 // filled with still water to `depth`.
 World water_tank(const SolverParams& p, Vec3 half, float depth) {
@@ -293,7 +284,7 @@ World water_tank(const SolverParams& p, Vec3 half, float depth) {
   const float s = w.solver->fluid_spacing();
   // Leave the wall's collision radius free around the block.
   const float m = p.radius - 0.5f * s;
-  f.positions = fluid_block(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
+  f.positions = fluid_block_points(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
   w.solver->add_fluid(f);
   return w;
 }
@@ -385,7 +376,7 @@ CaseResult dam_break() {
   const float m = p.radius - 0.5f * s;
   FluidDesc f;
   f.name = "column";
-  f.positions = fluid_block(Vec3{m, m, -half.z + m}, Vec3{a, 2 * a, half.z - m}, s);
+  f.positions = fluid_block_points(Vec3{m, m, -half.z + m}, Vec3{a, 2 * a, half.z - m}, s);
   w.solver->add_fluid(f);
   // Martin and Moyce 1952, n^2 = 2: surge front Z = x / a against T = t sqrt(2 g / a).
   const double mm[][2] = {{0.41, 1.11}, {0.84, 1.22}, {1.19, 1.44}, {1.43, 1.67}, {1.63, 1.89},
@@ -574,7 +565,7 @@ CaseResult cloth_catches_fluid() {
   FluidDesc f;
   f.name = "water";
   const float s = w.solver->fluid_spacing();
-  f.positions = fluid_block(Vec3{-0.06f, 0.55f, -0.06f}, Vec3{0.06f, 0.61f, 0.06f}, s);
+  f.positions = fluid_block_points(Vec3{-0.06f, 0.55f, -0.06f}, Vec3{0.06f, 0.61f, 0.06f}, s);
   w.solver->add_fluid(f);
   const std::size_t cloth_n = std::size_t(c.nu * c.nv);
   Monitor m;
