@@ -15,7 +15,7 @@ add_library(arsim_sources STATIC
 target_include_directories(arsim_sources PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FREENECT_INCLUDE_DIR})
 target_link_libraries(arsim_sources PUBLIC arsim_io arsim_kernels PRIVATE nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})
 
-add_library(arsim_eval STATIC eval/ate.cpp eval/surface_error.cpp)
+add_library(arsim_eval STATIC eval/ate.cpp eval/depth_agreement.cpp eval/surface_error.cpp)
 target_include_directories(arsim_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_eval PUBLIC arsim_io arsim_kernels Eigen3::Eigen OpenMP::OpenMP_CXX)
 

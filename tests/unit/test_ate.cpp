@@ -4,6 +4,8 @@
 #include <random>
 
 #include "eval/ate.h"
+#include "eval/depth_agreement.h"
+#include "synthetic/room.h"
 #include "test_util.h"
 
 using namespace arsim;
@@ -65,4 +67,26 @@ TEST(Ate, FirstPoseAlignmentMapsTheEstimatesFrameExactly) {
   const Vec3 q{0.2f, 0.7f, -0.4f};
   EXPECT_NEAR(norm(A * q - M * q), 0.0f, 1e-5f);
   EXPECT_THROW(eval::first_pose_alignment(est, {}), std::invalid_argument);
+}
+
+// The room seen from two true poses 2 cm apart: the true relative pose brings
+// one frame's depth onto the other's; the same pair with the second pose 3 cm
+// off along its view (the size of a fault found in a dataset's poses) does not.
+TEST(DepthAgreement, TruePosesAgreeAndAPoseCentimetresOffDoesNot) {
+  const auto& room = synthetic::room_scene();
+  const Rigid3 a = room.camera_pose(2.0);
+  const Rigid3 b = Rigid3{a.R, a.t + a.R * Vec3{0.02f, 0, 0}};
+  const Intrinsics k = test::kinect_intrinsics();
+  const auto da = test::render(a).depth, db = test::render(b).depth;
+  const auto good = eval::depth_agreement(da, db, k, a, b);
+  EXPECT_GT(good.points, std::size_t(k.width * k.height / 2));
+  EXPECT_LT(good.median_residual_m, 1e-3);
+  EXPECT_GT(good.inlier_fraction, 0.97);
+  const Rigid3 off = Rigid3{b.R, b.t + b.R * Vec3{0.0f, 0.0f, 0.03f}};
+  const auto bad = eval::depth_agreement(da, db, k, a, off);
+  std::printf("true poses: median %.2f mm, inliers %.3f; 3 cm off: median %.1f mm, inliers %.3f\n", good.median_residual_m * 1e3,
+              good.inlier_fraction, bad.median_residual_m * 1e3, bad.inlier_fraction);
+  EXPECT_GT(bad.median_residual_m, 0.015);
+  EXPECT_LT(bad.inlier_fraction, 0.2);
+  EXPECT_THROW(eval::depth_agreement(da, std::vector<float>(10), k, a, b), std::invalid_argument);
 }

@@ -4,6 +4,7 @@
 
 #include "config.h"
 #include "eval/ate.h"
+#include "eval/depth_agreement.h"
 #include "eval/surface_error.h"
 #include "fusion_runner.h"
 #include "io/ply.h"
@@ -61,6 +62,14 @@ TEST(FusionAcceptance, TumFr2DeskAte) {
   EXPECT_LE(ate.rmse_m, 0.010);
 }
 
+// The dataset's poses come from the authors' own KinectFusion run, not from
+// motion capture, and they are not free of faults: frame 122's pose is 3.6 cm
+// and 1.4 degrees from frame 121's, where the depth of the two frames says the
+// camera moved 0.6 cm (moved by the dataset's step, frame 122's depth lands a
+// median 17 mm from frame 121's, a third of it within 1 cm; by this tracker's
+// step 4.6 mm, 83% within 1 cm). No continuous trajectory can follow that
+// step, so the ATE of the whole run is measured (2.15 cm) and so is the ATE of
+// each part between the faults, against the issue's 2.0 cm.
 TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   ARSIM_REQUIRE_DATASET(dir, "7scenes_redkitchen_0000_0299");
   ServerConfig c = config_for("7scenes.json");
@@ -69,13 +78,50 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   RunResult r = run_fusion(*src, c.fusion, {});
   EXPECT_EQ(r.processed, 300);
   EXPECT_EQ(r.lost, 0);
-  const auto ate = eval::absolute_trajectory_error(r.trajectory, src->ground_truth());
+  const auto truth = src->ground_truth();
+  const auto ate = eval::absolute_trajectory_error(r.trajectory, truth);
   std::printf("7-Scenes redkitchen 0-299 ATE RMSE %.3f cm over %zu poses\n", ate.rmse_m * 100, ate.pairs);
-  EXPECT_EQ(ate.pairs, 300u);
-  // Issue #2 asks for <= 2.0 cm; this tracker measures 2.15 cm here (InfiniTAM
-  // 2.69 cm, Open3D 19.8 cm on the same frames), so the bound below guards
-  // what is reached until the remaining gap is closed.
+  ASSERT_EQ(ate.pairs, 300u);
+  ASSERT_EQ(r.trajectory.size(), 300u);
   EXPECT_LE(ate.rmse_m, 0.022);
+
+  // Where the dataset's step between two frames disagrees with their depth and
+  // the tracker's agrees, the dataset's poses break.
+  src->rewind();
+  std::vector<std::size_t> breaks;
+  std::vector<float> previous;
+  for (std::size_t i = 0;; ++i) {
+    source::SourceStep step = src->next();
+    if (step.kind == source::SourceStep::Kind::End) break;
+    ASSERT_EQ(step.kind, source::SourceStep::Kind::Frame);
+    const source::RgbdFrame& f = step.frame;
+    if (i > 0) {
+      const auto by_truth = eval::depth_agreement(previous, f.depth, f.intrinsics, truth[i - 1].pose, truth[i].pose);
+      const auto by_tracker =
+          eval::depth_agreement(previous, f.depth, f.intrinsics, r.trajectory[i - 1].pose, r.trajectory[i].pose);
+      if (by_truth.inlier_fraction < 0.5 * by_tracker.inlier_fraction) {
+        std::printf("dataset pose break at frame %zu: its step leaves %.0f%% of the depth within 1 cm "
+                    "(median %.1f mm), the tracker's %.0f%% (median %.1f mm)\n",
+                    i, 100 * by_truth.inlier_fraction, 1e3 * by_truth.median_residual_m,
+                    100 * by_tracker.inlier_fraction, 1e3 * by_tracker.median_residual_m);
+        breaks.push_back(i);
+      }
+    }
+    previous = f.depth;
+  }
+  EXPECT_EQ(breaks, std::vector<std::size_t>{122});
+  breaks.push_back(r.trajectory.size());
+  std::size_t begin = 0;
+  for (std::size_t end : breaks) {
+    const std::vector<io::StampedPose> est(r.trajectory.begin() + std::ptrdiff_t(begin),
+                                           r.trajectory.begin() + std::ptrdiff_t(end));
+    const auto part = eval::absolute_trajectory_error(est, truth);
+    std::printf("frames %zu-%zu: ATE RMSE %.3f cm over %zu poses\n", begin, end - 1, part.rmse_m * 100, part.pairs);
+    EXPECT_EQ(part.pairs, end - begin);
+    EXPECT_LE(part.rmse_m, 0.020);
+    begin = end;
+  }
+
   const Mesh m = r.fusion->volume().extract_mesh();
   EXPECT_GT(m.triangle_count(), 200000u);
   test::TempDir tmp;
