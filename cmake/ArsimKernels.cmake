@@ -10,7 +10,8 @@ function(arsim_kernel_library name)
   if(ARSIM_CUDA)
     target_compile_options(${name} PRIVATE
       $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr -Xcompiler=-fopenmp>)
-    target_link_libraries(${name} PUBLIC CUDA::cudart)
+    # ${CMAKE_DL_LIBS}: NVTX 3 (core/parallel.h) finds a profiler through dlopen.
+    target_link_libraries(${name} PUBLIC CUDA::cudart ${CMAKE_DL_LIBS})
     set_target_properties(${name} PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
   else()
     foreach(src IN LISTS ARGN)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The particle solver alone on a short GPU lease: builds only its targets, runs
 # its unit, validation and stability tests on the CUDA backend, every
-# arsim-validate case, and the solver benchmarks up to 1M fluid particles.
+# arsim-validate case, the solver benchmarks up to 1M fluid particles, and the
+# neighbour-loop kernels' memory bandwidth at 1M (deploy/gpu-bandwidth.sh).
 # Run there with .deps carried (deploy/gpu-deps.sh); results in $OUT.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -17,3 +18,4 @@ timeout 200 build-gpu/server/arsim-validate >"$out/validate.txt" 2>&1
 grep -E "^(ok|FAIL)|<--" "$out/validate.txt"
 timeout 240 build-gpu/server/arsim-bench-solver --workloads --sweep --scaling --max-particles 1000000 \
   --json "$out/bench_solver.json" 2>&1 | tee "$out/bench_solver.md"
+deploy/gpu-bandwidth.sh 1000000

@@ -1,7 +1,7 @@
 // arsim-bench-solver: what the particle solver's accuracy costs in time.
 //   --workloads   the seed work's table: fluid 10,000 particles, cloth 40x40, 4 rigid bodies of 4x4x4
 //   --sweep       a fluid tank at rest: density error against iterations x substeps
-//   --scaling     fluid from 10^4 to N particles (--max-particles)
+//   --scaling     fluid from --min-particles (10^4) to --max-particles, x10 a step
 // Prints a Markdown table per part and writes all results as JSON (--json).
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
@@ -68,12 +68,13 @@ Timing time_frames(ParticleSolver& s, int warmup, int frames) {
 int main(int argc, char** argv) {
   CLI::App app{"arsim-bench-solver: accuracy against time for the particle solver"};
   bool workloads = false, sweep = false, scaling = false;
-  int frames = 30, max_particles = 1000000;
+  int frames = 30, min_particles = 10000, max_particles = 1000000;
   std::string json_file;
   app.add_flag("--workloads", workloads, "the seed work's three workloads");
   app.add_flag("--sweep", sweep, "fluid density error against iterations x substeps");
   app.add_flag("--scaling", scaling, "fluid frame time from 10^4 particles up to --max-particles");
   app.add_option("--frames", frames, "timed frames per run (after a warm-up)");
+  app.add_option("--min-particles", min_particles, "smallest fluid of --scaling (then x10 up to --max-particles)");
   app.add_option("--max-particles", max_particles, "largest fluid of --scaling");
   app.add_option("--json", json_file, "write the results as JSON");
   CLI11_PARSE(app, argc, argv);
@@ -164,7 +165,7 @@ int main(int argc, char** argv) {
 
   if (scaling) {
     std::printf("\n| fluid particles | ms per 60 Hz frame (median) | per particle ns |\n|---|---|---|\n");
-    for (int n = 10000; n <= max_particles; n *= 10) {
+    for (int n = min_particles; n <= max_particles; n *= 10) {
       SolverParams p;
       p.sleep_speed = 0;
       // A square tank filled 0.3 m deep with n particles.

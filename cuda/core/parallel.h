@@ -18,6 +18,7 @@
 
 #if defined(ARSIM_BACKEND_CUDA)
 #include <cuda_runtime.h>
+#include <nvtx3/nvToolsExt.h>
 #endif
 
 namespace arsim {
@@ -31,10 +32,26 @@ inline void check_launch(const char* kernel) {
 #endif
 }
 
+// On the GPU every launch sits in an NVTX range of its name: the kernels
+// themselves are anonymous Thrust instantiations, and profilers (ncu --nvtx,
+// nsys) find them by these names. Without a profiler attached a range costs
+// a null check.
+struct LaunchRange {
+#if defined(ARSIM_BACKEND_CUDA)
+  explicit LaunchRange(const char* name) { nvtxRangePushA(name); }
+  ~LaunchRange() { nvtxRangePop(); }
+#else
+  explicit LaunchRange(const char*) {}
+#endif
+  LaunchRange(const LaunchRange&) = delete;
+  LaunchRange& operator=(const LaunchRange&) = delete;
+};
+
 // Runs f(i) for i in [0, n).
 template <class F>
 void parallel_for(const char* kernel, int n, F f) {
   if (n <= 0) return;
+  LaunchRange range(kernel);
   thrust::for_each(thrust::device, thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
   check_launch(kernel);
 }
@@ -55,6 +72,7 @@ void parallel_for_2d(const char* kernel, int width, int height, F f) {
 template <class T, class F, class Op>
 T transform_reduce(const char* kernel, int n, F f, T init, Op op) {
   if (n <= 0) return init;
+  LaunchRange range(kernel);
   T r = thrust::transform_reduce(thrust::device, thrust::counting_iterator<int>(0),
                                  thrust::counting_iterator<int>(n), f, init, op);
   check_launch(kernel);
