@@ -139,8 +139,8 @@ int main(int argc, char** argv) {
 
   if (sweep) {
     std::printf("\nFluid tank at rest after 2 s (0.2 x 0.15 x 0.2 m, 1 cm particles): what accuracy costs.\n\n");
-    std::printf("| substeps x iterations | solves per frame | mean compression %% | max density / rest | ms per frame |\n|---|---|---|---|---|\n");
-    const int combos[][2] = {{2, 8}, {4, 4}, {8, 2}, {16, 1}, {2, 4}, {4, 2}, {6, 2}, {4, 3}};
+    std::printf("| substeps x iterations | solves per frame | mean compression %% | max density / rest | rms speed cm/s | ms per frame |\n|---|---|---|---|---|---|\n");
+    const int combos[][2] = {{2, 8}, {4, 4}, {8, 2}, {16, 1}, {2, 4}, {4, 2}, {6, 2}, {4, 3}, {6, 3}, {6, 4}};
     const Vec3 half{0.1f, 0.2f, 0.1f};
     auto grid = tank(half, 0.005f);
     for (const auto& c : combos) {
@@ -154,12 +154,16 @@ int main(int argc, char** argv) {
       for (int f = 0; f < 120; ++f) s.step(kFrame);
       const Timing t = time_frames(s, 0, frames);
       const std::vector<float> rho = s.fluid_density_ratios();
-      double compression = 0, worst = 0;
+      double compression = 0, worst = 0, v2 = 0;
       for (float r : rho) compression += std::max(0.0, double(r) - 1.0), worst = std::max(worst, double(r));
       compression /= double(rho.size());
-      std::printf("| %d x %d | %d | %.2f | %.3f | %.2f |\n", c[0], c[1], c[0] * c[1], 100 * compression, worst, t.median_ms);
+      for (const Vec3& v : s.snapshot().velocities) v2 += dot(v, v);
+      const double rms = std::sqrt(v2 / double(rho.size()));
+      std::printf("| %d x %d | %d | %.2f | %.3f | %.2f | %.2f |\n", c[0], c[1], c[0] * c[1], 100 * compression, worst,
+                  100 * rms, t.median_ms);
       out["sweep"].push_back({{"substeps", c[0]}, {"iterations", c[1]}, {"mean_compression", compression},
-                              {"max_density_ratio", worst}, {"median_ms", t.median_ms}, {"particles", t.particles}});
+                              {"max_density_ratio", worst}, {"rms_speed", rms}, {"median_ms", t.median_ms},
+                              {"particles", t.particles}});
     }
   }
 

@@ -26,6 +26,27 @@ ARSIM_HD inline Vec3 friction_correction(Vec3 relative_displacement, Vec3 normal
   return tangential * fminf(mu_k * depth / len, 1.0f);
 }
 
+// The Coulomb coefficients of a contact between two surfaces: the mean of
+// theirs, except that a liquid has no static friction to hold anything with,
+// so against a solid surface (the scene, a rigid body) a contact with fluid
+// takes the fluid's own coefficients (0 unless its material asks for some).
+// Averaging put a quarter of a box's friction on the water under it: a film
+// one particle thick then held a box three times denser than water a
+// centimetre off the floor once the density solve was stiff enough. Cloth is
+// the exception: water wets a weave and clings to it, and the mean stands in
+// for that adhesion (without it, water poured on a sheet runs off its edges).
+struct ContactFriction {
+  float mu_s, mu_k;
+};
+ARSIM_HD inline ContactFriction contact_friction(float static_a, float dynamic_a, bool fluid_a, float static_b,
+                                                 float dynamic_b, bool fluid_b, bool cloth_involved) {
+  if (!cloth_involved) {
+    if (fluid_a) return ContactFriction{static_a, dynamic_a};
+    if (fluid_b) return ContactFriction{static_b, dynamic_b};
+  }
+  return ContactFriction{0.5f * (static_a + static_b), 0.5f * (dynamic_a + dynamic_b)};
+}
+
 // --- Particle-particle contact ----------------------------------------------
 // The correction of particle i for a contact of normal n (the way i moves)
 // and penetration depth: its share (w_i / (w_i + w_j)) of the push and of

@@ -698,7 +698,9 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
       return;
     }
     const Material m = MAT[SM[k]];
-    const float mu_s = 0.5f * (m.static_friction + smu), mu_k = 0.5f * (m.dynamic_friction + kmu);
+    const ContactFriction mu =
+        contact_friction(m.static_friction, m.dynamic_friction, (SPH[k] & kPhaseFluid) != 0, smu, kmu, false, false);
+    const float mu_s = mu.mu_s, mu_k = mu.mu_k;
     // Friction is decided once per substep, by the first iteration that
     // touches: stick (below mu_s times the push) or slide (reduced by mu_k
     // times the push), as in Macklin 2014 6.1. Later iterations see the
@@ -877,8 +879,10 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
       if ((phk & kPhaseFluid) && (phj & kPhaseCloth)) wj = fminf(wj, wk);
       if ((phk & kPhaseCloth) && (phj & kPhaseFluid)) wk_pair = fminf(wk, wj);
       const Material mj = MAT[SM[j]];
-      const float mu_s = 0.5f * (mk.static_friction + mj.static_friction);
-      const float mu_k = 0.5f * (mk.dynamic_friction + mj.dynamic_friction);
+      const ContactFriction mu = contact_friction(mk.static_friction, mk.dynamic_friction, (phk & kPhaseFluid) != 0,
+                                                  mj.static_friction, mj.dynamic_friction, (phj & kPhaseFluid) != 0,
+                                                  ((phk | phj) & kPhaseCloth) != 0);
+      const float mu_s = mu.mu_s, mu_k = mu.mu_k;
       const Vec3 xj = stabilise ? pj : SX[j];
       Vec3 nrm;
       float depth;

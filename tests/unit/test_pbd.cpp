@@ -31,6 +31,24 @@ TEST(Pbd, FrictionSticksBelowStaticLimitAndSlidesAbove) {
   EXPECT_NEAR(c.x, 0.003f, 1e-7f);
 }
 
+TEST(Pbd, ContactFrictionIsTheMeanExceptFluidAgainstASolid) {
+  // Two solids: the mean of the two.
+  ContactFriction f = contact_friction(0.6f, 0.4f, false, 0.2f, 0.1f, false, false);
+  EXPECT_FLOAT_EQ(f.mu_s, 0.4f);
+  EXPECT_FLOAT_EQ(f.mu_k, 0.25f);
+  // Fluid (frictionless by default) on a rough solid, either way round: the fluid's own.
+  f = contact_friction(0.0f, 0.0f, true, 0.8f, 0.7f, false, false);
+  EXPECT_FLOAT_EQ(f.mu_s, 0.0f);
+  EXPECT_FLOAT_EQ(f.mu_k, 0.0f);
+  f = contact_friction(0.8f, 0.7f, false, 0.1f, 0.05f, true, false);
+  EXPECT_FLOAT_EQ(f.mu_s, 0.1f);
+  EXPECT_FLOAT_EQ(f.mu_k, 0.05f);
+  // Fluid on cloth: the mean, the weave holding water.
+  f = contact_friction(0.0f, 0.0f, true, 0.8f, 0.6f, false, true);
+  EXPECT_FLOAT_EQ(f.mu_s, 0.4f);
+  EXPECT_FLOAT_EQ(f.mu_k, 0.3f);
+}
+
 TEST(Pbd, ContactSplitsPenetrationByInverseMass) {
   Vec3 n;
   float depth;

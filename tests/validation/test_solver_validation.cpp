@@ -10,6 +10,7 @@ TEST(SolverValidation, BoxStaysOnARampBelowTheFrictionAngle) { expect_solver_cas
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt22Degrees) { expect_solver_case("incline_22.5"); }
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_solver_case("incline_33.75"); }
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_solver_case("cloth_hang"); }
+TEST(SolverValidation, WaterAtRestInATankKeepsRestDensityAndItsMotionDoesNotGrow) { expect_solver_case("fluid_tank"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_solver_case("dam_break"); }
 TEST(SolverValidation, BoxDenserThanWaterSinksToTheBottom) { expect_solver_case("buoyancy_3000"); }
 TEST(SolverValidation, BoxOfAThirdTheWatersDensityFloatsAThirdUnder) { expect_solver_case("buoyancy_300"); }
