@@ -40,8 +40,14 @@ for path in sorted(glob.glob(os.path.join(out, "ncu_*.csv"))):
     table = list(csv.DictReader(io.StringIO(text[start:])))
     units, data = table[0], table[1:]
     def col(r, key):
-        scale = {"byte": 1, "Kbyte": 1e3, "Mbyte": 1e6, "Gbyte": 1e9, "nsecond": 1e-9, "usecond": 1e-6,
-                 "msecond": 1e-3, "second": 1, "%": 1}.get(units[key], 1)
+        # ncu names units either way, depending on its version.
+        scales = {"byte": 1, "Kbyte": 1e3, "Mbyte": 1e6, "Gbyte": 1e9, "Tbyte": 1e12,
+                  "B": 1, "KB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12,
+                  "nsecond": 1e-9, "usecond": 1e-6, "msecond": 1e-3, "second": 1,
+                  "ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1, "%": 1}
+        if units[key] not in scales:
+            raise SystemExit(f"gpu-bandwidth: unknown unit {units[key]!r} of {key} in {path}")
+        scale = scales[units[key]]
         return float(r[key].replace(",", "")) * scale
     t = sum(col(r, "gpu__time_duration.sum") for r in data) / len(data)
     dram = sum(col(r, "dram__bytes_read.sum") + col(r, "dram__bytes_write.sum") for r in data) / len(data)
