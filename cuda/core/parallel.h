@@ -47,12 +47,23 @@ struct LaunchRange {
   LaunchRange& operator=(const LaunchRange&) = delete;
 };
 
+// The policy of launches whose results the host does not read at once. On
+// the GPU Thrust would otherwise wait for every for_each to finish; launches
+// on the one stream stay in order, and copies to the host wait for them.
+inline auto launch_policy() {
+#if defined(ARSIM_BACKEND_CUDA)
+  return thrust::cuda::par_nosync;
+#else
+  return thrust::device;
+#endif
+}
+
 // Runs f(i) for i in [0, n).
 template <class F>
 void parallel_for(const char* kernel, int n, F f) {
   if (n <= 0) return;
   LaunchRange range(kernel);
-  thrust::for_each(thrust::device, thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
+  thrust::for_each(launch_policy(), thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
   check_launch(kernel);
 }
 

@@ -521,6 +521,8 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   int* O = order.data();
   // The hash table follows the particles present, not the capacity, so an
   // almost empty solver clears an almost empty table.
+  // At least 2^9 entries: the neighbour loops rely on the 27 cells around a
+  // cell having distinct keys (grid.h).
   const uint32_t wanted = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(n)));
   if (wanted != table_size) {
     table_size = wanted;
