@@ -12,9 +12,10 @@
 // memory the loops of nearby threads have just brought into cache. With a
 // scrambling hash the 27 cells' runs were scattered over the arrays: the
 // density kernel of a 1M-particle tank read 540 bytes per particle from an
-// H100's DRAM (Nsight Compute), ten times the particle's own data. The code repeats every
-// 2^(bits / 3) cells along each axis; the table has at least 2^9 entries, so
-// the 27 cells around any cell have 27 different keys.
+// H100's DRAM (Nsight Compute), ten times the particle's own data; keyed by
+// Morton code it reads 32. The code repeats every 2^(bits / 3) cells along
+// each axis; the table has at least 2^9 entries, so the 27 cells around any
+// cell have 27 different keys.
 #include <cstdint>
 
 #include "core/hd.h"
