@@ -2,7 +2,7 @@
 # Achieved device-memory bandwidth of the solver's neighbour-loop kernels on a
 # 1M-particle fluid tank, read from the hardware counters by Nsight Compute
 # (issue #3 asks for it against the card's peak). Runs on the GPU machine after
-# deploy/gpu-solver.sh (or gpu-run.sh) has built build-gpu; writes one CSV per
+# deploy/gpu-session.sh (or gpu-run.sh) has built build-gpu; writes one CSV per
 # kernel and a Markdown table to $OUT.
 # Usage there: deploy/gpu-bandwidth.sh [PARTICLES]
 set -uo pipefail

@@ -74,8 +74,9 @@ int main(int argc, char** argv) {
   app.add_flag("--sweep", sweep, "fluid density error against iterations x substeps");
   app.add_flag("--scaling", scaling, "fluid frame time from 10^4 particles up to --max-particles");
   app.add_option("--frames", frames, "timed frames per run (after a warm-up)");
-  app.add_option("--min-particles", min_particles, "smallest fluid of --scaling (then x10 up to --max-particles)");
-  app.add_option("--max-particles", max_particles, "largest fluid of --scaling");
+  app.add_option("--min-particles", min_particles, "smallest fluid of --scaling (then x10 up to --max-particles)")
+      ->check(CLI::Range(1, 100000000));
+  app.add_option("--max-particles", max_particles, "largest fluid of --scaling")->check(CLI::Range(1, 100000000));
   app.add_option("--json", json_file, "write the results as JSON");
   CLI11_PARSE(app, argc, argv);
   if (!workloads && !sweep && !scaling) workloads = sweep = true;

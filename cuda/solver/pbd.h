@@ -7,6 +7,7 @@
 
 #include "core/hd.h"
 #include "core/math.h"
+#include "solver/types.h"
 
 namespace arsim::solver {
 
@@ -35,16 +36,18 @@ ARSIM_HD inline Vec3 friction_correction(Vec3 relative_displacement, Vec3 normal
 // centimetre off the floor once the density solve was stiff enough. Cloth is
 // the exception: water wets a weave and clings to it, and the mean stands in
 // for that adhesion (without it, water poured on a sheet runs off its edges).
+// The scene takes part as a material of phase 0 (neither fluid nor cloth).
 struct ContactFriction {
   float mu_s, mu_k;
 };
-ARSIM_HD inline ContactFriction contact_friction(float static_a, float dynamic_a, bool fluid_a, float static_b,
-                                                 float dynamic_b, bool fluid_b, bool cloth_involved) {
-  if (!cloth_involved) {
-    if (fluid_a) return ContactFriction{static_a, dynamic_a};
-    if (fluid_b) return ContactFriction{static_b, dynamic_b};
+ARSIM_HD inline ContactFriction contact_friction(const Material& a, uint32_t phase_a, const Material& b,
+                                                 uint32_t phase_b) {
+  if (!((phase_a | phase_b) & kPhaseCloth)) {
+    if (phase_a & kPhaseFluid) return ContactFriction{a.static_friction, a.dynamic_friction};
+    if (phase_b & kPhaseFluid) return ContactFriction{b.static_friction, b.dynamic_friction};
   }
-  return ContactFriction{0.5f * (static_a + static_b), 0.5f * (dynamic_a + dynamic_b)};
+  return ContactFriction{0.5f * (a.static_friction + b.static_friction),
+                         0.5f * (a.dynamic_friction + b.dynamic_friction)};
 }
 
 // --- Particle-particle contact ----------------------------------------------

@@ -273,6 +273,8 @@ struct ParticleSolver::Impl {
   // --- derived sizes ----------------------------------------------------------
   float h_kernel() const { return 2.0f * params.radius; }
   float fluid_spacing() const { return params.fluid.rest_distance_ratio * h_kernel(); }
+  // The real scene's surface as a material, for contact_friction.
+  Material scene_surface() const { return Material{params.scene_static_friction, params.scene_dynamic_friction, 0.0f}; }
   float solid_mass_of(const Material& m) const {
     const float d = 2.0f * params.radius;
     return m.density * d * d * d;
@@ -605,7 +607,7 @@ void ParticleSolver::Impl::rigid_scene_friction() {
   const Material* MAT = d_materials.data();
   const uint8_t* ASLEEP = object_asleep.data();
   const RigidBody* B = d_bodies.data();
-  const float smu = params.scene_static_friction, kmu = params.scene_dynamic_friction;
+  const Material scene_material = scene_surface();
   kernel("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
     const RigidBody body = B[b];
     if (ASLEEP[body.object]) return;
@@ -621,8 +623,8 @@ void ParticleSolver::Impl::rigid_scene_friction() {
       ++contacts;
     }
     if (contacts == 0) return;
-    const Material m = MAT[SM[RK[body.first]]];
-    const float mu_s = 0.5f * (m.static_friction + smu), mu_k = 0.5f * (m.dynamic_friction + kmu);
+    const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
+    const float mu_s = mu.mu_s, mu_k = mu.mu_k;
     const bool sticks = norm(t_sum) < mu_s * depth_sum;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
@@ -642,7 +644,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
   const Material* MAT = d_materials.data();
   const scene::SceneSdf sdf = scene;
   const float r = params.radius + params.collision_margin;
-  const float smu = params.scene_static_friction, kmu = params.scene_dynamic_friction;
+  const Material scene_material = scene_surface();
   float* MOVED = stabilised.data();
   if (stabilise) {
     // Pre-stabilisation (Macklin 2014, 4.4): penetration already present at
@@ -699,9 +701,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
       SP[k] = pk;
       return;
     }
-    const Material m = MAT[SM[k]];
-    const ContactFriction mu =
-        contact_friction(m.static_friction, m.dynamic_friction, (SPH[k] & kPhaseFluid) != 0, smu, kmu, false, false);
+    const ContactFriction mu = contact_friction(MAT[SM[k]], SPH[k], scene_material, 0u);
     const float mu_s = mu.mu_s, mu_k = mu.mu_k;
     // Friction is decided once per substep, by the first iteration that
     // touches: stick (below mu_s times the push) or slide (reduced by mu_k
@@ -880,10 +880,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
       float wk_pair = wk;
       if ((phk & kPhaseFluid) && (phj & kPhaseCloth)) wj = fminf(wj, wk);
       if ((phk & kPhaseCloth) && (phj & kPhaseFluid)) wk_pair = fminf(wk, wj);
-      const Material mj = MAT[SM[j]];
-      const ContactFriction mu = contact_friction(mk.static_friction, mk.dynamic_friction, (phk & kPhaseFluid) != 0,
-                                                  mj.static_friction, mj.dynamic_friction, (phj & kPhaseFluid) != 0,
-                                                  ((phk | phj) & kPhaseCloth) != 0);
+      const ContactFriction mu = contact_friction(mk, phk, MAT[SM[j]], phj);
       const float mu_s = mu.mu_s, mu_k = mu.mu_k;
       const Vec3 xj = stabilise ? pj : SX[j];
       Vec3 nrm;

@@ -32,19 +32,21 @@ TEST(Pbd, FrictionSticksBelowStaticLimitAndSlidesAbove) {
 }
 
 TEST(Pbd, ContactFrictionIsTheMeanExceptFluidAgainstASolid) {
+  const Material rough{0.6f, 0.4f, 500.0f}, smooth{0.2f, 0.1f, 500.0f}, scene{0.8f, 0.7f, 0.0f};
+  const Material water{0.0f, 0.0f, 1000.0f}, sticky{0.1f, 0.05f, 1000.0f}, sheet{0.8f, 0.6f, 0.2f};
   // Two solids: the mean of the two.
-  ContactFriction f = contact_friction(0.6f, 0.4f, false, 0.2f, 0.1f, false, false);
+  ContactFriction f = contact_friction(rough, kPhaseRigid, smooth, kPhaseRigid);
   EXPECT_FLOAT_EQ(f.mu_s, 0.4f);
   EXPECT_FLOAT_EQ(f.mu_k, 0.25f);
   // Fluid (frictionless by default) on a rough solid, either way round: the fluid's own.
-  f = contact_friction(0.0f, 0.0f, true, 0.8f, 0.7f, false, false);
+  f = contact_friction(water, kPhaseFluid, scene, 0u);
   EXPECT_FLOAT_EQ(f.mu_s, 0.0f);
   EXPECT_FLOAT_EQ(f.mu_k, 0.0f);
-  f = contact_friction(0.8f, 0.7f, false, 0.1f, 0.05f, true, false);
+  f = contact_friction(Material{0.8f, 0.7f, 500.0f}, kPhaseRigid, sticky, kPhaseFluid);
   EXPECT_FLOAT_EQ(f.mu_s, 0.1f);
   EXPECT_FLOAT_EQ(f.mu_k, 0.05f);
   // Fluid on cloth: the mean, the weave holding water.
-  f = contact_friction(0.0f, 0.0f, true, 0.8f, 0.6f, false, true);
+  f = contact_friction(water, kPhaseFluid, sheet, kPhaseCloth);
   EXPECT_FLOAT_EQ(f.mu_s, 0.4f);
   EXPECT_FLOAT_EQ(f.mu_k, 0.3f);
 }

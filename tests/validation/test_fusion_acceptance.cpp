@@ -75,7 +75,33 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   ServerConfig c = config_for("7scenes.json");
   c.source = "7scenes:" + dir;
   auto src = source::open_source(c.source, c.source_options);
-  RunResult r = run_fusion(*src, c.fusion, {});
+  // Where the dataset's step between two frames disagrees with their depth and
+  // the tracker's agrees, the dataset's poses break. Checked as the frames
+  // are fused.
+  std::vector<std::size_t> breaks;
+  std::vector<float> previous;
+  Rigid3 previous_truth, previous_tracked;
+  std::size_t index = 0;
+  RunOptions o;
+  o.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf) {
+    ASSERT_TRUE(f.ground_truth.has_value());
+    if (index > 0) {
+      const auto by_truth = eval::depth_agreement(previous, f.depth, f.intrinsics, previous_truth, *f.ground_truth);
+      const auto by_tracker = eval::depth_agreement(previous, f.depth, f.intrinsics, previous_tracked, kf.pose());
+      if (by_truth.inlier_fraction < 0.5 * by_tracker.inlier_fraction) {
+        std::printf("dataset pose break at frame %zu: its step leaves %.0f%% of the depth within 1 cm "
+                    "(median %.1f mm), the tracker's %.0f%% (median %.1f mm)\n",
+                    index, 100 * by_truth.inlier_fraction, 1e3 * by_truth.median_residual_m,
+                    100 * by_tracker.inlier_fraction, 1e3 * by_tracker.median_residual_m);
+        breaks.push_back(index);
+      }
+    }
+    previous = f.depth;
+    previous_truth = *f.ground_truth;
+    previous_tracked = kf.pose();
+    ++index;
+  };
+  RunResult r = run_fusion(*src, c.fusion, o);
   EXPECT_EQ(r.processed, 300);
   EXPECT_EQ(r.lost, 0);
   const auto truth = src->ground_truth();
@@ -84,31 +110,6 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   ASSERT_EQ(ate.pairs, 300u);
   ASSERT_EQ(r.trajectory.size(), 300u);
   EXPECT_LE(ate.rmse_m, 0.022);
-
-  // Where the dataset's step between two frames disagrees with their depth and
-  // the tracker's agrees, the dataset's poses break.
-  src->rewind();
-  std::vector<std::size_t> breaks;
-  std::vector<float> previous;
-  for (std::size_t i = 0;; ++i) {
-    source::SourceStep step = src->next();
-    if (step.kind == source::SourceStep::Kind::End) break;
-    ASSERT_EQ(step.kind, source::SourceStep::Kind::Frame);
-    const source::RgbdFrame& f = step.frame;
-    if (i > 0) {
-      const auto by_truth = eval::depth_agreement(previous, f.depth, f.intrinsics, truth[i - 1].pose, truth[i].pose);
-      const auto by_tracker =
-          eval::depth_agreement(previous, f.depth, f.intrinsics, r.trajectory[i - 1].pose, r.trajectory[i].pose);
-      if (by_truth.inlier_fraction < 0.5 * by_tracker.inlier_fraction) {
-        std::printf("dataset pose break at frame %zu: its step leaves %.0f%% of the depth within 1 cm "
-                    "(median %.1f mm), the tracker's %.0f%% (median %.1f mm)\n",
-                    i, 100 * by_truth.inlier_fraction, 1e3 * by_truth.median_residual_m,
-                    100 * by_tracker.inlier_fraction, 1e3 * by_tracker.median_residual_m);
-        breaks.push_back(i);
-      }
-    }
-    previous = f.depth;
-  }
   EXPECT_EQ(breaks, std::vector<std::size_t>{122});
   breaks.push_back(r.trajectory.size());
   std::size_t begin = 0;
