@@ -33,8 +33,13 @@ if [ -d .gpu-data/tum_fr2_desk_50 ]; then
   step fusion_tum_512 60 build-gpu/server/arsim-bench-fusion --config deploy/configs/tum.json \
     --source tum:.gpu-data/tum_fr2_desk_50 --frames 50 --volume-size 4.096 --voxel-sizes 0.008 \
     --icp-iterations "10,5,4" --json "$out/tum_512.json" --markdown "$out/tum_512.md"
+  # What the raycast's brick skipping saves on real depth.
+  sed 's/"volume": {/"volume": {"skip_free_bricks": false, /' deploy/configs/tum.json >"$out/tum_no_brick_skip.json"
+  step fusion_tum_512_no_brick_skip 60 build-gpu/server/arsim-bench-fusion --config "$out/tum_no_brick_skip.json" \
+    --source tum:.gpu-data/tum_fr2_desk_50 --frames 50 --volume-size 4.096 --voxel-sizes 0.008 \
+    --icp-iterations "10,5,4" --markdown "$out/tum_512_no_brick_skip.md"
 fi
-cat "$out"/synthetic_512.md "$out"/tum_512.md 2>/dev/null
+cat "$out"/synthetic_512.md "$out"/tum_512.md "$out"/tum_512_no_brick_skip.md 2>/dev/null
 for t in test_solver_unit test_solver_validation test_solver_stability; do
   step "$t" 150 build-gpu/tests/$t
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$out/$t.log"

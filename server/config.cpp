@@ -68,7 +68,8 @@ json to_json(const ServerConfig& c) {
                  {"min_depth_m", v.integration.min_depth_m},
                  {"max_depth_m", v.integration.max_depth_m},
                  {"perpendicular_sdf", v.integration.perpendicular_sdf},
-                 {"min_incidence_cos", v.integration.min_incidence_cos}};
+                 {"min_incidence_cos", v.integration.min_incidence_cos},
+                 {"skip_free_bricks", v.skip_free_bricks}};
   j["bilateral"] = {{"sigma_space_px", f.bilateral.sigma_space_px},
                     {"sigma_depth_m", f.bilateral.sigma_depth_m},
                     {"radius_px", f.bilateral.radius_px}};
@@ -129,7 +130,8 @@ void apply_json(ServerConfig& c, const json& j) {
   if (j.contains("volume")) {
     const json& v = j["volume"];
     check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight",
-                             "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos"});
+                             "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos",
+                             "skip_free_bricks"});
     auto& vc = f.volume;
     if (v.contains("dims")) {
       const json& d = v["dims"];
@@ -152,6 +154,7 @@ void apply_json(ServerConfig& c, const json& j) {
       vc.integration.perpendicular_sdf = get<bool>(v["perpendicular_sdf"], "volume.perpendicular_sdf");
     if (v.contains("min_incidence_cos"))
       vc.integration.min_incidence_cos = get<float>(v["min_incidence_cos"], "volume.min_incidence_cos");
+    if (v.contains("skip_free_bricks")) vc.skip_free_bricks = get<bool>(v["skip_free_bricks"], "volume.skip_free_bricks");
   }
   if (j.contains("bilateral")) {
     const json& b = j["bilateral"];

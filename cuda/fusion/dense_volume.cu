@@ -10,6 +10,7 @@
 #include "core/parallel.h"
 #include "fusion/dense_grid.h"
 #include "fusion/marching_cubes_table.h"
+#include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 
 namespace arsim::fusion {
@@ -67,6 +68,9 @@ class DenseTsdfVolume final : public TsdfVolume {
     const std::size_t n = std::size_t(d.x) * d.y * d.z;
     voxels_.resize(n);
     colors_.resize(n);
+    const Int3 bd = SurfaceBricks::dims_for(d), cd = SurfaceBricks::dims_for(d, SurfaceBricks::kChunkShift);
+    brick_flags_.resize(std::size_t(bd.x) * bd.y * bd.z);
+    chunk_flags_.resize(std::size_t(cd.x) * cd.y * cd.z);
     const McTable& t = marching_cubes_table();
     std::vector<int8_t> tri(256 * 3 * kMcMaxTriangles);
     std::vector<uint8_t> count(256);
@@ -85,12 +89,16 @@ class DenseTsdfVolume final : public TsdfVolume {
     return Box{config_.origin, config_.origin + Vec3{float(d.x), float(d.y), float(d.z)} * config_.voxel_size_m};
   }
   float voxel_size() const override { return config_.voxel_size_m; }
-  std::size_t memory_bytes() const override { return voxels_.bytes() + colors_.bytes(); }
+  std::size_t memory_bytes() const override {
+    return voxels_.bytes() + colors_.bytes() + brick_flags_.bytes() + chunk_flags_.bytes();
+  }
   const IntegrationParams& params() const override { return config_.integration; }
 
   void reset() override {
     voxels_.fill_zero();
     colors_.fill_zero();
+    brick_flags_.fill_zero();
+    chunk_flags_.fill_zero();
   }
 
   void integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
@@ -113,11 +121,17 @@ class DenseTsdfVolume final : public TsdfVolume {
     return DenseGridView{const_cast<Voxel*>(voxels_.data()), const_cast<Rgba8*>(colors_.data()), config_.dims,
                          config_.voxel_size_m, config_.origin};
   }
+  SurfaceBricks bricks() const {
+    return SurfaceBricks{const_cast<uint8_t*>(brick_flags_.data()), const_cast<uint8_t*>(chunk_flags_.data()),
+                         SurfaceBricks::dims_for(config_.dims),
+                         SurfaceBricks::dims_for(config_.dims, SurfaceBricks::kChunkShift)};
+  }
   VoxelRange frustum_range(const Intrinsics& k, const Rigid3& cam_to_world, DepthRange depth) const;
 
   DenseVolumeConfig config_;
   DeviceBuffer<Voxel> voxels_;
   DeviceBuffer<Rgba8> colors_;
+  DeviceBuffer<uint8_t> brick_flags_, chunk_flags_;
   DeviceBuffer<int8_t> mc_triangles_;
   DeviceBuffer<uint8_t> mc_counts_;
 };
@@ -188,6 +202,7 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const bool use_normals = normals.data != nullptr;
   const bool perpendicular = config_.integration.perpendicular_sdf;
   const float min_cos = config_.integration.min_incidence_cos;
+  const SurfaceBricks bricks = this->bricks();
   // One thread per (x, y) column walking z: consecutive threads touch
   // consecutive voxels, and the camera-frame position advances by a constant.
   const float far = dr.hi + mu;
@@ -243,6 +258,9 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w);
       // Free space seen again at full weight changes nothing: skip the store.
       if (fused.tsdf != old.tsdf || fused.weight != old.weight) g.voxels[idx] = fused;
+      // A voxel entering the band marks its bricks; one already in it did so before.
+      const bool was_band = old.weight != 0 && old.tsdf < int16_t(kTsdfScale);
+      if (fused.tsdf < int16_t(kTsdfScale) && !was_band) bricks.mark_around(x, y, z);
       if (has_color && fabsf(sdf) < 0.5f * mu) {
         const Rgb8 c = color(u, v);
         Rgba8 o = g.colors[idx];
@@ -270,6 +288,8 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
   // Samples are valid only between the outermost voxel centres.
   const float half = 0.5f * g.voxel_size;
   const Vec3 bmin = b.min + Vec3{half, half, half}, bmax = b.max - Vec3{half, half, half};
+  const bool skip = config_.skip_free_bricks;
+  const SurfaceBricks bricks = this->bricks();
   parallel_for_2d("tsdf_raycast", vertices.width, vertices.height, [=] ARSIM_DEVICE_LAMBDA(int x, int y) {
     vertices(x, y) = invalid_vec3();
     normals(x, y) = invalid_vec3();
@@ -311,6 +331,17 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
       while (t < t1) {
         float f;
         const Vec3 p = o + dir * t;
+        if (skip) {
+          const float run = bricks.free_run(g.to_grid(p), dir);
+          if (run > 0.0f) {
+            // Every sample up to there is +1 or unobserved: nothing to find.
+            // Past it the field is still +1 wherever the last sample was seen.
+            t += (run + 1e-3f) * g.voxel_size;
+            t_prev = t;
+            f_prev = 1.0f;
+            continue;
+          }
+        }
         if (!g.nearest(p, f)) {
           have_prev = false;
           t += mu;  // unobserved space: big steps are safe

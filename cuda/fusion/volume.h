@@ -79,6 +79,9 @@ struct DenseVolumeConfig {
   float voxel_size_m = 0.01f;
   Vec3 origin{-1.28f, -1.28f, 0.0f};  // world position of the volume's minimum corner
   IntegrationParams integration;
+  // Rays cross bricks that hold no surface in one step (fusion/surface_bricks.h);
+  // off only to measure what that saves.
+  bool skip_free_bricks = true;
 };
 
 std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config);

@@ -5,7 +5,9 @@
 #include <cmath>
 #include <algorithm>
 #include <map>
+#include <random>
 
+#include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 #include "synthetic/room.h"
 #include "test_util.h"
@@ -38,8 +40,10 @@ synthetic::SceneDesc sphere_scene() {
 
 // Integrates the sphere seen from 26 directions at 1 m (rings of 8 at -45, 0
 // and 45 degrees elevation, and the poles).
-std::unique_ptr<TsdfVolume> observed_sphere(float voxel = 0.01f) {
-  auto vol = make_dense_volume(small_volume(voxel));
+std::unique_ptr<TsdfVolume> observed_sphere(float voxel = 0.01f, bool skip_free_bricks = true) {
+  DenseVolumeConfig config = small_volume(voxel);
+  config.skip_free_bricks = skip_free_bricks;
+  auto vol = make_dense_volume(config);
   const synthetic::SceneDesc scene = sphere_scene();
   const Intrinsics k = test::kinect_intrinsics();
   std::vector<Vec3> eyes = {{0, 1, 0.01f}, {0, -1, 0.01f}};
@@ -130,6 +134,117 @@ TEST(DenseVolume, RaycastFindsTheSphereSurfaceWithRadialNormals) {
   EXPECT_LT(p99, 0.01);  // one voxel
   // The sphere covers about pi (0.3 * 525 / 1.19)^2 pixels.
   EXPECT_GT(hits, 50000);
+}
+
+namespace {
+
+struct HostBricks {
+  std::vector<uint8_t> flags, chunk_flags;
+  SurfaceBricks view;
+  explicit HostBricks(Int3 voxels) {
+    const Int3 b = SurfaceBricks::dims_for(voxels), c = SurfaceBricks::dims_for(voxels, SurfaceBricks::kChunkShift);
+    flags.assign(std::size_t(b.x) * b.y * b.z, 0);
+    chunk_flags.assign(std::size_t(c.x) * c.y * c.z, 0);
+    view = SurfaceBricks{flags.data(), chunk_flags.data(), b, c};
+  }
+  int marked() const { return int(std::count(flags.begin(), flags.end(), 1)); }
+};
+
+}  // namespace
+
+TEST(SurfaceBricks, MarksEveryBrickWithinOneVoxel) {
+  HostBricks b(Int3{72, 24, 24});  // 9 x 3 x 3 bricks, 2 x 1 x 1 chunks
+  b.view.mark_around(8, 5, 5);     // x - 1 is in brick 0, x + 1 in brick 1
+  EXPECT_EQ(b.marked(), 2);
+  EXPECT_TRUE(b.flags[b.view.index(0, 0, 0)] && b.flags[b.view.index(1, 0, 0)]);
+  b.view.mark_around(20, 15, 16);  // inside brick 2 along x, on brick boundaries along y and z
+  EXPECT_EQ(b.marked(), 6);
+  for (int y : {1, 2})
+    for (int z : {1, 2}) EXPECT_TRUE(b.flags[b.view.index(2, y, z)]) << y << " " << z;
+  b.view.mark_around(0, 0, 0);  // the grid's corner: nothing outside it
+  EXPECT_EQ(b.marked(), 6);
+  EXPECT_EQ(b.chunk_flags[0], 1);
+  EXPECT_EQ(b.chunk_flags[1], 0);
+}
+
+TEST(SurfaceBricks, FreeRunEndsAtTheEmptyChunkOrBrick) {
+  HostBricks b(Int3{72, 24, 24});
+  b.view.mark_around(12, 4, 4);  // brick (1, 0, 0)
+  EXPECT_EQ(b.view.free_run(Vec3{12.5f, 4.0f, 4.0f}, Vec3{1, 0, 0}), 0.0f);
+  // In the unmarked chunk x >= 64: to the chunk's end.
+  EXPECT_NEAR(b.view.free_run(Vec3{70.5f, 3.2f, 3.2f}, Vec3{1, 0, 0}), 57.5f, 1e-4f);
+  EXPECT_NEAR(b.view.free_run(Vec3{70.5f, 3.2f, 3.2f}, Vec3{-1, 0, 0}), 6.5f, 1e-4f);
+  // In a marked chunk's unmarked brick (3, 0, 0): to the nearer brick face.
+  EXPECT_NEAR(b.view.free_run(Vec3{30.25f, 3.5f, 3.5f}, Vec3{0.6f, 0.8f, 0}), (32 - 30.25f) / 0.6f, 1e-4f);
+  EXPECT_NEAR(b.view.free_run(Vec3{30.25f, 3.5f, 3.5f}, Vec3{0, -0.8f, 0.6f}), 3.5f / 0.8f, 1e-4f);
+}
+
+TEST(SurfaceBricks, NoTrilinearSampleAlongAFreeRunTouchesAMarkedVoxel) {
+  const Int3 voxels{80, 72, 72};
+  HostBricks b(voxels);
+  std::mt19937 rng(7);
+  std::vector<Int3> band;
+  std::uniform_int_distribution<int> ux(0, voxels.x - 1), uy(0, voxels.y - 1), uz(0, voxels.z - 1);
+  for (int i = 0; i < 40; ++i) {
+    band.push_back(Int3{ux(rng), uy(rng), uz(rng)});
+    b.view.mark_around(band.back().x, band.back().y, band.back().z);
+  }
+  auto touches_band = [&](Vec3 g) {
+    const int x = int(std::floor(g.x)), y = int(std::floor(g.y)), z = int(std::floor(g.z));
+    for (const Int3& v : band)
+      if ((v.x == x || v.x == x + 1) && (v.y == y || v.y == y + 1) && (v.z == z || v.z == z + 1)) return true;
+    return false;
+  };
+  std::uniform_real_distribution<float> fx(0, voxels.x - 1), fy(0, voxels.y - 1), fz(0, voxels.z - 1), fd(-1, 1);
+  int runs = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const Vec3 g{fx(rng), fy(rng), fz(rng)};
+    const Vec3 d = normalized(Vec3{fd(rng), fd(rng), fd(rng)});
+    const float run = b.view.free_run(g, d);
+    if (run <= 0.0f) continue;
+    ++runs;
+    for (float s = 0; s < run; s += 0.05f) {
+      const Vec3 p = g + d * s;
+      if (p.x < 0 || p.y < 0 || p.z < 0 || p.x > voxels.x - 1 || p.y > voxels.y - 1 || p.z > voxels.z - 1) break;
+      ASSERT_FALSE(touches_band(p)) << "sample " << s << " voxels along a free run of " << run;
+    }
+  }
+  EXPECT_GT(runs, 10000);
+}
+
+// Skipping changes where a ray samples, so a ray that grazes the sphere near
+// its silhouette may meet the band at another point of the same surface, or
+// miss where the march hit: both stay rare, and every hit stays on the sphere.
+TEST(DenseVolume, BrickSkippingRaycastFindsWhatTheFullMarchFinds) {
+  auto skipping = observed_sphere(0.01f, true), marching = observed_sphere(0.01f, false);
+  const Intrinsics k = test::kinect_intrinsics();
+  for (const Vec3 eye : {Vec3{0.6f, 0.4f, 0.7f}, Vec3{-0.2f, -0.5f, -0.55f}}) {
+    const Rigid3 T = synthetic::look_at(eye, kCenter);
+    std::vector<Vec3> verts[2];
+    int i = 0;
+    for (const TsdfVolume* vol : {skipping.get(), marching.get()}) {
+      DeviceImage<Vec3> v(k.width, k.height), n(k.width, k.height);
+      vol->raycast(k, T, v.view(), n.view(), ImageView<Rgb8>{});
+      verts[i++] = v.buffer().download();
+    }
+    int hits[2] = {0, 0}, one_only = 0, apart = 0;
+    double max_radial_error = 0;
+    for (std::size_t p = 0; p < verts[0].size(); ++p) {
+      const bool a = is_valid(verts[0][p]), c = is_valid(verts[1][p]);
+      hits[0] += a;
+      hits[1] += c;
+      one_only += a != c;
+      if (a) max_radial_error = std::max<double>(max_radial_error, std::fabs(norm(verts[0][p] - kCenter) - kRadius));
+      if (a && c && norm(verts[0][p] - verts[1][p]) > 1e-3f) ++apart;
+    }
+    std::printf("hits: skipping %d, marching %d; in one only %d; more than 1 mm apart %d; skipping's max radial error %.2f mm\n",
+                hits[0], hits[1], one_only, apart, max_radial_error * 1000);
+    EXPECT_GT(hits[1], 50000);
+    EXPECT_NEAR(hits[0], hits[1], hits[1] / 1000);
+    EXPECT_LT(one_only, hits[1] / 500);
+    EXPECT_LT(apart, hits[1] / 100);
+    EXPECT_LT(max_radial_error, 0.004);  // the march's own worst is 2.9 mm
+  }
 }
 
 TEST(DenseVolume, MarchingCubesMeshIsClosedOrientedAndOnTheSurface) {
