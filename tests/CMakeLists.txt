@@ -30,7 +30,8 @@ arsim_test(test_kernels unit
   unit/test_synthetic.cpp)
 arsim_test(test_solver_unit unit
   unit/test_pbd.cpp
-  unit/test_solver.cpp)
+  unit/test_solver.cpp
+  unit/test_neighbours.cpp)
 target_link_libraries(test_solver_unit PRIVATE arsim_solver)
 arsim_test(test_host unit
   unit/test_io.cpp

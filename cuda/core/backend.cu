@@ -2,6 +2,7 @@
 #include "core/backend.h"
 #include "core/hd.h"
 
+#include <chrono>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
@@ -59,6 +60,29 @@ void copy_device_to_device(void* dst, const void* src, std::size_t bytes) {
 void fill_bytes(void* dst, int value, std::size_t bytes) { check(cudaMemset(dst, value, bytes), "memset"); }
 void synchronize() { check(cudaDeviceSynchronize(), "synchronize"); }
 
+Timeline::~Timeline() {
+  for (void* e : events_) cudaEventDestroy(static_cast<cudaEvent_t>(e));
+}
+int Timeline::mark() {
+  if (used_ == int(events_.size())) {
+    cudaEvent_t e;
+    check(cudaEventCreate(&e), "event create");
+    events_.push_back(e);
+  }
+  check(cudaEventRecord(static_cast<cudaEvent_t>(events_[std::size_t(used_)]), 0), "event record");
+  return used_++;
+}
+void Timeline::wait() {
+  if (used_ > 0) check(cudaEventSynchronize(static_cast<cudaEvent_t>(events_[std::size_t(used_ - 1)])), "event wait");
+}
+double Timeline::ms(int a, int b) const {
+  float ms = 0.0f;
+  check(cudaEventElapsedTime(&ms, static_cast<cudaEvent_t>(events_[std::size_t(a)]),
+                             static_cast<cudaEvent_t>(events_[std::size_t(b)])),
+        "event elapsed time");
+  return double(ms);
+}
+
 #else
 
 const char* name() { return "cpu-openmp"; }
@@ -80,6 +104,17 @@ void copy_to_host(void* dst, const void* src, std::size_t bytes) { std::memcpy(d
 void copy_device_to_device(void* dst, const void* src, std::size_t bytes) { std::memcpy(dst, src, bytes); }
 void fill_bytes(void* dst, int value, std::size_t bytes) { std::memset(dst, value, bytes); }
 void synchronize() {}
+
+Timeline::~Timeline() = default;
+int Timeline::mark() {
+  const double now =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+  if (used_ == int(host_ms_.size())) host_ms_.push_back(now);
+  else host_ms_[std::size_t(used_)] = now;
+  return used_++;
+}
+void Timeline::wait() {}
+double Timeline::ms(int a, int b) const { return host_ms_[std::size_t(b)] - host_ms_[std::size_t(a)]; }
 
 #endif
 

@@ -4,6 +4,7 @@
 // host translation unit may include it.
 #include <cstddef>
 #include <string>
+#include <vector>
 
 namespace arsim::backend {
 
@@ -25,5 +26,31 @@ void fill_bytes(void* dst, int value, std::size_t bytes);
 // Waits until every launched kernel has finished (a no-op on the CPU, where
 // launches are synchronous). Stage timers call it before reading the clock.
 void synchronize();
+
+// Timestamps taken in launch order without waiting for the work before them:
+// on the GPU events on the stream the kernels run on (a stage's time is then
+// the device's, and the host keeps launching ahead), on the CPU the clock
+// (launches there return when done). Read elapsed times after wait().
+class Timeline {
+ public:
+  Timeline() = default;
+  ~Timeline();
+  Timeline(const Timeline&) = delete;
+  Timeline& operator=(const Timeline&) = delete;
+
+  // Marks the point after everything launched so far; returns its id.
+  int mark();
+  // Waits until the last mark has passed.
+  void wait();
+  // Milliseconds between marks a and b (b after a), once waited for.
+  double ms(int a, int b) const;
+  // Forgets the marks (their storage is kept for the next round).
+  void clear() { used_ = 0; }
+
+ private:
+  std::vector<void*> events_;  // cudaEvent_t on the GPU
+  std::vector<double> host_ms_;
+  int used_ = 0;
+};
 
 }  // namespace arsim::backend

@@ -10,13 +10,17 @@
 #include <thrust/sort.h>
 #include <thrust/transform_reduce.h>
 
+#include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "core/backend.h"
+#include "core/buffer.h"
 #include "core/hd.h"
 
 #if defined(ARSIM_BACKEND_CUDA)
+#include <cub/device/device_radix_sort.cuh>
 #include <cuda_runtime.h>
 #include <nvtx3/nvToolsExt.h>
 #endif
@@ -88,6 +92,42 @@ T transform_reduce(const char* kernel, int n, F f, T init, Op op) {
                                  thrust::counting_iterator<int>(n), f, init, op);
   check_launch(kernel);
   return r;
+}
+
+// What sort_pairs keeps between calls.
+struct SortScratch {
+  DeviceBuffer<uint32_t> keys;
+  DeviceBuffer<int> values;
+  DeviceBuffer<unsigned char> temp;
+};
+
+// Sorts the first n values by their keys (stably), all keys below
+// 2^key_bits. On the GPU a CUB radix sort of just those bits, through the
+// scratch's alternate arrays and with its temporary storage kept: Thrust's
+// sort allocated and freed its own, and waited, on every call. The sorted
+// arrays may come back in the other buffers (they are swapped), so take
+// pointers into keys and values after the call.
+inline void sort_pairs(const char* kernel, DeviceBuffer<uint32_t>& keys, DeviceBuffer<int>& values, int n,
+                       int key_bits, SortScratch& scratch) {
+  if (n <= 0) return;
+  LaunchRange range(kernel);
+#if defined(ARSIM_BACKEND_CUDA)
+  scratch.keys.resize(keys.size());
+  scratch.values.resize(values.size());
+  cub::DoubleBuffer<uint32_t> k(keys.data(), scratch.keys.data());
+  cub::DoubleBuffer<int> v(values.data(), scratch.values.data());
+  std::size_t bytes = 0;
+  cub::DeviceRadixSort::SortPairs(nullptr, bytes, k, v, n, 0, key_bits);
+  if (scratch.temp.size() < bytes) scratch.temp.resize(bytes);
+  cub::DeviceRadixSort::SortPairs(scratch.temp.data(), bytes, k, v, n, 0, key_bits);
+  check_launch(kernel);
+  if (k.Current() != keys.data()) std::swap(keys, scratch.keys);
+  if (v.Current() != values.data()) std::swap(values, scratch.values);
+#else
+  (void)key_bits;
+  (void)scratch;
+  thrust::stable_sort_by_key(thrust::device, keys.data(), keys.data() + n, values.data());
+#endif
 }
 
 // Exclusive prefix sum in place over raw backend memory; returns the total.

@@ -14,6 +14,7 @@
 #include "core/buffer.h"
 #include "core/parallel.h"
 #include "solver/grid.h"
+#include "solver/neighbours.h"
 #include "solver/shapes.h"
 
 namespace arsim::solver {
@@ -228,6 +229,8 @@ struct ParticleSolver::Impl {
   DeviceBuffer<Vec3> omega, fluid_normal;
   DeviceBuffer<Vec3> scene_density_grad;  // per fluid particle: the gradient of the scene's share of its density
   uint32_t table_size = 0;
+  DeviceBuffer<int> neighbour_index, neighbour_count;  // fluid_neighbours(), per substep
+  SortScratch sort_scratch;
 
   std::vector<Material> materials;
   DeviceBuffer<Material> d_materials;
@@ -313,25 +316,36 @@ struct ParticleSolver::Impl {
   }
 
   // --- stage bookkeeping ------------------------------------------------------
+  // Stages are timed by marks on the device's timeline, read once the step
+  // has finished: waiting for each stage to time it left the GPU idle while
+  // the host launched the next (at 10,000 particles most of a frame).
+  backend::Timeline timeline;
+  struct StageMarks {
+    std::size_t stage;
+    int begin, end;
+  };
+  std::vector<StageMarks> stage_marks;
+
   template <class F>
   void stage(const char* name, F&& body) {
-    backend::synchronize();
     const int before = launches;
     const long long items_before = items;
-    const auto t0 = std::chrono::steady_clock::now();
+    const int begin = timeline.mark();
     body();
-    backend::synchronize();
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    StageStat* s = nullptr;
-    for (auto& e : stats.stages)
-      if (e.name == name) s = &e;
-    if (!s) {
-      stats.stages.push_back(StageStat{name, 0.0, 0});
-      s = &stats.stages.back();
-    }
-    s->ms += ms;
-    s->launches += launches - before;
-    s->items += items - items_before;
+    const int end = timeline.mark();
+    std::size_t i = 0;
+    while (i < stats.stages.size() && stats.stages[i].name != name) ++i;
+    if (i == stats.stages.size()) stats.stages.push_back(StageStat{name, 0.0, 0});
+    StageStat& s = stats.stages[i];
+    s.launches += launches - before;
+    s.items += items - items_before;
+    stage_marks.push_back(StageMarks{i, begin, end});
+  }
+  void read_stage_times() {
+    timeline.wait();
+    for (const StageMarks& m : stage_marks) stats.stages[m.stage].ms += timeline.ms(m.begin, m.end);
+    stage_marks.clear();
+    timeline.clear();
   }
   template <class F>
   void kernel(const char* name, int count, F f) {
@@ -353,7 +367,8 @@ struct ParticleSolver::Impl {
     contact_normal.resize(c);
     moved_count.resize(1);
     phase.resize(c), sphase.resize(c), keys.resize(c), surface_open.resize(c), ssurface_open.resize(c);
-    for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count, &sbody}) b->resize(c);
+    for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count, &sbody, &neighbour_count})
+      b->resize(c);
     aero_force.fill_zero();
     density.fill_zero();
     rigid_particle_body_host.assign(c, -1);
@@ -412,6 +427,11 @@ struct ParticleSolver::Impl {
   void rigid_scene_friction();
   // Returns, when stabilising, how many particles the pass moved.
   int particle_contacts(bool stabilise = false);
+  void fluid_neighbours();
+  NeighbourList neighbour_list() {
+    return NeighbourList{neighbour_index.data(), neighbour_count.data(), n};
+  }
+  GridView grid_view() const { return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()}; }
   void fluid_density();
   void cloth_constraints();
   void shape_matching(bool on_start = false);
@@ -539,8 +559,11 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   if (sort) {
     ++launches;
     items += n;
-    thrust::sort_by_key(thrust::device, K, K + n, O);
-    check_launch("grid_sort");
+    int key_bits = 0;
+    while ((1u << key_bits) < table_size) ++key_bits;
+    sort_pairs("grid_sort", keys, order, n, key_bits, sort_scratch);
+    K = keys.data();
+    O = order.data();
     backend::fill_bytes(cell_start.data(), 0xff, sizeof(int) * table_size);
     items += table_size;
     int* CS = cell_start.data();
@@ -927,6 +950,31 @@ struct SceneShare {
   }
 };
 
+void ParticleSolver::Impl::fluid_neighbours() {
+  const std::size_t slots = std::size_t(n) * NeighbourList::kMaxNeighbours;
+  if (neighbour_index.size() < slots) neighbour_index.resize(slots);
+  const NeighbourList list = neighbour_list();
+  const GridView gv = grid_view();
+  const Vec3* SP = sp.data();
+  const uint32_t* SPH = sphase.data();
+  const float reach = h_kernel() * (1.0f + NeighbourList::kSkin);
+  const float fluid_r2 = reach * reach, rigid_r2 = 3.0f * reach * reach;
+  kernel("fluid_neighbours", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (!is_live_fluid(SPH[k])) {
+      list.count[k] = NeighbourList::kUseGrid;
+      return;
+    }
+    const Vec3 pk = SP[k];
+    list.build(k, pk, gv, [&](int j) {
+      const uint32_t phj = SPH[j];
+      if (phj & kPhaseRetired) return false;
+      if (!(phj & (kPhaseFluid | kPhaseRigid))) return false;
+      const Vec3 d = pk - SP[j];
+      return dot(d, d) < ((phj & kPhaseFluid) ? fluid_r2 : rigid_r2);
+    });
+  });
+}
+
 void ParticleSolver::Impl::fluid_density() {
   const Vec3* SP = sp.data();
   Vec3* OUT = sp_next.data();
@@ -937,7 +985,8 @@ void ParticleSolver::Impl::fluid_density() {
   Vec3* SG = scene_density_grad.data();
   const int* SB = sbody.data();
   const RigidBody* B = d_bodies.data();
-  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const GridView gv = grid_view();
+  const NeighbourList nl = neighbour_list();
   const float h = h_kernel();
   const float r_particle = params.radius;
   const float inv_lattice = 1.0f / lattice_sum;
@@ -956,7 +1005,7 @@ void ParticleSolver::Impl::fluid_density() {
     Vec3 grad_k{0, 0, 0};
     const float wk = SW[k];
     float solid = 0.0f;
-    gv.for_each_candidate(pk, [&](int j) {
+    nl.for_each(k, pk, gv, [&](int j) {
       const uint32_t phj = SPH[j];
       if (phj & kPhaseRetired) return;
       if (phj & kPhaseRigid) {
@@ -1027,7 +1076,7 @@ void ParticleSolver::Impl::fluid_density() {
     const float lk = L[k];
     Vec3 dp{0, 0, 0};
     if (lk != 0.0f) dp += SG[k] * lk;
-    gv.for_each_candidate(pk, [&](int j) {
+    nl.for_each(k, pk, gv, [&](int j) {
       if (j == k) return;
       const uint32_t phj = SPH[j];
       if (phj & kPhaseRigid) {
@@ -1233,7 +1282,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const uint32_t* SPH = sphase.data();
   const float* SW = sw.data();
   const float* D = density.data();
-  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const GridView gv = grid_view();
+  const NeighbourList nl = neighbour_list();
   const float hk = h_kernel();
   const float inv_lattice = 1.0f / lattice_sum;
   const FluidParams fp = params.fluid;
@@ -1244,7 +1294,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 om{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k], vk = SV[k];
-        gv.for_each_candidate(pk, [&](int j) {
+        nl.for_each(k, pk, gv, [&](int j) {
           if (j == k || !is_live_fluid(SPH[j])) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
@@ -1262,7 +1312,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k];
       const float mk = norm(OM[k]);
       Vec3 eta{0, 0, 0};
-      gv.for_each_candidate(pk, [&](int j) {
+      nl.for_each(k, pk, gv, [&](int j) {
         if (j == k || !is_live_fluid(SPH[j])) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
@@ -1281,7 +1331,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 nk{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k];
-        gv.for_each_candidate(pk, [&](int j) {
+        nl.for_each(k, pk, gv, [&](int j) {
           if (j == k || !is_live_fluid(SPH[j])) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
@@ -1299,7 +1349,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k], nk = FN[k];
       const float dk = D[k];
       Vec3 acc{0, 0, 0};
-      gv.for_each_candidate(pk, [&](int j) {
+      nl.for_each(k, pk, gv, [&](int j) {
         if (j == k || !is_live_fluid(SPH[j])) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
@@ -1324,7 +1374,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
       const Vec3 pk = SP[k];
       Vec3 dv{0, 0, 0};
-      gv.for_each_candidate(pk, [&](int j) {
+      nl.for_each(k, pk, gv, [&](int j) {
         if (j == k || !is_live_fluid(SPH[j])) return;
         const Vec3 d = pk - SP[j];
         const float r2 = dot(d, d);
@@ -1467,6 +1517,8 @@ void ParticleSolver::Impl::update_sleep() {
 void ParticleSolver::Impl::step(float dt) {
   require(std::isfinite(dt) && dt > 0.0f && dt <= 1.0f, "step: dt must be in (0, 1] seconds");
   stats = StepStats{};
+  stage_marks.clear();  // of a step that threw
+  timeline.clear();
   const auto t0 = std::chrono::steady_clock::now();
   if (!emitters.empty()) stage("emit", [&] { emit(dt); });
 
@@ -1504,6 +1556,7 @@ void ParticleSolver::Impl::step(float dt) {
             if (rigid) shape_matching(true);
           }
         });
+      if (fluid) stage("fluid_neighbours", [&] { fluid_neighbours(); });
       for (int it = 0; it < params.iterations; ++it) {
         if (scene.present) stage("scene_contacts", [&] {
             scene_contacts(false, it);
@@ -1551,6 +1604,7 @@ void ParticleSolver::Impl::step(float dt) {
         thrust::plus<int>());
   }
   stats.retired_particles = retired;
+  read_stage_times();
   stats.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 

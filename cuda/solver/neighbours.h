@@ -1,0 +1,62 @@
+#pragma once
+// Fluid particles' neighbour lists, found once per substep (Macklin and
+// Mueller 2013, Algorithm 1: neighbours of the predicted positions, before
+// the solver iterations) and read by every fluid pass of that substep: the
+// density constraint and its position update in each iteration, then
+// vorticity, cohesion and viscosity. Each of those would otherwise test the
+// ~160 particles of the 27 cells around a particle to use the ~25 within the
+// kernel radius.
+//
+// The list keeps what lies within the kernel radius plus a skin, so a pair
+// that closes in during the iterations is still listed; the passes test the
+// distance as before. Rigid cells reach a fluid particle along the body's
+// axes (pbd.h cell_weight), up to sqrt(3) kernel radii away, and are listed
+// to that reach. A particle with more neighbours than fit is marked and
+// scans the grid instead, so nothing is lost.
+#include <cstdint>
+
+#include "core/hd.h"
+#include "core/math.h"
+#include "solver/grid.h"
+
+namespace arsim::solver {
+
+struct NeighbourList {
+  static constexpr int kMaxNeighbours = 64;
+  static constexpr float kSkin = 0.15f;  // of the kernel radius
+  static constexpr int kUseGrid = -1;    // count of a particle whose neighbours did not fit
+
+  // Neighbour s of sorted particle k at index[s * stride + k]: the threads of
+  // consecutive particles read consecutive words.
+  int* index = nullptr;
+  int* count = nullptr;
+  int stride = 0;
+
+  // Calls f(j) for every listed neighbour of k (k itself among them), or for
+  // every grid candidate around pk where the list did not fit.
+  template <class F>
+  ARSIM_HD void for_each(int k, Vec3 pk, const GridView& grid, F&& f) const {
+    const int c = count[k];
+    if (c == kUseGrid) {
+      grid.for_each_candidate(pk, f);
+      return;
+    }
+    for (int s = 0; s < c; ++s) f(index[s * stride + k]);
+  }
+
+  // Stores k's neighbours among the grid candidates: accept(j, r2) says
+  // which ones, in the grid's order (so sums over the list add in the same
+  // order as sums over the grid).
+  template <class Accept>
+  ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept) const {
+    int c = 0;
+    grid.for_each_candidate(pk, [&](int j) {
+      if (!accept(j)) return;
+      if (c < kMaxNeighbours) index[c * stride + k] = j;
+      ++c;
+    });
+    count[k] = c <= kMaxNeighbours ? c : kUseGrid;
+  }
+};
+
+}  // namespace arsim::solver
