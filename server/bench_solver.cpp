@@ -51,6 +51,7 @@ FluidDesc block(const ParticleSolver& s, Vec3 half, float height, float radius) 
 struct Timing {
   double median_ms = 0;
   int particles = 0;
+  StepStats last;  // the last timed frame's stages
 };
 
 Timing time_frames(ParticleSolver& s, int warmup, int frames) {
@@ -60,7 +61,7 @@ Timing time_frames(ParticleSolver& s, int warmup, int frames) {
     s.step(kFrame);
     ms.push_back(s.last_stats().total_ms);
   }
-  return Timing{median(ms), s.particle_count()};
+  return Timing{median(ms), s.particle_count(), s.last_stats()};
 }
 
 }  // namespace
@@ -170,6 +171,7 @@ int main(int argc, char** argv) {
 
   if (scaling) {
     std::printf("\n| fluid particles | ms per 60 Hz frame (median) | per particle ns |\n|---|---|---|\n");
+    Timing largest;
     for (int n = min_particles; n <= max_particles; n *= 10) {
       SolverParams p;
       p.sleep_speed = 0;
@@ -185,8 +187,16 @@ int main(int argc, char** argv) {
       s.add_fluid(f);
       const Timing t = time_frames(s, 3, std::max(3, frames / 3));
       std::printf("| %d | %.2f | %.1f |\n", t.particles, t.median_ms, 1e6 * t.median_ms / t.particles);
-      out["scaling"].push_back({{"particles", t.particles}, {"median_ms", t.median_ms}});
+      nlohmann::json stages = nlohmann::json::array();
+      for (const StageStat& st : t.last.stages)
+        stages.push_back({{"stage", st.name}, {"ms", st.ms}, {"launches", st.launches}});
+      out["scaling"].push_back({{"particles", t.particles}, {"median_ms", t.median_ms}, {"stages", stages}});
+      largest = t;
     }
+    // Where the largest fluid's frame goes (stage times are the device's).
+    std::printf("\n%d particles, last frame by stage:\n\n| stage | ms | launches |\n|---|---|---|\n", largest.particles);
+    for (const StageStat& st : largest.last.stages)
+      std::printf("| %s | %.3f | %d |\n", st.name.c_str(), st.ms, st.launches);
   }
   if (!json_file.empty()) std::ofstream(json_file) << out.dump(2) << "\n";
   return 0;

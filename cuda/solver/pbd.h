@@ -227,18 +227,31 @@ ARSIM_HD inline bool bending_corrections(const Vec3 x[4], const float w[4], floa
 }
 
 // --- SPH kernels (Mueller et al. 2003), radius h --------------------------------
-ARSIM_HD inline float poly6(float r2, float h) {
-  const float h2 = h * h;
-  if (r2 >= h2) return 0.0f;
-  const float d = h2 - r2;
-  return 315.0f / (64.0f * kPi * powf(h, 9.0f)) * d * d * d;
-}
-// Gradient of the spiky kernel at offset d = x_i - x_j (|d| = r).
-ARSIM_HD inline Vec3 spiky_gradient(Vec3 d, float r, float h) {
-  if (r >= h || r < 1e-12f) return Vec3{0, 0, 0};
-  const float s = h - r;
-  return d * (-45.0f / (kPi * powf(h, 6.0f)) * s * s / r);
-}
+// The kernels of one radius with their normalisations computed once: the
+// fluid passes evaluate them for every neighbour pair, and a powf of h in
+// each evaluation cost more than the rest of the kernel.
+struct SphKernels {
+  float h, h2, poly6_scale, spiky_scale;
+  ARSIM_HD explicit SphKernels(float radius)
+      : h(radius),
+        h2(radius * radius),
+        poly6_scale(315.0f / (64.0f * kPi * powf(radius, 9.0f))),
+        spiky_scale(-45.0f / (kPi * powf(radius, 6.0f))) {}
+
+  ARSIM_HD float poly6(float r2) const {
+    if (r2 >= h2) return 0.0f;
+    const float d = h2 - r2;
+    return poly6_scale * d * d * d;
+  }
+  // Gradient of the spiky kernel at offset d = x_i - x_j (|d| = r).
+  ARSIM_HD Vec3 spiky_gradient(Vec3 d, float r) const {
+    if (r >= h || r < 1e-12f) return Vec3{0, 0, 0};
+    const float s = h - r;
+    return d * (spiky_scale * s * s / r);
+  }
+};
+ARSIM_HD inline float poly6(float r2, float h) { return SphKernels(h).poly6(r2); }
+ARSIM_HD inline Vec3 spiky_gradient(Vec3 d, float r, float h) { return SphKernels(h).spiky_gradient(d, r); }
 // What a rigid body contributes to a fluid particle's density. Each rigid
 // particle stands for its lattice cell, the cube of side 2r around it, and
 // the cells tile the body, so the body's contribution is the sum over its

@@ -678,7 +678,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
       if (SW[k] <= 0.0f) return;
       float d;
       Vec3 nrm;
-      if (!sdf.query(SX[k], d, nrm) || d >= r) return;
+      if (!sdf.query_within(SX[k], r, d, nrm)) return;
       const Vec3 push = nrm * (r - d);
       SX[k] = SX[k] + push;
       SP[k] = SP[k] + push;
@@ -710,17 +710,19 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
     const float len = norm(travel);
     if (len > r) {
       float d_start = 1e30f;
-      if (!sdf.query(xk, d_start, nrm)) d_start = 1e30f;
+      // Beyond 1.1 r, d_start - 0.1 r exceeds any d < r that the test below sees.
+      if (!sdf.query_within(xk, 1.1f * r, d_start, nrm)) d_start = 1e30f;
       const int samples = int(ceilf(len / (0.5f * r)));
       for (int s = 1; s <= samples; ++s) {
         const Vec3 q = xk + travel * (float(s) / float(samples));
-        if (sdf.query(q, d, nrm) && d < r && d < d_start - 0.1f * r) {
+        if (sdf.query_within(q, r, d, nrm) && d < d_start - 0.1f * r) {
           pk = q;
           break;
         }
       }
     }
-    if (!sdf.query(pk, d, nrm)) {
+    // Beyond 1.1 r neither a new contact nor a kept one (below) acts.
+    if (!sdf.query_within(pk, 1.1f * r, d, nrm)) {
       SP[k] = pk;
       return;
     }
@@ -944,7 +946,7 @@ struct SceneShare {
   ARSIM_HD float operator()(Vec3 p, Vec3& grad) const {
     float d;
     Vec3 nrm;
-    if (!sdf.query(p, d, nrm) || d - face >= radius) return 0.0f;
+    if (!sdf.query_within(p, face + radius, d, nrm)) return 0.0f;
     grad = nrm * (-weight * biweight((d - face) / radius) / radius);
     return weight * face_weight(d - face, radius);
   }
@@ -988,6 +990,7 @@ void ParticleSolver::Impl::fluid_density() {
   const GridView gv = grid_view();
   const NeighbourList nl = neighbour_list();
   const float h = h_kernel();
+  const SphKernels sph(h);
   const float r_particle = params.radius;
   const float inv_lattice = 1.0f / lattice_sum;
   const float bw = boundary_weight;
@@ -1023,9 +1026,9 @@ void ParticleSolver::Impl::fluid_density() {
       const Vec3 d = pk - SP[j];
       const float r2 = dot(d, d);
       if (r2 >= h * h) return;
-      sum_w += poly6(r2, h);
+      sum_w += sph.poly6(r2);
       if (j == k) return;
-      const Vec3 g = spiky_gradient(d, sqrtf(r2), h) * inv_lattice;
+      const Vec3 g = sph.spiky_gradient(d, sqrtf(r2)) * inv_lattice;
       grad_k += g;
       grad2 += dot(g, g);
     });
@@ -1042,7 +1045,7 @@ void ParticleSolver::Impl::fluid_density() {
     L[k] = SW[k] > 0.0f ? -c / (grad2 + eps) : 0.0f;
   });
   const float dq = params.fluid.artificial_pressure_dq * h;
-  const float w_dq = poly6(dq * dq, h);
+  const float inv_w_dq = 1.0f / poly6(dq * dq, h);
   const float ap_k = params.fluid.artificial_pressure_k;
   // s_corr enters beside the lambdas, so it is measured in their unit: the
   // lambda of a unit density error in a full neighbourhood. Taken raw
@@ -1092,12 +1095,12 @@ void ParticleSolver::Impl::fluid_density() {
       if (r2 >= h * h) return;
       float scorr = 0.0f;
       if (ap_k > 0.0f) {
-        float ratio = poly6(r2, h) / w_dq;
+        float ratio = sph.poly6(r2) * inv_w_dq;
         float pw = 1.0f;
         for (int e = 0; e < ap_n; ++e) pw *= ratio;
         scorr = -ap_k * pw * inv_lattice_grad2;
       }
-      dp += spiky_gradient(d, sqrtf(r2), h) * ((lk + L[j] + scorr) * inv_lattice);
+      dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + L[j] + scorr) * inv_lattice);
     });
     OUT[k] = pk + dp;
   });
@@ -1285,6 +1288,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const GridView gv = grid_view();
   const NeighbourList nl = neighbour_list();
   const float hk = h_kernel();
+  const SphKernels sph(hk);
   const float inv_lattice = 1.0f / lattice_sum;
   const FluidParams fp = params.fluid;
   if (fp.vorticity > 0.0f) {
@@ -1300,7 +1304,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
           const float r = norm(d);
           if (r >= hk) return;
           // curl v = sum_j (v_j - v_i) x grad_j W_ij, grad_j W = -grad_i W.
-          om += cross(SV[j] - vk, -spiky_gradient(d, r, hk)) * inv_lattice;
+          om += cross(SV[j] - vk, -sph.spiky_gradient(d, r)) * inv_lattice;
         });
       }
       OM[k] = om;
@@ -1317,7 +1321,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
         if (r >= hk) return;
-        eta += spiky_gradient(d, r, hk) * ((norm(OM[j]) - mk) * inv_lattice);
+        eta += sph.spiky_gradient(d, r) * ((norm(OM[j]) - mk) * inv_lattice);
       });
       const float el = norm(eta);
       if (el < 1e-9f) return;
@@ -1337,13 +1341,14 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
           const float r = norm(d);
           if (r >= hk) return;
           // Akinci 2013 eq. 6: n_i = h sum_j (m_j / rho_j) grad W_ij.
-          nk += spiky_gradient(d, r, hk) * (hk * inv_lattice / fmaxf(D[j], 0.1f));
+          nk += sph.spiky_gradient(d, r) * (hk * inv_lattice / fmaxf(D[j], 0.1f));
         });
       }
       FN[k] = nk;
     });
     Vec3* SVW = sv.data();
     const float gc = fp.cohesion, gs = fp.surface_tension;
+    const float h3 = hk * hk * hk;
     kernel("fluid_cohesion", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
       if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
       const Vec3 pk = SP[k], nk = FN[k];
@@ -1357,7 +1362,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
         // Akinci 2013 eq. 1-4, per unit mass, volumes in lattice units;
         // K corrects the particle deficiency at the surface.
         const float kij = 2.0f / fmaxf(dk + D[j], 0.1f);
-        const Vec3 coh = d * (-gc * akinci_cohesion(r, hk) * powf(hk, 3.0f) * inv_lattice / r);
+        const Vec3 coh = d * (-gc * akinci_cohesion(r, hk) * h3 * inv_lattice / r);
         const Vec3 curv = (nk - FN[j]) * (-gs);
         acc += (coh + curv) * kij;
       });
@@ -1380,7 +1385,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
         const float r2 = dot(d, d);
         if (r2 >= hk * hk) return;
         // XSPH (Schechter and Bridson 2012 as used by Macklin and Mueller 2013).
-        dv += (SV[j] - vk) * (poly6(r2, hk) * inv_lattice);
+        dv += (SV[j] - vk) * (sph.poly6(r2) * inv_lattice);
       });
       OUT[k] = vk + dv * c;
     });
@@ -1453,7 +1458,7 @@ void ParticleSolver::Impl::wake_test() {
     if (!(ph & kPhaseAsleep) || (ph & kPhaseRetired)) return;
     float d;
     Vec3 nrm;
-    if (sdf.query(X[i], d, nrm) && d < 0.8f * r) WAKE[phase_object(ph)] = 1;
+    if (sdf.query_within(X[i], 0.8f * r, d, nrm)) WAKE[phase_object(ph)] = 1;
   });
 }
 
