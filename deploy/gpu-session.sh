@@ -46,6 +46,15 @@ for t in test_solver_unit test_solver_validation test_solver_stability; do
 done
 step validate 120 build-gpu/server/arsim-validate
 grep -E "^(ok|FAIL)|<--" "$out/validate.log"
+if [ -d .gpu-base ]; then
+  # The baseline commit's solver, timed in this same lease (gpu-snapshot.sh REV BASELINE_REV).
+  ln -sfn ../.deps .gpu-base/.deps
+  step base_build 200 env OUT="$out/base" ARSIM_GPU_TARGETS=arsim-bench-solver .gpu-base/deploy/gpu-run.sh exec true
+  step base_bench_solver 120 .gpu-base/build-gpu/server/arsim-bench-solver --workloads --scaling \
+    --max-particles 1000000
+  echo "baseline $(cat .gpu-base/COMMIT):"
+  cat "$out/base_bench_solver.log"
+fi
 step bench_solver 150 build-gpu/server/arsim-bench-solver --workloads --sweep --scaling --max-particles 1000000 \
   --json "$out/bench_solver.json"
 cat "$out/bench_solver.log"
