@@ -58,7 +58,7 @@ fi
 step bench_solver 150 build-gpu/server/arsim-bench-solver --workloads --sweep --scaling --max-particles 1000000 \
   --json "$out/bench_solver.json"
 cat "$out/bench_solver.log"
-step bandwidth 150 deploy/gpu-bandwidth.sh 1000000
+step bandwidth 220 deploy/gpu-bandwidth.sh 1000000
 cat "$out/bandwidth.md" 2>/dev/null
 step ctest 240 ctest --test-dir build-gpu --output-on-failure --timeout 200 -L "unit|validation|stability" \
   -E "SevenScenes|Fakenect|SolverValidation|SolverStability"
