@@ -88,7 +88,9 @@ int main(int argc, char** argv) {
   std::printf("backend %s: %s\n", backend::name(), backend::device_description().c_str());
 
   if (workloads) {
-    std::printf("\n| workload | particles | ms per 60 Hz frame (median) | seed work (Quadro K2000) |\n|---|---|---|---|\n");
+    std::printf(
+        "\n| workload | particles | ms per 60 Hz frame (median) | launches per frame | seed work (Quadro K2000) |\n"
+        "|---|---|---|---|---|\n");
     {
       SolverParams p;
       p.sleep_speed = 0;
@@ -100,8 +102,9 @@ int main(int argc, char** argv) {
       f.positions.resize(std::min<std::size_t>(f.positions.size(), 10000));
       s.add_fluid(f);
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| fluid | %d | %.2f | 8.33 |\n", t.particles, t.median_ms);
-      out["workloads"]["fluid"] = {{"particles", t.particles}, {"median_ms", t.median_ms}};
+      std::printf("| fluid | %d | %.2f | %d | 8.33 |\n", t.particles, t.median_ms, t.last.total_launches());
+      out["workloads"]["fluid"] = {
+          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
     }
     {
       SolverParams p;
@@ -116,8 +119,9 @@ int main(int argc, char** argv) {
       c.pinned = {0, 39};
       s.add_cloth(c);
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| cloth 40x40 | %d | %.2f | 1.43 |\n", t.particles, t.median_ms);
-      out["workloads"]["cloth"] = {{"particles", t.particles}, {"median_ms", t.median_ms}};
+      std::printf("| cloth 40x40 | %d | %.2f | %d | 1.43 |\n", t.particles, t.median_ms, t.last.total_launches());
+      out["workloads"]["cloth"] = {
+          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
     }
     {
       SolverParams p;
@@ -134,8 +138,9 @@ int main(int argc, char** argv) {
         s.add_rigid(d);
       }
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| rigid 4 x (4x4x4) | %d | %.2f | 2.27 |\n", t.particles, t.median_ms);
-      out["workloads"]["rigid"] = {{"particles", t.particles}, {"median_ms", t.median_ms}};
+      std::printf("| rigid 4 x (4x4x4) | %d | %.2f | %d | 2.27 |\n", t.particles, t.median_ms, t.last.total_launches());
+      out["workloads"]["rigid"] = {
+          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
     }
   }
 
