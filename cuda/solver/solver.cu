@@ -433,6 +433,8 @@ struct ParticleSolver::Impl {
   }
   GridView grid_view() const { return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()}; }
   void fluid_density();
+  template <bool kBodies>
+  void fluid_density_pass();
   void cloth_constraints();
   void shape_matching(bool on_start = false);
   void velocity_update(float h);
@@ -978,6 +980,14 @@ void ParticleSolver::Impl::fluid_neighbours() {
 }
 
 void ParticleSolver::Impl::fluid_density() {
+  if (bodies.empty()) fluid_density_pass<false>();
+  else fluid_density_pass<true>();
+}
+
+// kBodies: whether rigid bodies exist. Without them the rigid branches are
+// compiled out, and the fluid passes need fewer registers per thread.
+template <bool kBodies>
+void ParticleSolver::Impl::fluid_density_pass() {
   const Vec3* SP = sp.data();
   Vec3* OUT = sp_next.data();
   const uint32_t* SPH = sphase.data();
@@ -1011,7 +1021,7 @@ void ParticleSolver::Impl::fluid_density() {
     nl.for_each(k, pk, gv, [&](int j) {
       const uint32_t phj = SPH[j];
       if (phj & kPhaseRetired) return;
-      if (phj & kPhaseRigid) {
+      if (kBodies && (phj & kPhaseRigid)) {
         const Mat3 R = quat_to_mat(B[SB[j]].rotation);
         Vec3 gu;
         const float c = cell_weight(transpose(R) * (pk - SP[j]), r_particle, gu);
@@ -1058,7 +1068,7 @@ void ParticleSolver::Impl::fluid_density() {
     OUT[k] = pk;
     const uint32_t phk = SPH[k];
     if ((phk & kPhaseRetired) || SW[k] <= 0.0f) return;
-    if (phk & kPhaseRigid) {
+    if (kBodies && (phk & kPhaseRigid)) {
       // The fluid's pressure on this cell, back onto the body: the mirror of
       // the push the cell's share of density gives each fluid neighbour.
       const Mat3 R = quat_to_mat(B[SB[k]].rotation);
@@ -1082,7 +1092,7 @@ void ParticleSolver::Impl::fluid_density() {
     nl.for_each(k, pk, gv, [&](int j) {
       if (j == k) return;
       const uint32_t phj = SPH[j];
-      if (phj & kPhaseRigid) {
+      if (kBodies && (phj & kPhaseRigid)) {
         if (lk == 0.0f || (phj & kPhaseRetired)) return;
         const Mat3 R = quat_to_mat(B[SB[j]].rotation);
         Vec3 gu;
