@@ -19,7 +19,7 @@ metrics=gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,dram__
 # Each launch is in an NVTX range of its kernel's name (cuda/core/parallel.h).
 # Skip the first frames' launches so the tank has settled into its steady state.
 # The neighbour loops of a fluid (a fluid alone has no particle_contacts launch).
-for k in fluid_neighbours fluid_lambda fluid_position_delta fluid_viscosity; do
+for k in fluid_lambda_neighbours fluid_lambda fluid_position_delta fluid_viscosity; do
   timeout 45 "$ncu" --clock-control none --nvtx --nvtx-include "$k/" --launch-skip 30 --launch-count 3 \
     --metrics "$metrics" --csv --page raw \
     build-gpu/server/arsim-bench-solver --scaling --min-particles "$n" --max-particles "$n" --frames 3 \

@@ -1,9 +1,10 @@
 #pragma once
 // Fluid particles' neighbour lists, found once per substep (Macklin and
 // Mueller 2013, Algorithm 1: neighbours of the predicted positions, before
-// the solver iterations) and read by every fluid pass of that substep: the
-// density constraint and its position update in each iteration, then
-// vorticity, cohesion and viscosity. Each of those would otherwise test the
+// the solver iterations; here by the first iteration's density pass, which
+// has to visit them anyway) and read by every later fluid pass of that
+// substep: the density constraint and its position update in each
+// iteration, then vorticity, cohesion and viscosity. Each of those would otherwise test the
 // ~160 particles of the 27 cells around a particle to use the ~25 within the
 // kernel radius.
 //
@@ -32,31 +33,43 @@ struct NeighbourList {
   int* count = nullptr;
   int stride = 0;
 
-  // Calls f(j) for every listed neighbour of k (k itself among them), or for
-  // every grid candidate around pk where the list did not fit.
-  template <class F>
-  ARSIM_HD void for_each(int k, Vec3 pk, const GridView& grid, F&& f) const {
+  // Calls f(j) for every listed neighbour of k (k itself among them), or,
+  // where the list did not fit, for every grid candidate around pk that the
+  // list would have taken (accept(j), as in build): either way f sees only
+  // particles the list's rule admits, and need not test for others.
+  template <class Accept, class F>
+  ARSIM_HD void for_each(int k, Vec3 pk, const GridView& grid, Accept&& accept, F&& f) const {
     const int c = count[k];
     if (c == kUseGrid) {
-      grid.for_each_candidate(pk, f);
+      grid.for_each_candidate(pk, [&](int j) {
+        if (accept(j)) f(j);
+      });
       return;
     }
     for (int s = 0; s < c; ++s) f(index[s * stride + k]);
   }
 
-  // Stores k's neighbours among the grid candidates: accept(j, r2) says
-  // which ones, in the grid's order (so sums over the list add in the same
-  // order as sums over the grid).
-  template <class Accept>
-  ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept) const {
+  // Stores k's neighbours among the grid candidates: accept(j) says which
+  // ones, in the grid's order (so sums over the list add in the same order
+  // as sums over the grid). visit(j) is called on each, so that the first
+  // pass of a substep runs while the list is found.
+  template <class Accept, class Visit>
+  ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept, Visit&& visit) const {
     int c = 0;
     grid.for_each_candidate(pk, [&](int j) {
       if (!accept(j)) return;
       if (c < kMaxNeighbours) index[c * stride + k] = j;
       ++c;
+      visit(j);
     });
     count[k] = c <= kMaxNeighbours ? c : kUseGrid;
   }
+  template <class Accept>
+  ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept) const {
+    build(k, pk, grid, accept, [](int) {});
+  }
+  // Marks k as having no list (it scans the grid).
+  ARSIM_HD void skip(int k) const { count[k] = kUseGrid; }
 };
 
 }  // namespace arsim::solver

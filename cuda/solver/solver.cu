@@ -120,6 +120,11 @@ ARSIM_HD inline void atomic_max_nonneg(int* address, float value) {
   int bits;
   memcpy(&bits, &value, sizeof bits);
 #if defined(__CUDA_ARCH__)
+  // Most particles of a large object are slower than the maximum found so
+  // far: a plain read first spares their atomic on one shared word (a 1M
+  // fluid spent 0.76 ms a frame serialised there). A stale read only costs
+  // the atomic; the maximum only grows, so none is missed.
+  if (bits <= *static_cast<volatile int*>(address)) return;
   atomicMax(address, bits);
 #else
   int cur = __atomic_load_n(address, __ATOMIC_RELAXED);
@@ -229,7 +234,7 @@ struct ParticleSolver::Impl {
   DeviceBuffer<Vec3> omega, fluid_normal;
   DeviceBuffer<Vec3> scene_density_grad;  // per fluid particle: the gradient of the scene's share of its density
   uint32_t table_size = 0;
-  DeviceBuffer<int> neighbour_index, neighbour_count;  // fluid_neighbours(), per substep
+  DeviceBuffer<int> neighbour_index, neighbour_count;  // found by the first density pass of each substep
   SortScratch sort_scratch;
 
   std::vector<Material> materials;
@@ -427,13 +432,12 @@ struct ParticleSolver::Impl {
   void rigid_scene_friction();
   // Returns, when stabilising, how many particles the pass moved.
   int particle_contacts(bool stabilise = false);
-  void fluid_neighbours();
   NeighbourList neighbour_list() {
     return NeighbourList{neighbour_index.data(), neighbour_count.data(), n};
   }
   GridView grid_view() const { return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()}; }
-  void fluid_density();
-  template <bool kBodies>
+  void fluid_density(bool find_neighbours);
+  template <bool kBodies, bool kFind>
   void fluid_density_pass();
   void cloth_constraints();
   void shape_matching(bool on_start = false);
@@ -954,39 +958,40 @@ struct SceneShare {
   }
 };
 
-void ParticleSolver::Impl::fluid_neighbours() {
-  const std::size_t slots = std::size_t(n) * NeighbourList::kMaxNeighbours;
-  if (neighbour_index.size() < slots) neighbour_index.resize(slots);
-  const NeighbourList list = neighbour_list();
-  const GridView gv = grid_view();
-  const Vec3* SP = sp.data();
-  const uint32_t* SPH = sphase.data();
-  const float reach = h_kernel() * (1.0f + NeighbourList::kSkin);
-  const float fluid_r2 = reach * reach, rigid_r2 = 3.0f * reach * reach;
-  kernel("fluid_neighbours", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    if (!is_live_fluid(SPH[k])) {
-      list.count[k] = NeighbourList::kUseGrid;
-      return;
-    }
-    const Vec3 pk = SP[k];
-    list.build(k, pk, gv, [&](int j) {
-      const uint32_t phj = SPH[j];
-      if (phj & kPhaseRetired) return false;
-      if (!(phj & (kPhaseFluid | kPhaseRigid))) return false;
-      const Vec3 d = pk - SP[j];
-      return dot(d, d) < ((phj & kPhaseFluid) ? fluid_r2 : rigid_r2);
-    });
-  });
-}
+// What goes into a fluid particle's neighbour list (neighbours.h): live
+// fluid within the kernel radius plus the skin, rigid cells within their
+// reach. The list is built before anything retires in the substep.
+struct ListedNeighbour {
+  const Vec3* SP;
+  const uint32_t* SPH;
+  float fluid_r2, rigid_r2;
+  ARSIM_HD bool operator()(Vec3 pk, int j) const {
+    const uint32_t phj = SPH[j];
+    if ((phj & kPhaseRetired) || !(phj & (kPhaseFluid | kPhaseRigid))) return false;
+    const Vec3 d = pk - SP[j];
+    return dot(d, d) < ((phj & kPhaseFluid) ? fluid_r2 : rigid_r2);
+  }
+};
 
-void ParticleSolver::Impl::fluid_density() {
-  if (bodies.empty()) fluid_density_pass<false>();
-  else fluid_density_pass<true>();
+void ParticleSolver::Impl::fluid_density(bool find_neighbours) {
+  if (find_neighbours) {
+    const std::size_t slots = std::size_t(n) * NeighbourList::kMaxNeighbours;
+    if (neighbour_index.size() < slots) neighbour_index.resize(slots);
+  }
+  if (bodies.empty()) {
+    if (find_neighbours) fluid_density_pass<false, true>();
+    else fluid_density_pass<false, false>();
+  } else {
+    if (find_neighbours) fluid_density_pass<true, true>();
+    else fluid_density_pass<true, false>();
+  }
 }
 
 // kBodies: whether rigid bodies exist. Without them the rigid branches are
 // compiled out, and the fluid passes need fewer registers per thread.
-template <bool kBodies>
+// kFind: the substep's first pass, which finds the neighbour lists as it
+// visits the grid.
+template <bool kBodies, bool kFind>
 void ParticleSolver::Impl::fluid_density_pass() {
   const Vec3* SP = sp.data();
   Vec3* OUT = sp_next.data();
@@ -1007,10 +1012,13 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float eps = params.fluid.relaxation / (h * h);
   const SceneShare scene_share{scene, params.radius + params.collision_margin - 0.5f * fluid_spacing(),
                                params.radius, bw};
-  kernel("fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  const float reach = h * (1.0f + NeighbourList::kSkin);
+  const ListedNeighbour listed{SP, SPH, reach * reach, 3.0f * reach * reach};
+  kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = SPH[k];
     if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
       L[k] = 0.0f;
+      if (kFind) nl.skip(k);
       return;
     }
     const Vec3 pk = SP[k];
@@ -1018,10 +1026,10 @@ void ParticleSolver::Impl::fluid_density_pass() {
     Vec3 grad_k{0, 0, 0};
     const float wk = SW[k];
     float solid = 0.0f;
-    nl.for_each(k, pk, gv, [&](int j) {
-      const uint32_t phj = SPH[j];
-      if (phj & kPhaseRetired) return;
-      if (kBodies && (phj & kPhaseRigid)) {
+    // Only what the list admits comes here (live fluid, and rigid cells
+    // where bodies exist): without bodies, no phase to read.
+    auto visit = [&](int j) {
+      if (kBodies && (SPH[j] & kPhaseRigid)) {
         const Mat3 R = quat_to_mat(B[SB[j]].rotation);
         Vec3 gu;
         const float c = cell_weight(transpose(R) * (pk - SP[j]), r_particle, gu);
@@ -1032,7 +1040,6 @@ void ParticleSolver::Impl::fluid_density_pass() {
         if (wk > 0.0f) grad2 += SW[j] / wk * dot(g, g);
         return;
       }
-      if (!(phj & kPhaseFluid)) return;
       const Vec3 d = pk - SP[j];
       const float r2 = dot(d, d);
       if (r2 >= h * h) return;
@@ -1041,7 +1048,9 @@ void ParticleSolver::Impl::fluid_density_pass() {
       const Vec3 g = sph.spiky_gradient(d, sqrtf(r2)) * inv_lattice;
       grad_k += g;
       grad2 += dot(g, g);
-    });
+    };
+    if (kFind) nl.build(k, pk, gv, [&](int j) { return listed(pk, j); }, visit);
+    else nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, visit);
     Vec3 g_scene{0, 0, 0};
     const float ratio = sum_w * inv_lattice + bw * solid + scene_share(pk, g_scene);
     grad_k += g_scene;
@@ -1089,17 +1098,15 @@ void ParticleSolver::Impl::fluid_density_pass() {
     const float lk = L[k];
     Vec3 dp{0, 0, 0};
     if (lk != 0.0f) dp += SG[k] * lk;
-    nl.for_each(k, pk, gv, [&](int j) {
+    nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
       if (j == k) return;
-      const uint32_t phj = SPH[j];
-      if (kBodies && (phj & kPhaseRigid)) {
-        if (lk == 0.0f || (phj & kPhaseRetired)) return;
+      if (kBodies && (SPH[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
+        if (lk == 0.0f) return;
         const Mat3 R = quat_to_mat(B[SB[j]].rotation);
         Vec3 gu;
         if (cell_weight(transpose(R) * (pk - SP[j]), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
         return;
       }
-      if (!(phj & kPhaseFluid) || (phj & kPhaseRetired)) return;
       const Vec3 d = pk - SP[j];
       const float r2 = dot(d, d);
       if (r2 >= h * h) return;
@@ -1298,6 +1305,10 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const GridView gv = grid_view();
   const NeighbourList nl = neighbour_list();
   const float hk = h_kernel();
+  const float reach = hk * (1.0f + NeighbourList::kSkin);
+  const ListedNeighbour listed{SP, SPH, reach * reach, 3.0f * reach * reach};
+  // The lists hold live fluid and, where bodies exist, rigid cells.
+  const bool with_bodies = !bodies.empty();
   const SphKernels sph(hk);
   const float inv_lattice = 1.0f / lattice_sum;
   const FluidParams fp = params.fluid;
@@ -1308,8 +1319,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 om{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k], vk = SV[k];
-        nl.for_each(k, pk, gv, [&](int j) {
-          if (j == k || !is_live_fluid(SPH[j])) return;
+        nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+          if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
           if (r >= hk) return;
@@ -1326,8 +1337,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k];
       const float mk = norm(OM[k]);
       Vec3 eta{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) {
-        if (j == k || !is_live_fluid(SPH[j])) return;
+      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
         if (r >= hk) return;
@@ -1345,8 +1356,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 nk{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k];
-        nl.for_each(k, pk, gv, [&](int j) {
-          if (j == k || !is_live_fluid(SPH[j])) return;
+        nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+          if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
           if (r >= hk) return;
@@ -1364,8 +1375,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k], nk = FN[k];
       const float dk = D[k];
       Vec3 acc{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) {
-        if (j == k || !is_live_fluid(SPH[j])) return;
+      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
         if (r >= hk || r < 1e-9f) return;
@@ -1389,8 +1400,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
       const Vec3 pk = SP[k];
       Vec3 dv{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) {
-        if (j == k || !is_live_fluid(SPH[j])) return;
+      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r2 = dot(d, d);
         if (r2 >= hk * hk) return;
@@ -1482,8 +1493,9 @@ void ParticleSolver::Impl::update_sleep() {
   int* SPEED = object_speed.data();
   bool any_awake = false;
   for (const auto& o : objects) any_awake = any_awake || !o.asleep;
-  // With everything asleep there is nothing to measure: only wake flags count.
-  if (any_awake)
+  // With everything asleep there is nothing to measure: only wake flags
+  // count; with sleeping switched off no speed can put anything to sleep.
+  if (any_awake && params.sleep_speed > 0.0f)
     kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
       const uint32_t ph = PH[i];
       if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) return;
@@ -1571,14 +1583,13 @@ void ParticleSolver::Impl::step(float dt) {
             if (rigid) shape_matching(true);
           }
         });
-      if (fluid) stage("fluid_neighbours", [&] { fluid_neighbours(); });
       for (int it = 0; it < params.iterations; ++it) {
         if (scene.present) stage("scene_contacts", [&] {
             scene_contacts(false, it);
             if (rigid && it == 0) rigid_scene_friction();
           });
         if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
-        if (fluid) stage("fluid_density", [&] { fluid_density(); });
+        if (fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
         if (cloth) stage("cloth_constraints", [&] { cloth_constraints(); });
         if (rigid) stage("rigid_shape_matching", [&] { shape_matching(); });
       }

@@ -76,7 +76,11 @@ TEST(NeighbourList, HoldsExactlyTheParticlesWithinReachInGridOrder) {
       if (dot(d, d) < reach * reach) brute.insert(j);
     }
     std::vector<int> from_list, from_grid;
-    l.view.for_each(k, g.p[k], g.view, [&](int j) { from_list.push_back(j); });
+    auto within = [&](int j) {
+      const Vec3 d = g.p[k] - g.p[j];
+      return dot(d, d) < reach * reach;
+    };
+    l.view.for_each(k, g.p[k], g.view, within, [&](int j) { from_list.push_back(j); });
     g.view.for_each_candidate(g.p[k], [&](int j) {
       if (brute.count(j)) from_grid.push_back(j);
     });
@@ -97,13 +101,20 @@ TEST(NeighbourList, ACrowdThatDoesNotFitFallsBackToTheGrid) {
   HostGrid g(pts, cell);
   const int n = int(g.p.size());
   HostList l(n);
-  for (int k = 0; k < n; ++k) l.view.build(k, g.p[k], g.view, [&](int) { return true; });
+  auto near = [&](int k, int j) {
+    const Vec3 d = g.p[k] - g.p[j];
+    return dot(d, d) < 0.02f * 0.02f;  // the whole crowd, 14 mm across
+  };
+  for (int k = 0; k < n; ++k) l.view.build(k, g.p[k], g.view, [&](int j) { return near(k, j); });
   int crowded = 0;
   for (int k = 0; k < n; ++k) {
-    std::vector<int> visited, candidates;
-    l.view.for_each(k, g.p[k], g.view, [&](int j) { visited.push_back(j); });
-    g.view.for_each_candidate(g.p[k], [&](int j) { candidates.push_back(j); });
-    EXPECT_EQ(visited, candidates) << k;
+    // Listed or not, a particle visits the same neighbours: those the rule admits.
+    std::vector<int> visited, admitted;
+    l.view.for_each(k, g.p[k], g.view, [&](int j) { return near(k, j); }, [&](int j) { visited.push_back(j); });
+    g.view.for_each_candidate(g.p[k], [&](int j) {
+      if (near(k, j)) admitted.push_back(j);
+    });
+    EXPECT_EQ(visited, admitted) << k;
     crowded += l.count[k] == NeighbourList::kUseGrid;
   }
   EXPECT_EQ(crowded, 125);

@@ -80,7 +80,6 @@ TEST(SolverSchedule, FluidSceneRunsTheDensityStages) {
   s.add_fluid(f);
   s.step(1.0f / 60.0f);
   EXPECT_EQ(s.last_stats().launches("fluid_density"), 2 * p.substeps * p.iterations);
-  EXPECT_EQ(s.last_stats().launches("fluid_neighbours"), p.substeps);  // found once, read by every pass
   EXPECT_FALSE(has_stage_prefix(s.last_stats(), "rigid"));
 }
 
