@@ -15,14 +15,11 @@ struct SceneSdf {
   bool present = false;       // false: no scene to collide with
 
   // Distance and outward unit normal at p; false where the scene is unknown
-  // (never observed, outside the grid) or where p lies so deep behind a
-  // surface that the field is flat and carries no direction.
-  ARSIM_HD bool query(Vec3 p, float& distance, Vec3& normal) const { return query_within(p, 1e30f, distance, normal); }
-
-  // The same, but also false where p is at least `reach` from the scene: a
-  // contact test needs no normal there, and the gradient's six trilinear
-  // samples are most of a query's cost (most particles of a tank are far
-  // from its walls).
+  // (never observed, outside the grid), where p lies so deep behind a
+  // surface that the field is flat and carries no direction, or where p is
+  // at least `reach` from the scene: a contact test needs no normal there,
+  // and the gradient's six trilinear samples are most of a query's cost
+  // (most particles of a tank are far from its walls).
   ARSIM_HD bool query_within(Vec3 p, float reach, float& distance, Vec3& normal) const {
     if (!present) return false;
     float t;

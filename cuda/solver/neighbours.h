@@ -64,10 +64,6 @@ struct NeighbourList {
     });
     count[k] = c <= kMaxNeighbours ? c : kUseGrid;
   }
-  template <class Accept>
-  ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept) const {
-    build(k, pk, grid, accept, [](int) {});
-  }
   // Marks k as having no list (it scans the grid).
   ARSIM_HD void skip(int k) const { count[k] = kUseGrid; }
 };

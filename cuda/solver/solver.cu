@@ -204,6 +204,8 @@ void validate(const SolverParams& p) {
   require(std::isfinite(f.surface_tension) && f.surface_tension >= 0.0f, "fluid.surface_tension: must be >= 0");
 }
 
+struct FluidNeighbours;
+
 struct ParticleSolver::Impl {
   SolverParams params;
   int capacity = 0;
@@ -432,9 +434,7 @@ struct ParticleSolver::Impl {
   void rigid_scene_friction();
   // Returns, when stabilising, how many particles the pass moved.
   int particle_contacts(bool stabilise = false);
-  NeighbourList neighbour_list() {
-    return NeighbourList{neighbour_index.data(), neighbour_count.data(), n};
-  }
+  FluidNeighbours fluid_neighbours();  // valid until sp is swapped
   GridView grid_view() const { return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()}; }
   void fluid_density(bool find_neighbours);
   template <bool kBodies, bool kFind>
@@ -557,7 +557,7 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
     cell_start.resize(table_size);
     cell_end.resize(table_size);
   }
-  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const GridView gv = grid_view();
   kernel("grid_hash", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     K[i] = sort ? gv.hash(gv.cell_of(P[i])) : 0u;
     O[i] = i;
@@ -841,7 +841,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
   int* MOVED_COUNT = moved_count.data();
   if (stabilise) moved_count.fill_zero();
   const float r_particle = params.radius;
-  const GridView gv{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
+  const GridView gv = grid_view();
   const ContactFilter filter{srest.data(),         SPH,           ssurface_normal.data(), ssurface_depth.data(),
                              ssurface_open.data(), sbody.data(), d_bodies.data(),        params.radius,
                              2.0f * params.radius, params.radius + 0.5f * fluid_spacing(),
@@ -973,6 +973,29 @@ struct ListedNeighbour {
   }
 };
 
+// The fluid passes' view of their neighbours: the lists, the grid behind
+// them and the rule that admits a neighbour, so a pass names only k.
+struct FluidNeighbours {
+  NeighbourList list;
+  GridView grid;
+  ListedNeighbour listed;
+
+  template <class F>
+  ARSIM_HD void for_each(int k, Vec3 pk, F&& f) const {
+    list.for_each(k, pk, grid, [&](int j) { return listed(pk, j); }, f);
+  }
+  template <class F>
+  ARSIM_HD void build(int k, Vec3 pk, F&& visit) const {
+    list.build(k, pk, grid, [&](int j) { return listed(pk, j); }, visit);
+  }
+};
+
+FluidNeighbours ParticleSolver::Impl::fluid_neighbours() {
+  const float reach = h_kernel() * (1.0f + NeighbourList::kSkin);
+  return FluidNeighbours{NeighbourList{neighbour_index.data(), neighbour_count.data(), n}, grid_view(),
+                         ListedNeighbour{sp.data(), sphase.data(), reach * reach, 3.0f * reach * reach}};
+}
+
 void ParticleSolver::Impl::fluid_density(bool find_neighbours) {
   if (find_neighbours) {
     const std::size_t slots = std::size_t(n) * NeighbourList::kMaxNeighbours;
@@ -1003,7 +1026,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const int* SB = sbody.data();
   const RigidBody* B = d_bodies.data();
   const GridView gv = grid_view();
-  const NeighbourList nl = neighbour_list();
+  const FluidNeighbours nb = fluid_neighbours();
   const float h = h_kernel();
   const SphKernels sph(h);
   const float r_particle = params.radius;
@@ -1012,13 +1035,11 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float eps = params.fluid.relaxation / (h * h);
   const SceneShare scene_share{scene, params.radius + params.collision_margin - 0.5f * fluid_spacing(),
                                params.radius, bw};
-  const float reach = h * (1.0f + NeighbourList::kSkin);
-  const ListedNeighbour listed{SP, SPH, reach * reach, 3.0f * reach * reach};
   kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = SPH[k];
     if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
       L[k] = 0.0f;
-      if (kFind) nl.skip(k);
+      if (kFind) nb.list.skip(k);
       return;
     }
     const Vec3 pk = SP[k];
@@ -1049,8 +1070,8 @@ void ParticleSolver::Impl::fluid_density_pass() {
       grad_k += g;
       grad2 += dot(g, g);
     };
-    if (kFind) nl.build(k, pk, gv, [&](int j) { return listed(pk, j); }, visit);
-    else nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, visit);
+    if (kFind) nb.build(k, pk, visit);
+    else nb.for_each(k, pk, visit);
     Vec3 g_scene{0, 0, 0};
     const float ratio = sum_w * inv_lattice + bw * solid + scene_share(pk, g_scene);
     grad_k += g_scene;
@@ -1098,7 +1119,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
     const float lk = L[k];
     Vec3 dp{0, 0, 0};
     if (lk != 0.0f) dp += SG[k] * lk;
-    nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+    nb.for_each(k, pk, [&](int j) {
       if (j == k) return;
       if (kBodies && (SPH[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
         if (lk == 0.0f) return;
@@ -1302,11 +1323,8 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const uint32_t* SPH = sphase.data();
   const float* SW = sw.data();
   const float* D = density.data();
-  const GridView gv = grid_view();
-  const NeighbourList nl = neighbour_list();
+  const FluidNeighbours nb = fluid_neighbours();
   const float hk = h_kernel();
-  const float reach = hk * (1.0f + NeighbourList::kSkin);
-  const ListedNeighbour listed{SP, SPH, reach * reach, 3.0f * reach * reach};
   // The lists hold live fluid and, where bodies exist, rigid cells.
   const bool with_bodies = !bodies.empty();
   const SphKernels sph(hk);
@@ -1319,7 +1337,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 om{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k], vk = SV[k];
-        nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+        nb.for_each(k, pk, [&](int j) {
           if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
@@ -1337,7 +1355,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k];
       const float mk = norm(OM[k]);
       Vec3 eta{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+      nb.for_each(k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
@@ -1356,7 +1374,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       Vec3 nk{0, 0, 0};
       if (is_live_fluid(SPH[k])) {
         const Vec3 pk = SP[k];
-        nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+        nb.for_each(k, pk, [&](int j) {
           if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
           const Vec3 d = pk - SP[j];
           const float r = norm(d);
@@ -1375,7 +1393,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = SP[k], nk = FN[k];
       const float dk = D[k];
       Vec3 acc{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+      nb.for_each(k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r = norm(d);
@@ -1400,7 +1418,7 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
       const Vec3 pk = SP[k];
       Vec3 dv{0, 0, 0};
-      nl.for_each(k, pk, gv, [&](int j) { return listed(pk, j); }, [&](int j) {
+      nb.for_each(k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(SPH[j]))) return;
         const Vec3 d = pk - SP[j];
         const float r2 = dot(d, d);

@@ -63,10 +63,13 @@ TEST(NeighbourList, HoldsExactlyTheParticlesWithinReachInGridOrder) {
   const int n = int(g.p.size());
   HostList l(n);
   for (int k = 0; k < n; ++k)
-    l.view.build(k, g.p[k], g.view, [&](int j) {
-      const Vec3 d = g.p[k] - g.p[j];
-      return dot(d, d) < reach * reach;
-    });
+    l.view.build(
+        k, g.p[k], g.view,
+        [&](int j) {
+          const Vec3 d = g.p[k] - g.p[j];
+          return dot(d, d) < reach * reach;
+        },
+        [](int) {});
   int listed = 0;
   for (int k = 0; k < n; ++k) {
     ASSERT_NE(l.count[k], NeighbourList::kUseGrid) << k;
@@ -105,7 +108,7 @@ TEST(NeighbourList, ACrowdThatDoesNotFitFallsBackToTheGrid) {
     const Vec3 d = g.p[k] - g.p[j];
     return dot(d, d) < 0.02f * 0.02f;  // the whole crowd, 14 mm across
   };
-  for (int k = 0; k < n; ++k) l.view.build(k, g.p[k], g.view, [&](int j) { return near(k, j); });
+  for (int k = 0; k < n; ++k) l.view.build(k, g.p[k], g.view, [&](int j) { return near(k, j); }, [](int) {});
   int crowded = 0;
   for (int k = 0; k < n; ++k) {
     // Listed or not, a particle visits the same neighbours: those the rule admits.
