@@ -20,6 +20,7 @@ endif()
 option(ARSIM_CUDA "Build the CUDA backend (otherwise the CPU/OpenMP backend)" ${_arsim_cuda_default})
 option(ARSIM_BUILD_TESTS "Build the tests" ON)
 option(ARSIM_BUILD_BENCHMARKS "Build the benchmarks" ON)
+option(ARSIM_FUZZ "Build the libFuzzer targets (configure with clang)" OFF)
 
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -60,10 +61,18 @@ else()
   message(STATUS "arsim: CPU backend, Thrust from ${ARSIM_THRUST_INCLUDE}")
 endif()
 
+if(ARSIM_FUZZ)
+  # Coverage and sanitizers in every library the fuzz targets reach.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 include(cmake/ArsimKernels.cmake)
 
 add_subdirectory(cuda)
+add_subdirectory(proto)
 add_subdirectory(server)
+add_subdirectory(client)
 
 if(ARSIM_BUILD_TESTS)
   enable_testing()

@@ -14,6 +14,9 @@ packages=(
   libturbojpeg0-dev libturbojpeg0
   libfreenect-dev libfreenect0.5 libusb-1.0-0
   libgtest-dev libgmock-dev libbenchmark-dev libbenchmark1debian
+  libprotobuf-dev libprotobuf32 protobuf-compiler libprotoc32
+  libzmq3-dev libzmq5 cppzmq-dev libsodium23 libpgm-5.3-0 libnorm1
+  liblz4-dev liblz4-1 libzstd-dev libzstd1
 )
 
 mkdir -p .deps/debs

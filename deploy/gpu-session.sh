@@ -9,7 +9,7 @@
 #   the solver benchmarks up to 1M particles (and a baseline commit's, built
 #   here, when gpu-snapshot.sh was given one), the solver's tests, every
 #   arsim-validate case, the neighbour-loop kernels' memory bandwidth at 1M
-#   (deploy/gpu-bandwidth.sh), the accuracy sweep, then the unit, validation
+#   (deploy/gpu-bandwidth.sh), the stream's bytes and latency, the accuracy sweep, then the unit, validation
 #   and stability tests of everything and the kernel benchmarks.
 # Run there with .deps and .gpu-data carried (deploy/gpu-deps.sh, deploy/gpu-data.sh tum_fr2_desk_50).
 set -uo pipefail
@@ -68,6 +68,9 @@ for t in test_solver_unit test_solver_validation test_solver_stability; do
   step "$t" 150 build-gpu/tests/$t
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$logs/$t.log"
 done
+# The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).
+step bench_stream 60 build-gpu/server/arsim-bench-stream --frames 60 --json "$logs/bench_stream.json"
+cat "$logs/bench_stream.log"
 step validate 120 build-gpu/server/arsim-validate
 grep -E "^(ok|FAIL)|<--" "$logs/validate.log"
 step bandwidth 220 env OUT="$logs" deploy/gpu-bandwidth.sh 1000000
@@ -82,4 +85,4 @@ step bench_kernels 60 build-gpu/tests/bench_kernels --benchmark_min_time=0.2 --b
 tail -12 "$logs/bench_kernels.log"
 # Few files come back from the device tool: the session's output (every
 # table above) and the benchmarks' JSON.
-cp "$logs"/bench_solver.json "$logs"/bench_sweep.json "$logs"/tum_512.json "$logs"/synthetic_512.json "$out"/ 2>/dev/null
+cp "$logs"/bench_solver.json "$logs"/bench_sweep.json "$logs"/bench_stream.json "$logs"/tum_512.json "$logs"/synthetic_512.json "$out"/ 2>/dev/null

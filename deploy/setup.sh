@@ -9,6 +9,8 @@ packages=(
   libeigen3-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libpng-dev libturbojpeg0-dev
   libfreenect-dev libfreenect-bin
+  libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev liblz4-dev libzstd-dev
+  libglfw3-dev libepoxy-dev libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
 )
 
 missing=()

@@ -4,6 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 deploy/setup.sh
+deploy/setup-test-tools.sh  # PyPI readers the tests check our files against
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DARSIM_CUDA=OFF
 cmake --build build -j"$(nproc)"
 ctest --test-dir build --output-on-failure --timeout 1200 "$@"

@@ -19,9 +19,10 @@ add_library(arsim_eval STATIC eval/ate.cpp eval/depth_agreement.cpp eval/surface
 target_include_directories(arsim_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_eval PUBLIC arsim_io arsim_kernels Eigen3::Eigen OpenMP::OpenMP_CXX)
 
-add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp scene_file.cpp sim_runner.cpp)
+add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp scene_file.cpp sim_runner.cpp
+  commands.cpp stream_session.cpp)
 target_include_directories(arsim_server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_solver arsim_sources arsim_eval nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
+target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_solver arsim_sources arsim_eval arsim_wire nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)
 
 add_executable(arsim-server main.cpp)
 target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog::spdlog fmt::fmt Threads::Threads)
@@ -39,3 +40,14 @@ target_link_libraries(arsim-validate PRIVATE arsim_validate CLI11::CLI11 nlohman
 
 add_executable(arsim-bench-solver bench_solver.cpp)
 target_link_libraries(arsim-bench-solver PRIVATE arsim_solver CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# libFuzzer target for the command decoder (ARSIM_FUZZ with clang; see the file's comment).
+if(ARSIM_FUZZ)
+  add_executable(fuzz_commands fuzz_commands.cpp)
+  target_compile_options(fuzz_commands PRIVATE -g -fsanitize=fuzzer,address,undefined)
+  target_link_options(fuzz_commands PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(fuzz_commands PRIVATE arsim_server_core)
+endif()
+
+add_executable(arsim-bench-stream bench_stream.cpp)
+target_link_libraries(arsim-bench-stream PRIVATE arsim_wire CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads)

@@ -2,6 +2,15 @@
 
 #include <chrono>
 
+namespace {
+// The clock stream messages are stamped with (nanoseconds since the Unix epoch).
+uint64_t wire_clock_ns() {
+  return uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                      std::chrono::system_clock::now().time_since_epoch())
+                      .count());
+}
+}  // namespace
+
 namespace arsim {
 
 RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config, const RunOptions& opt) {
@@ -18,6 +27,7 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
     {
       const auto s0 = std::chrono::steady_clock::now();
       step = src.next();
+      if (step.kind == source::SourceStep::Kind::Frame) step.frame.received_unix_ns = wire_clock_ns();
       r.source_times.add("source", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
     }
     if (step.kind == source::SourceStep::Kind::End) {
@@ -45,7 +55,7 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
       if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked)
         r.trajectory.push_back({f.timestamp, rep.pose});
       r.frames.push_back({f.index, f.timestamp, rep});
-      if (opt.after_frame) opt.after_frame(f, *r.fusion);
+      if (opt.after_frame) opt.after_frame(f, *r.fusion, rep);
     }
     if (opt.progress) {
       RunProgress p;

@@ -27,8 +27,8 @@ struct RunOptions {
   bool initial_pose_from_groundtruth = false;  // start at the first frame's true pose instead of identity
   std::function<void(const RunProgress&)> progress;
   const std::atomic<bool>* stop = nullptr;  // set from a signal handler to end cleanly
-  // Called after every fused frame (the physics runs here).
-  std::function<void(const source::RgbdFrame&, const fusion::KinectFusion&)> after_frame;
+  // Called after every fused frame (the physics and the stream run here).
+  std::function<void(const source::RgbdFrame&, const fusion::KinectFusion&, const fusion::FrameReport&)> after_frame;
 };
 
 struct FrameRecord {

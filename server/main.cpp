@@ -21,6 +21,7 @@
 #include "io/trajectory.h"
 #include "report.h"
 #include "sim_runner.h"
+#include "stream_session.h"
 #include "synthetic/room.h"
 
 namespace {
@@ -55,12 +56,24 @@ int main(int argc, char** argv) {
   bool loop = false, no_stream = false, print_config = false, quiet = false;
   std::string voxel_size, dims, center, icp_iterations, intrinsics, tum_camera, initial_pose, recovery, truncation;
   std::string depth_units, max_depth, freenect_lib;
+  StreamSettings stream;
+  std::string encoding = "fixed16";
   app.add_option("--config", config_file, "JSON configuration file (docs/configuration.md)");
   app.add_option("--source", source,
                  "kinect[:INDEX] | fakenect:DIR | tum:DIR | 7scenes:DIR | synthetic:NAME (default synthetic:room)");
   app.add_option("--frames", frames, "stop after N frames (0 = until the source ends)");
   app.add_flag("--loop", loop, "restart a recorded source when it ends");
   app.add_flag("--no-stream", no_stream, "run the pipeline without network");
+  app.add_option("--bind", stream.bind_address, "address the stream and command sockets bind (default 127.0.0.1; 0.0.0.0 = every interface)");
+  app.add_option("--stream-port", stream.stream_port, "PUB port of the stream (default 7700)")->check(CLI::Range(0, 65535));
+  app.add_option("--command-port", stream.command_port, "ROUTER port for commands (default 7701)")->check(CLI::Range(0, 65535));
+  app.add_option("--encoding", encoding, "particle positions on the stream: fixed16 (6 bytes a particle) or float32")
+      ->check(CLI::IsMember({"fixed16", "float32"}));
+  app.add_option("--mesh-interval", stream.mesh_interval_s, "seconds between updates of the fused mesh on the stream (0 = none)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--record", stream.record_file, "write every published message to this MCAP file (also with --no-stream)");
+  app.add_option("--curve-key", stream.curve_key_file, "CURVE: the server's key file (arsim-keys), with --allow");
+  app.add_option("--allow", stream.allow_dir, "CURVE: folder of the public keys (.pub) of the clients admitted");
   app.add_option("--trajectory", trajectory_file, "write the camera trajectory (TUM format, camera-to-world)");
   app.add_option("--groundtruth", groundtruth_file, "write the source's true trajectory (TUM format), if it has one");
   app.add_option("--mesh", mesh_file, "write the marching-cubes mesh with colours (PLY)");
@@ -128,8 +141,10 @@ int main(int argc, char** argv) {
     std::cout << effective.dump(2) << "\n";
     return 0;
   }
-  if (!no_stream) {
-    std::cerr << "arsim-server: this build has no stream yet (the ZeroMQ publisher is issue #4); run with --no-stream\n";
+  stream.encoding = encoding == "float32" ? v1::PARTICLE_ENCODING_FLOAT32 : v1::PARTICLE_ENCODING_FIXED16;
+  stream.serve = !no_stream;
+  if (stream.curve_key_file.empty() != stream.allow_dir.empty()) {
+    std::cerr << "arsim-server: --curve-key and --allow go together (CURVE without an allowlist admits anyone)\n";
     return 2;
   }
 
@@ -138,13 +153,19 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::unique_ptr<SimRunner> sim;
-  if (!scene_file.empty()) {
-    try {
-      sim = std::make_unique<SimRunner>(load_scene_file(scene_file), dump_dir);
-    } catch (const std::exception& e) {
-      std::cerr << "arsim-server: " << e.what() << "\n";
-      return 2;
-    }
+  std::unique_ptr<StreamSession> session;
+  // Without a scene file nothing says which way is down: the first camera's
+  // y axis (down in its image) is, for a camera held level.
+  const bool gravity_from_camera = scene_file.empty();
+  try {
+    // A server that streams always simulates: clients spawn into it.
+    if (!scene_file.empty()) sim = std::make_unique<SimRunner>(load_scene_file(scene_file), dump_dir);
+    else if (stream.serve) sim = std::make_unique<SimRunner>(SceneSpec{}, "");
+
+    if (stream.serve || !stream.record_file.empty()) session = std::make_unique<StreamSession>(stream, cfg.source, sim.get());
+  } catch (const std::exception& e) {
+    std::cerr << "arsim-server: " << e.what() << "\n";
+    return 2;
   }
 
   spdlog::info("arsim-server {} on {} ({})", "0.1.0", backend::name(), backend::device_description());
@@ -179,8 +200,12 @@ int main(int argc, char** argv) {
   opt.loop = cfg.loop;
   opt.initial_pose_from_groundtruth = cfg.initial_pose == "groundtruth";
   opt.stop = &g_stop;
-  if (sim)
-    opt.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf) { sim->advance(f.timestamp, kf.volume()); };
+  opt.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf, const fusion::FrameReport& rep) {
+    if (sim && gravity_from_camera && sim->frames() == 0) sim->set_gravity_along(rotate(kf.pose(), Vec3{0, 1, 0}));
+    if (session) session->serve_commands(kf);
+    if (sim) sim->advance(f.timestamp, kf.volume());
+    if (session) session->publish_frame(f, kf, rep, kf.times());
+  };
   int last_printed = 0;
   opt.progress = [&](const RunProgress& p) {
     if (quiet) return;
@@ -203,6 +228,14 @@ int main(int argc, char** argv) {
   }
   done.store(true);
   watcher.join();
+  if (session) {
+    try {
+      session->finish(result.fusion ? result.fusion->times() : StageTimes{});
+    } catch (const std::exception& e) {
+      std::cerr << "arsim-server: " << e.what() << "\n";
+      rc = 1;
+    }
+  }
   if (tty) std::cerr << "\n";
   if (rc) return rc;
   for (const auto& why : result.skip_reasons) spdlog::warn("skipped: {}", why);

@@ -57,7 +57,9 @@ solver::Material material_of(const json& o, const std::string& where, const std:
   return parse_material(m, where + ".material", fallback);
 }
 
-void parse_solver(const json& j, solver::SolverParams& p, int& capacity) {
+}  // namespace
+
+void parse_solver_section(const json& j, solver::SolverParams& p, int* capacity) {
   check_keys(j, "solver", {"radius", "gravity", "substeps", "iterations", "cloth_stretch_passes", "sor",
                            "max_speed", "sleep_speed", "sleep_frames", "damping", "scene_friction", "scene_static_friction",
                            "scene_dynamic_friction", "collision_margin", "mass_scaling", "mass_scaling_k",
@@ -92,7 +94,10 @@ void parse_solver(const json& j, solver::SolverParams& p, int& capacity) {
   v3("bounds_max", p.bounds_max);
   v3("wind", p.wind);
   f("air_density", p.air_density);
-  i("capacity", capacity);
+  if (j.contains("capacity")) {
+    if (!capacity) throw ConfigError("solver.capacity: fixed for the run");
+    i("capacity", *capacity);
+  }
   if (j.contains("fluid")) {
     const json& fl = j["fluid"];
     check_keys(fl, "solver.fluid", {"rest_density", "rest_distance_ratio", "relaxation", "artificial_pressure_k",
@@ -115,6 +120,36 @@ void parse_solver(const json& j, solver::SolverParams& p, int& capacity) {
   }
 }
 
+namespace {
+
+// An inline mesh: "vertices" [x, y, z, x, y, z, ...], "triangles" [a, b, c, ...].
+std::vector<Vec3> inline_mesh_vertices(const json& o, const std::string& where, float scale) {
+  const json& v = o.contains("vertices") ? o["vertices"] : json();
+  if (!v.is_array() || v.empty() || v.size() % 3)
+    throw ConfigError(where + ".vertices: expected x y z triples (a flat array of 3n numbers)");
+  std::vector<Vec3> out(v.size() / 3);
+  for (std::size_t i = 0; i < out.size(); ++i)
+    out[i] = Vec3{get<float>(v[3 * i], where + ".vertices"), get<float>(v[3 * i + 1], where + ".vertices"),
+                  get<float>(v[3 * i + 2], where + ".vertices")} * scale;
+  return out;
+}
+
+std::vector<std::array<int, 3>> inline_mesh_triangles(const json& o, const std::string& where) {
+  const json& t = o.contains("triangles") ? o["triangles"] : json();
+  if (!t.is_array() || t.empty() || t.size() % 3)
+    throw ConfigError(where + ".triangles: expected vertex index triples (a flat array of 3n indices)");
+  const std::size_t nv = o["vertices"].size() / 3;
+  std::vector<std::array<int, 3>> out(t.size() / 3);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    const int k = get<int>(t[i], where + ".triangles");
+    if (k < 0 || std::size_t(k) >= nv)
+      throw ConfigError(where + ".triangles: index " + std::to_string(k) + " is not one of the " + std::to_string(nv) +
+                        " vertices");
+    out[i / 3][i % 3] = k;
+  }
+  return out;
+}
+
 std::vector<Vec3> rigid_shape(const json& o, const std::string& where, float spacing, const std::string& base_dir) {
   const std::string shape = get<std::string>(o.at("shape"), where + ".shape");
   try {
@@ -127,11 +162,16 @@ std::vector<Vec3> rigid_shape(const json& o, const std::string& where, float spa
       return solver::sphere_points(get<float>(o["radius"], where + ".radius"), spacing);
     }
     if (shape == "mesh") {
-      if (!o.contains("file")) throw ConfigError(where + ".file: required for a mesh (OBJ or PLY)");
-      std::string file = get<std::string>(o["file"], where + ".file");
-      if (!file.empty() && file[0] != '/' && !base_dir.empty()) file = base_dir + "/" + file;
       const float scale = o.contains("scale") ? get<float>(o["scale"], where + ".scale") : 1.0f;
       if (!(scale > 0.0f) || !std::isfinite(scale)) throw ConfigError(where + ".scale: must be > 0");
+      if (o.contains("vertices") || o.contains("triangles")) {
+        if (o.contains("file")) throw ConfigError(where + ".file: give a file or vertices and triangles, not both");
+        return solver::mesh_points(inline_mesh_vertices(o, where, scale), inline_mesh_triangles(o, where), spacing);
+      }
+      if (!o.contains("file")) throw ConfigError(where + ".file: required for a mesh (OBJ or PLY), or vertices and triangles");
+      if (base_dir.empty()) throw ConfigError(where + ".file: mesh files are not read here; send vertices and triangles");
+      std::string file = get<std::string>(o["file"], where + ".file");
+      if (!file.empty() && file[0] != '/') file = base_dir + "/" + file;
       io::TriangleMesh m;
       const bool is_ply = file.size() > 4 && file.substr(file.size() - 4) == ".ply";
       if (is_ply) {
@@ -156,10 +196,101 @@ std::vector<Vec3> rigid_shape(const json& o, const std::string& where, float spa
 
 }  // namespace
 
+TimedObject parse_scene_object(const json& o, const std::string& where, const solver::SolverParams& params,
+                               const std::string& base_dir, const std::map<std::string, solver::Material>& named,
+                               int index) {
+  if (!o.is_object() || !o.contains("type")) throw ConfigError(where + ".type: required (rigid, cloth, fluid_block or emitter)");
+  const float diameter = 2.0f * params.radius;
+  const std::string type = get<std::string>(o["type"], where + ".type");
+  TimedObject t;
+  if (o.contains("appear_s")) t.appear_s = get<double>(o["appear_s"], where + ".appear_s");
+  if (!(t.appear_s >= 0.0) || !std::isfinite(t.appear_s)) throw ConfigError(where + ".appear_s: must be >= 0");
+  const std::string name = o.contains("name") ? get<std::string>(o["name"], where + ".name") : type + std::to_string(index);
+  if (type == "rigid") {
+    check_keys(o, where, {"type", "name", "appear_s", "shape", "half_extents", "radius", "file", "vertices", "triangles", "scale", "position",
+                          "rotation_deg", "velocity", "angular_velocity", "material", "stiffness"});
+    solver::RigidDesc d;
+    d.name = name;
+    if (!o.contains("shape")) throw ConfigError(where + ".shape: required (box, sphere or mesh)");
+    d.local_points = rigid_shape(o, where, diameter, base_dir);
+    d.pose.t = o.contains("position") ? get_vec3(o["position"], where + ".position") : Vec3{0, 0, 0};
+    if (o.contains("rotation_deg")) d.pose.R = rotation_from_degrees(get_vec3(o["rotation_deg"], where + ".rotation_deg"));
+    read_field(o, "velocity", where, d.velocity);
+    read_field(o, "angular_velocity", where, d.angular_velocity);
+    read_field(o, "stiffness", where, d.stiffness);
+    d.material = material_of(o, where, named, d.material);
+    t.desc = d;
+  } else if (type == "cloth") {
+    check_keys(o, where, {"type", "name", "appear_s", "origin", "edge_u", "edge_v", "resolution", "pinned",
+                          "velocity", "material", "stretch_stiffness", "bend_stiffness", "drag", "lift",
+                          "self_collision"});
+    solver::ClothDesc d;
+    d.name = name;
+    read_field(o, "origin", where, d.origin);
+    read_field(o, "edge_u", where, d.edge_u);
+    read_field(o, "edge_v", where, d.edge_v);
+    if (o.contains("resolution")) {
+      const json& r = o["resolution"];
+      if (!r.is_array() || r.size() != 2) throw ConfigError(where + ".resolution: expected [nu, nv]");
+      d.nu = get<int>(r[0], where + ".resolution");
+      d.nv = get<int>(r[1], where + ".resolution");
+    }
+    if (o.contains("pinned")) {
+      const json& p = o["pinned"];
+      if (!p.is_array()) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
+      for (const json& q : p) {
+        if (!q.is_array() || q.size() != 2) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
+        const int i = get<int>(q[0], where + ".pinned"), jj = get<int>(q[1], where + ".pinned");
+        if (i < 0 || i >= d.nu || jj < 0 || jj >= d.nv)
+          throw ConfigError(where + ".pinned: [" + std::to_string(i) + ", " + std::to_string(jj) +
+                            "] is outside the " + std::to_string(d.nu) + " x " + std::to_string(d.nv) + " grid");
+        d.pinned.push_back(i + d.nu * jj);
+      }
+    }
+    read_field(o, "velocity", where, d.velocity);
+    read_field(o, "stretch_stiffness", where, d.stretch_stiffness);
+    read_field(o, "bend_stiffness", where, d.bend_stiffness);
+    read_field(o, "drag", where, d.drag);
+    read_field(o, "lift", where, d.lift);
+    read_field(o, "self_collision", where, d.self_collision);
+    d.material = material_of(o, where, named, d.material);
+    t.desc = d;
+  } else if (type == "fluid_block") {
+    check_keys(o, where, {"type", "name", "appear_s", "min", "max", "velocity", "material"});
+    if (!o.contains("min") || !o.contains("max")) throw ConfigError(where + ": a fluid_block needs min and max corners");
+    const Vec3 lo = get_vec3(o["min"], where + ".min"), hi = get_vec3(o["max"], where + ".max");
+    if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z)) throw ConfigError(where + ".max: must exceed min on every axis");
+    solver::FluidDesc d;
+    d.name = name;
+    const float s = params.fluid.rest_distance_ratio * diameter;
+    d.positions = solver::fluid_block_points(lo, hi, s);
+    if (d.positions.empty()) throw ConfigError(where + ": the block is smaller than one fluid particle spacing");
+    read_field(o, "velocity", where, d.velocity);
+    d.material = material_of(o, where, named, d.material);
+    t.desc = d;
+  } else if (type == "emitter") {
+    check_keys(o, where, {"type", "name", "appear_s", "position", "direction", "speed", "nozzle_radius",
+                          "max_particles", "duration_s", "material"});
+    solver::EmitterDesc d;
+    d.name = name;
+    read_field(o, "position", where, d.position);
+    read_field(o, "direction", where, d.direction);
+    read_field(o, "speed", where, d.speed);
+    read_field(o, "nozzle_radius", where, d.nozzle_radius_m);
+    read_field(o, "max_particles", where, d.max_particles);
+    read_field(o, "duration_s", where, d.stop_s);
+    d.material = material_of(o, where, named, d.material);
+    t.desc = d;
+  } else {
+    throw ConfigError(where + ".type: expected rigid, cloth, fluid_block or emitter, got '" + type + "'");
+  }
+  return t;
+}
+
 SceneSpec parse_scene(const json& j, const std::string& base_dir) {
   check_keys(j, "", {"solver", "materials", "objects", "description"});
   SceneSpec spec;
-  if (j.contains("solver")) parse_solver(j["solver"], spec.params, spec.capacity);
+  if (j.contains("solver")) parse_solver_section(j["solver"], spec.params, &spec.capacity);
   try {
     solver::validate(spec.params);
   } catch (const std::invalid_argument& e) {
@@ -177,96 +308,9 @@ SceneSpec parse_scene(const json& j, const std::string& base_dir) {
   if (!j.contains("objects")) return spec;
   const json& objs = j["objects"];
   if (!objs.is_array()) throw ConfigError("objects: expected an array");
-  const float diameter = 2.0f * spec.params.radius;
-  for (std::size_t n = 0; n < objs.size(); ++n) {
-    const json& o = objs[n];
-    const std::string where = "objects[" + std::to_string(n) + "]";
-    if (!o.is_object() || !o.contains("type")) throw ConfigError(where + ".type: required (rigid, cloth, fluid_block or emitter)");
-    const std::string type = get<std::string>(o["type"], where + ".type");
-    TimedObject t;
-    if (o.contains("appear_s")) t.appear_s = get<double>(o["appear_s"], where + ".appear_s");
-    if (!(t.appear_s >= 0.0) || !std::isfinite(t.appear_s)) throw ConfigError(where + ".appear_s: must be >= 0");
-    const std::string name = o.contains("name") ? get<std::string>(o["name"], where + ".name") : type + std::to_string(n);
-    if (type == "rigid") {
-      check_keys(o, where, {"type", "name", "appear_s", "shape", "half_extents", "radius", "file", "scale", "position",
-                            "rotation_deg", "velocity", "angular_velocity", "material", "stiffness"});
-      solver::RigidDesc d;
-      d.name = name;
-      if (!o.contains("shape")) throw ConfigError(where + ".shape: required (box, sphere or mesh)");
-      d.local_points = rigid_shape(o, where, diameter, base_dir);
-      d.pose.t = o.contains("position") ? get_vec3(o["position"], where + ".position") : Vec3{0, 0, 0};
-      if (o.contains("rotation_deg")) d.pose.R = rotation_from_degrees(get_vec3(o["rotation_deg"], where + ".rotation_deg"));
-      read_field(o, "velocity", where, d.velocity);
-      read_field(o, "angular_velocity", where, d.angular_velocity);
-      read_field(o, "stiffness", where, d.stiffness);
-      d.material = material_of(o, where, named, d.material);
-      t.desc = d;
-    } else if (type == "cloth") {
-      check_keys(o, where, {"type", "name", "appear_s", "origin", "edge_u", "edge_v", "resolution", "pinned",
-                            "velocity", "material", "stretch_stiffness", "bend_stiffness", "drag", "lift",
-                            "self_collision"});
-      solver::ClothDesc d;
-      d.name = name;
-      read_field(o, "origin", where, d.origin);
-      read_field(o, "edge_u", where, d.edge_u);
-      read_field(o, "edge_v", where, d.edge_v);
-      if (o.contains("resolution")) {
-        const json& r = o["resolution"];
-        if (!r.is_array() || r.size() != 2) throw ConfigError(where + ".resolution: expected [nu, nv]");
-        d.nu = get<int>(r[0], where + ".resolution");
-        d.nv = get<int>(r[1], where + ".resolution");
-      }
-      if (o.contains("pinned")) {
-        const json& p = o["pinned"];
-        if (!p.is_array()) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
-        for (const json& q : p) {
-          if (!q.is_array() || q.size() != 2) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
-          const int i = get<int>(q[0], where + ".pinned"), jj = get<int>(q[1], where + ".pinned");
-          if (i < 0 || i >= d.nu || jj < 0 || jj >= d.nv)
-            throw ConfigError(where + ".pinned: [" + std::to_string(i) + ", " + std::to_string(jj) +
-                              "] is outside the " + std::to_string(d.nu) + " x " + std::to_string(d.nv) + " grid");
-          d.pinned.push_back(i + d.nu * jj);
-        }
-      }
-      read_field(o, "velocity", where, d.velocity);
-      read_field(o, "stretch_stiffness", where, d.stretch_stiffness);
-      read_field(o, "bend_stiffness", where, d.bend_stiffness);
-      read_field(o, "drag", where, d.drag);
-      read_field(o, "lift", where, d.lift);
-      read_field(o, "self_collision", where, d.self_collision);
-      d.material = material_of(o, where, named, d.material);
-      t.desc = d;
-    } else if (type == "fluid_block") {
-      check_keys(o, where, {"type", "name", "appear_s", "min", "max", "velocity", "material"});
-      if (!o.contains("min") || !o.contains("max")) throw ConfigError(where + ": a fluid_block needs min and max corners");
-      const Vec3 lo = get_vec3(o["min"], where + ".min"), hi = get_vec3(o["max"], where + ".max");
-      if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z)) throw ConfigError(where + ".max: must exceed min on every axis");
-      solver::FluidDesc d;
-      d.name = name;
-      const float s = spec.params.fluid.rest_distance_ratio * diameter;
-      d.positions = solver::fluid_block_points(lo, hi, s);
-      if (d.positions.empty()) throw ConfigError(where + ": the block is smaller than one fluid particle spacing");
-      read_field(o, "velocity", where, d.velocity);
-      d.material = material_of(o, where, named, d.material);
-      t.desc = d;
-    } else if (type == "emitter") {
-      check_keys(o, where, {"type", "name", "appear_s", "position", "direction", "speed", "nozzle_radius",
-                            "max_particles", "duration_s", "material"});
-      solver::EmitterDesc d;
-      d.name = name;
-      read_field(o, "position", where, d.position);
-      read_field(o, "direction", where, d.direction);
-      read_field(o, "speed", where, d.speed);
-      read_field(o, "nozzle_radius", where, d.nozzle_radius_m);
-      read_field(o, "max_particles", where, d.max_particles);
-      read_field(o, "duration_s", where, d.stop_s);
-      d.material = material_of(o, where, named, d.material);
-      t.desc = d;
-    } else {
-      throw ConfigError(where + ".type: expected rigid, cloth, fluid_block or emitter, got '" + type + "'");
-    }
-    spec.objects.push_back(std::move(t));
-  }
+  for (std::size_t n = 0; n < objs.size(); ++n)
+    spec.objects.push_back(
+        parse_scene_object(objs[n], "objects[" + std::to_string(n) + "]", spec.params, base_dir, named, int(n)));
   std::stable_sort(spec.objects.begin(), spec.objects.end(),
                    [](const TimedObject& a, const TimedObject& b) { return a.appear_s < b.appear_s; });
   return spec;

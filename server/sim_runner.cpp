@@ -30,16 +30,7 @@ void SimRunner::advance(double timestamp, const fusion::TsdfVolume& volume) {
   while (next_object_ < spec_.objects.size() && spec_.objects[next_object_].appear_s <= t) {
     const TimedObject& o = spec_.objects[next_object_++];
     try {
-      std::visit(
-          [&](const auto& d) {
-            using D = std::decay_t<decltype(d)>;
-            if constexpr (std::is_same_v<D, solver::RigidDesc>) solver_->add_rigid(d);
-            else if constexpr (std::is_same_v<D, solver::ClothDesc>) solver_->add_cloth(d);
-            else if constexpr (std::is_same_v<D, solver::FluidDesc>) solver_->add_fluid(d);
-            else solver_->add_emitter(d);
-          },
-          o.desc);
-      ++spawned_;
+      spawn(o.desc);
     } catch (const std::invalid_argument& e) {
       // A refused object is reported and the simulation goes on without it.
       ++refused_;
@@ -60,6 +51,47 @@ void SimRunner::advance(double timestamp, const fusion::TsdfVolume& volume) {
     }
   }
   ++frames_;
+}
+
+int SimRunner::spawn(const ObjectDesc& desc) {
+  const int id = std::visit(
+      [&](const auto& d) {
+        using D = std::decay_t<decltype(d)>;
+        if constexpr (std::is_same_v<D, solver::RigidDesc>) return solver_->add_rigid(d);
+        else if constexpr (std::is_same_v<D, solver::ClothDesc>) return solver_->add_cloth(d);
+        else if constexpr (std::is_same_v<D, solver::FluidDesc>) return solver_->add_fluid(d);
+        else return solver_->add_emitter(d);
+      },
+      desc);
+  if (const auto* c = std::get_if<solver::ClothDesc>(&desc)) cloth_grids_[id] = {c->nu, c->nv};
+  ++spawned_;
+  return id;
+}
+
+std::pair<int, int> SimRunner::cloth_grid(int object) const {
+  const auto it = cloth_grids_.find(object);
+  return it == cloth_grids_.end() ? std::pair<int, int>{0, 0} : it->second;
+}
+
+void SimRunner::remove(int object) { solver_->remove(object); }
+
+void SimRunner::reset() {
+  const solver::SolverParams params = solver_->params();
+  solver_ = std::make_unique<solver::ParticleSolver>(params, spec_.capacity);
+  next_object_ = spec_.objects.size();
+  cloth_grids_.clear();
+}
+
+void SimRunner::set_params(const solver::SolverParams& params) {
+  if (params.radius != solver_->params().radius) throw std::invalid_argument("radius: fixed for the run");
+  solver_->set_params(params);
+  spec_.params = params;
+}
+
+void SimRunner::set_gravity_along(Vec3 down) {
+  solver::SolverParams p = solver_->params();
+  p.gravity = down * norm(p.gravity);
+  set_params(p);
 }
 
 void SimRunner::dump(int frame) const {

@@ -3,6 +3,7 @@
 // when their time comes, steps the solver once per processed frame against
 // the fused volume, and optionally writes every frame's particles as PLY.
 #include <memory>
+#include <map>
 #include <string>
 
 #include "core/stage_timer.h"
@@ -20,6 +21,21 @@ class SimRunner {
   // One frame: timestamp in seconds (the source's), volume the fused scene.
   void advance(double timestamp, const fusion::TsdfVolume& volume);
 
+  // While running (commands from clients): each throws std::invalid_argument
+  // naming the field and leaves the simulation as it was.
+  using ObjectDesc = decltype(TimedObject::desc);
+  int spawn(const ObjectDesc& desc);
+  void remove(int object);
+  // Every object goes; the solver's parameters stay. The scene file's objects
+  // still to appear are dropped too.
+  void reset();
+  void set_params(const solver::SolverParams& params);
+  // Gravity of the same strength along `down` (a unit vector, world frame).
+  void set_gravity_along(Vec3 down);
+  const SceneSpec& spec() const { return spec_; }
+  // A cloth object's grid (nu, nv), for its mesh on the stream; {0, 0} for others.
+  std::pair<int, int> cloth_grid(int object) const;
+
   const solver::ParticleSolver& solver() const { return *solver_; }
   // Per-stage solver times (ms per frame) and the whole step ("solver").
   const StageTimes& times() const { return times_; }
@@ -34,6 +50,7 @@ class SimRunner {
   std::string dump_dir_;
   std::unique_ptr<solver::ParticleSolver> solver_;
   StageTimes times_;
+  std::map<int, std::pair<int, int>> cloth_grids_;
   std::size_t next_object_ = 0;
   double start_ = 0, last_ = 0;
   int frames_ = 0, spawned_ = 0, refused_ = 0;

@@ -56,3 +56,30 @@ if(ARSIM_BUILD_BENCHMARKS)
   add_executable(bench_kernels bench/bench_kernels.cpp)
   target_link_libraries(bench_kernels PRIVATE arsim_fusion arsim_kernels benchmark::benchmark)
 endif()
+
+# MCAP writer and reader (proto/mcap): a standalone gtest binary, without arsim_test_main and the project it
+# pulls in. Its cross-check against the official Python reader runs when deploy/setup-test-tools.sh has made
+# .venv-test/ at the repository root, and is skipped (saying so) otherwise.
+add_executable(test_mcap unit/test_mcap.cpp)
+target_link_libraries(test_mcap PRIVATE arsim_mcap GTest::gtest_main)
+target_compile_definitions(test_mcap PRIVATE ARSIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+gtest_discover_tests(test_mcap PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# The protocol library on its own (no solver, no fusion): its unit tests and
+# the stream's sockets on loopback.
+add_executable(test_wire unit/test_wire.cpp)
+target_link_libraries(test_wire PRIVATE arsim_wire GTest::gtest_main)
+gtest_discover_tests(test_wire PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+add_executable(test_stream integration/test_stream.cpp)
+target_link_libraries(test_stream PRIVATE arsim_wire GTest::gtest_main Threads::Threads)
+gtest_discover_tests(test_stream PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
+arsim_test(test_stream_cli integration integration/test_stream_cli.cpp)
+target_compile_definitions(test_stream_cli PRIVATE ARSIM_CLIENT_DIR="$<TARGET_FILE_DIR:arsim-spawn>")
+add_dependencies(test_stream_cli arsim-server arsim-spawn arsim-play arsim-record arsim-relay)
+if(TARGET arsim_view)
+  add_executable(test_view unit/test_view.cpp)
+  target_link_libraries(test_view PRIVATE arsim_view GTest::gtest_main)
+  gtest_discover_tests(test_view PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+  add_dependencies(test_stream_cli arsim-view)
+  target_compile_definitions(test_stream_cli PRIVATE ARSIM_HAVE_VIEWER=1)
+endif()

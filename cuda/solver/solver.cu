@@ -1570,15 +1570,15 @@ void ParticleSolver::Impl::step(float dt) {
   bool any_awake = false, fluid = false, cloth = false, rigid = false;
   int solids = 0;
   for (const auto& o : objects) {
-    if (o.kind != ObjectKind::Fluid) ++solids;
-    if (o.asleep || o.count == 0) continue;
+    if (o.kind != ObjectKind::Fluid && !o.removed) ++solids;
+    if (o.asleep || o.count == 0 || o.removed) continue;
     any_awake = true;
     fluid = fluid || o.kind == ObjectKind::Fluid;
     cloth = cloth || o.kind == ObjectKind::Cloth;
     rigid = rigid || o.kind == ObjectKind::Rigid;
   }
   bool any_fluid = false;
-  for (const auto& o : objects) any_fluid = any_fluid || (o.kind == ObjectKind::Fluid && o.count > 0);
+  for (const auto& o : objects) any_fluid = any_fluid || (o.kind == ObjectKind::Fluid && o.count > 0 && !o.removed);
   if (n > 0 && any_awake) {
     // Only the stages that what is present and awake calls for.
     const bool contacts = solids >= 2 || (solids >= 1 && any_fluid) || (cloth && cloth_self_collision);
@@ -1872,6 +1872,23 @@ int ParticleSolver::add_emitter(const EmitterDesc& d) {
   e.object = s.new_object(d.name, ObjectKind::Fluid, 0);
   s.emitters.push_back(e);
   return e.object;
+}
+
+void ParticleSolver::remove(int object) {
+  Impl& s = *impl_;
+  require(object >= 0 && object < int(s.objects.size()), "remove: no object " + std::to_string(object));
+  ObjectInfo& o = s.objects[object];
+  require(!o.removed, "remove: object " + std::to_string(object) + " ('" + o.name + "') is removed already");
+  uint32_t* PH = s.phase.data();
+  Vec3* V = s.v.data();
+  for (const auto& [first, count] : o.ranges)
+    s.kernel("remove", count, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      PH[first + k] |= kPhaseRetired;
+      V[first + k] = Vec3{0, 0, 0};
+    });
+  for (auto& e : s.emitters)
+    if (e.object == object) e.desc.max_particles = e.emitted;
+  o.removed = true;
 }
 
 void ParticleSolver::step(float dt) { impl_->step(dt); }

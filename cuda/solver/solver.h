@@ -72,6 +72,7 @@ struct ObjectInfo {
   int first = 0, count = 0;  // its particles (an emitter's keep coming: see ranges)
   std::vector<std::pair<int, int>> ranges;  // [first, first + count) runs of its particles
   bool asleep = false;
+  bool removed = false;  // by remove(): its particles are retired, an emitter stops
   int still_frames = 0;
 };
 
@@ -123,6 +124,11 @@ class ParticleSolver {
   int add_cloth(const ClothDesc& desc);
   int add_fluid(const FluidDesc& desc);
   int add_emitter(const EmitterDesc& desc);
+
+  // Takes an object out of the simulation: its particles retire where they
+  // are (their slots stay allocated) and an emitter pours no more. Throws
+  // std::invalid_argument for an unknown or already removed id.
+  void remove(int object);
 
   // Advances the simulation by dt seconds (substeps x iterations as set).
   void step(float dt);

@@ -26,6 +26,7 @@ struct RgbdFrame {
   std::vector<float> depth;  // metres, 0 = no measurement, width x height
   std::vector<Rgb8> color;   // registered to depth, same size; empty if none
   std::optional<Rigid3> ground_truth;  // camera-to-world, where the source knows it
+  uint64_t received_unix_ns = 0;       // server clock (ns since the Unix epoch) when the frame was read
 };
 
 // What next() produced: a frame, a bad frame that was skipped (with the

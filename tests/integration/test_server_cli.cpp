@@ -44,8 +44,8 @@ TEST(ServerCli, RunsTheSyntheticRoomAndWritesEveryOutput) {
 
 TEST(ServerCli, RefusesBadInputWithAClearMessage) {
   std::string out;
-  EXPECT_EQ(server("--source synthetic:room --frames 1", out), 2);
-  EXPECT_TRUE(contains(out, "--no-stream")) << out;
+  EXPECT_EQ(server("--source synthetic:room --frames 1 --curve-key /nowhere.key", out), 2);
+  EXPECT_TRUE(contains(out, "--curve-key and --allow go together")) << out;
   EXPECT_EQ(server("--no-stream --source tum:/nowhere", out), 1);
   EXPECT_TRUE(contains(out, "cannot open source: tum:/nowhere: not a directory")) << out;
   EXPECT_EQ(server("--no-stream --voxel-size -0.1", out), 2);

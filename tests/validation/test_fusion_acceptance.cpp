@@ -83,7 +83,7 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   Rigid3 previous_truth, previous_tracked;
   std::size_t index = 0;
   RunOptions o;
-  o.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf) {
+  o.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf, const fusion::FrameReport&) {
     ASSERT_TRUE(f.ground_truth.has_value());
     if (index > 0) {
       const auto by_truth = eval::depth_agreement(previous, f.depth, f.intrinsics, previous_truth, *f.ground_truth);

@@ -1,0 +1,112 @@
+#include "view/headless_context.h"
+
+#include <epoxy/egl.h>
+#include <epoxy/gl.h>
+#include <png.h>
+
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+
+namespace arsim::view {
+namespace {
+
+[[noreturn]] void fail(const char* step) {
+  char code[32];
+  std::snprintf(code, sizeof code, "0x%04x", eglGetError());
+  throw std::runtime_error(std::string("headless OpenGL: ") + step + " failed (EGL error " + code + ")");
+}
+
+EGLDisplay open_display() {
+  // Surfaceless first (no X server, no GPU needed); then the default display.
+  // (Called through its own pointer: libepoxy dispatches on the display's EGL
+  // version, and before there is a display it knows none.)
+  if (epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_MESA_platform_surfaceless")) {
+    auto get_platform_display =
+        reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+    EGLDisplay d = get_platform_display
+                       ? get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr)
+                       : EGL_NO_DISPLAY;
+    if (d != EGL_NO_DISPLAY && eglInitialize(d, nullptr, nullptr)) return d;
+  }
+  EGLDisplay d = eglGetDisplay(EGL_DEFAULT_DISPLAY);
+  if (d == EGL_NO_DISPLAY || !eglInitialize(d, nullptr, nullptr)) fail("eglInitialize");
+  return d;
+}
+
+}  // namespace
+
+HeadlessContext::HeadlessContext(int width, int height) : width_(width), height_(height) {
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384)
+    throw std::runtime_error("headless OpenGL: a " + std::to_string(width) + " x " + std::to_string(height) +
+                             " image is not one it can make");
+  EGLDisplay d = open_display();
+  display_ = d;
+  if (!eglBindAPI(EGL_OPENGL_API)) fail("eglBindAPI(OpenGL)");
+  const EGLint config_attribs[] = {EGL_SURFACE_TYPE, EGL_PBUFFER_BIT, EGL_RENDERABLE_TYPE, EGL_OPENGL_BIT, EGL_NONE};
+  EGLConfig config;
+  EGLint n = 0;
+  if (!eglChooseConfig(d, config_attribs, &config, 1, &n) || n < 1) fail("eglChooseConfig");
+  const EGLint context_attribs[] = {EGL_CONTEXT_MAJOR_VERSION, 3, EGL_CONTEXT_MINOR_VERSION, 3,
+                                    EGL_CONTEXT_OPENGL_PROFILE_MASK, EGL_CONTEXT_OPENGL_CORE_PROFILE_BIT, EGL_NONE};
+  EGLContext c = eglCreateContext(d, config, EGL_NO_CONTEXT, context_attribs);
+  if (c == EGL_NO_CONTEXT) fail("eglCreateContext(OpenGL 3.3 core)");
+  context_ = c;
+  if (!eglMakeCurrent(d, EGL_NO_SURFACE, EGL_NO_SURFACE, c)) fail("eglMakeCurrent (surfaceless)");
+  glGenFramebuffers(1, &fbo_);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
+  glGenRenderbuffers(1, &color_);
+  glBindRenderbuffer(GL_RENDERBUFFER, color_);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_RGBA8, width, height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, color_);
+  glGenRenderbuffers(1, &depth_);
+  glBindRenderbuffer(GL_RENDERBUFFER, depth_);
+  glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, width, height);
+  glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, depth_);
+  if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+    throw std::runtime_error("headless OpenGL: the framebuffer is incomplete");
+}
+
+HeadlessContext::~HeadlessContext() {
+  glDeleteFramebuffers(1, &fbo_);
+  glDeleteRenderbuffers(1, &color_);
+  glDeleteRenderbuffers(1, &depth_);
+  eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
+  eglDestroyContext(display_, context_);
+  eglTerminate(display_);
+}
+
+std::vector<uint8_t> HeadlessContext::read_rgb() const {
+  std::vector<uint8_t> rgba(std::size_t(width_) * height_ * 4), rgb(std::size_t(width_) * height_ * 3);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+  for (int y = 0; y < height_; ++y)  // OpenGL's rows run bottom up
+    for (int x = 0; x < width_; ++x)
+      std::memcpy(&rgb[(std::size_t(y) * width_ + x) * 3], &rgba[(std::size_t(height_ - 1 - y) * width_ + x) * 4], 3);
+  return rgb;
+}
+
+std::string HeadlessContext::renderer() const { return reinterpret_cast<const char*>(glGetString(GL_RENDERER)); }
+
+void write_png(const std::string& path, const std::vector<uint8_t>& rgb, int width, int height) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) throw std::runtime_error(path + ": cannot write");
+  png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info || setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    std::fclose(f);
+    throw std::runtime_error(path + ": PNG write failed");
+  }
+  png_init_io(png, f);
+  png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8, PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE,
+               PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  for (int y = 0; y < height; ++y) png_write_row(png, const_cast<png_bytep>(&rgb[std::size_t(y) * width * 3]));
+  png_write_end(png, nullptr);
+  png_destroy_write_struct(&png, &info);
+  if (std::fclose(f) != 0) throw std::runtime_error(path + ": write failed (disk full?)");
+}
+
+}  // namespace arsim::view

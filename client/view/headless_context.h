@@ -1,0 +1,33 @@
+#pragma once
+// An OpenGL 3.3 core context without a window (EGL, surfaceless: Mesa's
+// llvmpipe on a machine without a display, the NVIDIA driver on a GPU
+// server) and a framebuffer of a fixed size to draw into and read back.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace arsim::view {
+
+class HeadlessContext {
+ public:
+  HeadlessContext(int width, int height);  // throws std::runtime_error saying which EGL step failed
+  ~HeadlessContext();
+  HeadlessContext(const HeadlessContext&) = delete;
+  HeadlessContext& operator=(const HeadlessContext&) = delete;
+  // The framebuffer's pixels, RGB, top row first.
+  std::vector<uint8_t> read_rgb() const;
+  std::string renderer() const;  // GL_RENDERER
+  int width() const { return width_; }
+  int height() const { return height_; }
+
+ private:
+  int width_, height_;
+  void* display_ = nullptr;
+  void* context_ = nullptr;
+  unsigned fbo_ = 0, color_ = 0, depth_ = 0;
+};
+
+// Writes RGB pixels (top row first) as an 8-bit PNG; throws naming the path.
+void write_png(const std::string& path, const std::vector<uint8_t>& rgb, int width, int height);
+
+}  // namespace arsim::view

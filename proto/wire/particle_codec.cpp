@@ -1,0 +1,163 @@
+#include "wire/particle_codec.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+namespace arsim::wire {
+namespace {
+
+static_assert(sizeof(float) == 4, "float32 on the wire");
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
+#error "the wire format is little-endian; add byte swapping for this host"
+#endif
+
+constexpr float kSteps = 65535.0f;
+
+Box grown_to_hold(Box b, const float* xyz, std::size_t n, const uint8_t* retired) {
+  // Comparisons pass over NaN (they are false) and compile to min/max
+  // instructions, where std::fmin is a library call; the loop vectorises.
+  float lo[3] = {b.min[0], b.min[1], b.min[2]}, hi[3] = {b.max[0], b.max[1], b.max[2]};
+  for (std::size_t i = 0; i < n; ++i) {
+    if (retired && retired[i]) continue;
+    for (int a = 0; a < 3; ++a) {
+      const float v = xyz[3 * i + a];
+      lo[a] = v < lo[a] ? v : lo[a];
+      hi[a] = v > hi[a] ? v : hi[a];
+    }
+  }
+  for (int a = 0; a < 3; ++a) {
+    // An infinite coordinate (a diverged particle) would take every step: it
+    // is clamped instead, as retired ones are.
+    if (std::isfinite(lo[a])) b.min[a] = lo[a];
+    if (std::isfinite(hi[a])) b.max[a] = hi[a];
+  }
+  return b;
+}
+
+void check_vec3(const v1::Vec3& v, const char* field) {
+  if (!std::isfinite(v.x()) || !std::isfinite(v.y()) || !std::isfinite(v.z()))
+    throw std::invalid_argument(std::string("particles.quantisation_bounds.") + field + ": not finite");
+}
+
+}  // namespace
+
+void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v1::ParticleEncoding encoding,
+                      const Box& bounds, v1::Particles& out) {
+  out.set_count(uint32_t(n));
+  out.set_encoding(encoding);
+  std::string* bytes = out.mutable_positions();
+  if (encoding == v1::PARTICLE_ENCODING_FLOAT32) {
+    out.clear_quantisation_bounds();
+    bytes->resize(n * 12);
+    std::memcpy(bytes->data(), xyz, n * 12);
+    return;
+  }
+  if (encoding != v1::PARTICLE_ENCODING_FIXED16) throw std::invalid_argument("particle encoding: unspecified");
+  const Box b = grown_to_hold(bounds, xyz, n, retired);
+  auto* qb = out.mutable_quantisation_bounds();
+  qb->mutable_min()->set_x(b.min[0]);
+  qb->mutable_min()->set_y(b.min[1]);
+  qb->mutable_min()->set_z(b.min[2]);
+  qb->mutable_max()->set_x(b.max[0]);
+  qb->mutable_max()->set_y(b.max[1]);
+  qb->mutable_max()->set_z(b.max[2]);
+  float scale[3];
+  for (int a = 0; a < 3; ++a) scale[a] = b.max[a] > b.min[a] ? kSteps / (b.max[a] - b.min[a]) : 0.0f;
+  bytes->resize(n * 6);
+  auto* q = reinterpret_cast<uint16_t*>(bytes->data());
+  const float lo0 = b.min[0], lo1 = b.min[1], lo2 = b.min[2];
+  const float s0 = scale[0], s1 = scale[1], s2 = scale[2];
+  // Clamped by comparisons, which also send NaN to the low end; the loop vectorises.
+  auto quantise = [](float v) {
+    v = v > 0.0f ? v : 0.0f;
+    return uint16_t(int(v < kSteps ? v : kSteps));
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    q[3 * i] = quantise((xyz[3 * i] - lo0) * s0 + 0.5f);
+    q[3 * i + 1] = quantise((xyz[3 * i + 1] - lo1) * s1 + 0.5f);
+    q[3 * i + 2] = quantise((xyz[3 * i + 2] - lo2) * s2 + 0.5f);
+  }
+}
+
+std::vector<float> decode_positions(const v1::Particles& p) {
+  const std::size_t n = p.count();
+  std::uint64_t run_total = 0;
+  for (const auto& r : p.runs()) run_total += r.count();
+  if (!p.runs().empty() && run_total != n)
+    throw std::invalid_argument("particles.runs: counts sum to " + std::to_string(run_total) + ", count is " +
+                                std::to_string(n));
+  // Sizes are checked before anything is allocated: count comes off the wire.
+  const std::string& bytes = p.positions();
+  if (p.encoding() == v1::PARTICLE_ENCODING_FLOAT32) {
+    if (bytes.size() != n * 12)
+      throw std::invalid_argument("particles.positions: " + std::to_string(bytes.size()) + " bytes for " +
+                                  std::to_string(n) + " float32 particles (expected " + std::to_string(n * 12) + ")");
+    std::vector<float> xyz(3 * n);
+    std::memcpy(xyz.data(), bytes.data(), bytes.size());
+    return xyz;
+  }
+  if (p.encoding() != v1::PARTICLE_ENCODING_FIXED16)
+    throw std::invalid_argument("particles.encoding: " + std::to_string(int(p.encoding())) + " is not one this client knows");
+  if (bytes.size() != n * 6)
+    throw std::invalid_argument("particles.positions: " + std::to_string(bytes.size()) + " bytes for " +
+                                std::to_string(n) + " fixed16 particles (expected " + std::to_string(n * 6) + ")");
+  if (!p.has_quantisation_bounds()) throw std::invalid_argument("particles.quantisation_bounds: required for FIXED16");
+  const auto& qb = p.quantisation_bounds();
+  check_vec3(qb.min(), "min");
+  check_vec3(qb.max(), "max");
+  const float lo[3] = {qb.min().x(), qb.min().y(), qb.min().z()};
+  const float hi[3] = {qb.max().x(), qb.max().y(), qb.max().z()};
+  float step[3];
+  for (int a = 0; a < 3; ++a) {
+    if (hi[a] < lo[a]) throw std::invalid_argument("particles.quantisation_bounds: max below min");
+    step[a] = (hi[a] - lo[a]) / kSteps;
+  }
+  std::vector<float> xyz(3 * n);
+  const char* src = bytes.data();  // not necessarily aligned for uint16_t: memcpy, which compiles to loads
+  for (std::size_t i = 0; i < n; ++i) {
+    uint16_t q[3];
+    std::memcpy(q, src + 6 * i, 6);
+    xyz[3 * i] = lo[0] + float(q[0]) * step[0];
+    xyz[3 * i + 1] = lo[1] + float(q[1]) * step[1];
+    xyz[3 * i + 2] = lo[2] + float(q[2]) * step[2];
+  }
+  return xyz;
+}
+
+void append_to_runs(v1::Particles& p, uint32_t object_id, v1::ObjectKind kind, bool retired) {
+  const int n = p.runs_size();
+  if (n > 0) {
+    auto* last = p.mutable_runs(n - 1);
+    if (last->object_id() == object_id && last->kind() == kind && last->retired() == retired) {
+      last->set_count(last->count() + 1);
+      return;
+    }
+  }
+  auto* r = p.add_runs();
+  r->set_object_id(object_id);
+  r->set_kind(kind);
+  r->set_count(1);
+  r->set_retired(retired);
+}
+
+std::vector<uint32_t> object_ids(const v1::Particles& p) {
+  std::vector<uint32_t> ids;
+  ids.reserve(p.count());
+  for (const auto& r : p.runs()) {
+    if (ids.size() + r.count() > p.count()) throw std::invalid_argument("particles.runs: more particles than count");
+    ids.insert(ids.end(), r.count(), r.object_id());
+  }
+  if (ids.size() != p.count()) throw std::invalid_argument("particles.runs: fewer particles than count");
+  return ids;
+}
+
+float fixed16_resolution(const Box& b) {
+  float longest = 0;
+  for (int a = 0; a < 3; ++a) longest = std::max(longest, b.max[a] - b.min[a]);
+  return 0.5f * longest / kSteps;
+}
+
+}  // namespace arsim::wire

@@ -1,0 +1,77 @@
+#pragma once
+// Particle positions on the wire: float32 (12 bytes a particle) or 16-bit
+// fixed point over a box (6 bytes a particle, steps of box size / 65535:
+// 0.06 mm over a 4 m room), and the runs that give each particle its object.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "arsim.pb.h"
+
+namespace arsim::wire {
+
+struct Box {
+  float min[3] = {0, 0, 0};
+  float max[3] = {0, 0, 0};
+};
+
+// Fills out.count, encoding, positions (and quantisation_bounds for FIXED16)
+// from n interleaved x y z. FIXED16 quantises over `bounds` grown to hold
+// every particle that is not retired (retired ones, far away, are clamped),
+// so a particle outside the scene costs precision, never its place.
+// retired may be null (none retired).
+void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v1::ParticleEncoding encoding,
+                      const Box& bounds, v1::Particles& out);
+
+// The positions of a received message as n x 3 floats. Throws
+// std::invalid_argument naming the field when sizes, encoding, bounds or runs
+// do not agree.
+std::vector<float> decode_positions(const v1::Particles& p);
+
+// Appends one particle's label to the runs (extending the last run when it
+// has the same object, kind and retired flag).
+void append_to_runs(v1::Particles& p, uint32_t object_id, v1::ObjectKind kind, bool retired);
+
+// The same for a whole frame, touching the message only where the label
+// changes (a million particles are a few runs).
+class RunBuilder {
+ public:
+  void add(uint32_t object_id, v1::ObjectKind kind, bool retired) {
+    if (count_ && object_id == object_ && kind == kind_ && retired == retired_) {
+      ++count_;
+      return;
+    }
+    flush();
+    object_ = object_id, kind_ = kind, retired_ = retired, count_ = 1;
+  }
+  // Writes the runs into p (after those it has).
+  void finish(v1::Particles& p) {
+    flush();
+    for (auto& r : done_) *p.add_runs() = std::move(r);
+    done_.clear();
+  }
+
+ private:
+  void flush() {
+    if (!count_) return;
+    v1::ParticleRun r;
+    r.set_object_id(object_);
+    r.set_kind(kind_);
+    r.set_count(count_);
+    r.set_retired(retired_);
+    done_.push_back(std::move(r));
+    count_ = 0;
+  }
+  uint32_t object_ = 0, count_ = 0;
+  v1::ObjectKind kind_ = v1::OBJECT_KIND_UNSPECIFIED;
+  bool retired_ = false;
+  std::vector<v1::ParticleRun> done_;
+};
+
+// Per-particle object ids from the runs (checked against count).
+std::vector<uint32_t> object_ids(const v1::Particles& p);
+
+// Largest position error FIXED16 allows over a box: half a step on the longest axis.
+float fixed16_resolution(const Box& b);
+
+}  // namespace arsim::wire

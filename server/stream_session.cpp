@@ -1,0 +1,311 @@
+#include "stream_session.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cmath>
+#include <cstring>
+#include <functional>
+#include <random>
+
+#include "io/trajectory.h"
+#include "wire/particle_codec.h"
+
+namespace arsim {
+namespace {
+
+using wire::Topic;
+
+void set_vec3(v1::Vec3* out, Vec3 v) {
+  out->set_x(v.x);
+  out->set_y(v.y);
+  out->set_z(v.z);
+}
+
+void set_pose(v1::Pose* out, const Rigid3& T) {
+  set_vec3(out->mutable_translation(), T.t);
+  const Vec4 q = io::quaternion_from_rotation(T.R);
+  auto* r = out->mutable_rotation();
+  r->set_x(q.x);
+  r->set_y(q.y);
+  r->set_z(q.z);
+  r->set_w(q.w);
+}
+
+v1::ObjectKind kind_of_phase(uint32_t ph) {
+  if (ph & solver::kPhaseFluid) return v1::OBJECT_KIND_FLUID;
+  if (ph & solver::kPhaseCloth) return v1::OBJECT_KIND_CLOTH;
+  if (ph & solver::kPhaseRigid) return v1::OBJECT_KIND_RIGID;
+  return v1::OBJECT_KIND_UNSPECIFIED;
+}
+
+std::string endpoint(const std::string& address, int port) {
+  return "tcp://" + address + ":" + (port == 0 ? std::string("*") : std::to_string(port));
+}
+
+template <class T>
+void append_bytes(std::string& out, const T* data, std::size_t n) {
+  out.append(reinterpret_cast<const char*>(data), n * sizeof(T));
+}
+
+}  // namespace
+
+std::map<std::tuple<int, int, int>, v1::MeshChunk> mesh_chunks(const Mesh& mesh, float chunk_m) {
+  std::map<std::tuple<int, int, int>, v1::MeshChunk> chunks;
+  std::map<std::tuple<int, int, int>, std::map<uint32_t, uint32_t>> remap;
+  const bool colours = mesh.colors.size() == mesh.positions.size();
+  for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
+    const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
+    const Vec3 centroid = (mesh.positions[a] + mesh.positions[b] + mesh.positions[c]) * (1.0f / 3.0f);
+    const auto key = std::make_tuple(int(std::floor(centroid.x / chunk_m)), int(std::floor(centroid.y / chunk_m)),
+                                     int(std::floor(centroid.z / chunk_m)));
+    v1::MeshChunk& chunk = chunks[key];
+    auto& ids = remap[key];
+    if (chunk.vertices().empty() && ids.empty()) {
+      chunk.set_x(std::get<0>(key));
+      chunk.set_y(std::get<1>(key));
+      chunk.set_z(std::get<2>(key));
+    }
+    for (uint32_t v : {a, b, c}) {
+      auto [it, fresh] = ids.emplace(v, uint32_t(ids.size()));
+      if (fresh) {
+        const Vec3& p = mesh.positions[v];
+        const float xyz[3] = {p.x, p.y, p.z};
+        append_bytes(*chunk.mutable_vertices(), xyz, 3);
+        const uint8_t rgb[3] = {colours ? mesh.colors[v].r : uint8_t(200), colours ? mesh.colors[v].g : uint8_t(200),
+                                colours ? mesh.colors[v].b : uint8_t(200)};
+        append_bytes(*chunk.mutable_colors(), rgb, 3);
+      }
+      append_bytes(*chunk.mutable_indices(), &it->second, 1);
+    }
+  }
+  return chunks;
+}
+
+StreamSession::StreamSession(StreamSettings settings, const std::string& source_uri, SimRunner* sim)
+    : settings_(std::move(settings)), source_uri_(source_uri), sim_(sim) {
+  std::random_device rd;
+  session_id_ = (uint64_t(rd()) << 32) | rd();
+  if (settings_.serve) {
+    wire::StreamServerOptions o;
+    o.stream_endpoint = endpoint(settings_.bind_address, settings_.stream_port);
+    o.command_endpoint = endpoint(settings_.bind_address, settings_.command_port);
+    o.curve_key_file = settings_.curve_key_file;
+    o.allow_dir = settings_.allow_dir;
+    server_ = std::make_unique<wire::StreamServer>(o);
+    spdlog::info("stream on {}, commands on {}{}", server_->stream_endpoint(), server_->command_endpoint(),
+                 o.curve_key_file.empty() ? "" : " (CURVE, clients from " + o.allow_dir + ")");
+  }
+  if (!settings_.record_file.empty()) {
+    recorder_ = std::make_unique<wire::StreamRecorder>(settings_.record_file);
+    spdlog::info("recording the stream to {}", settings_.record_file);
+  }
+  last_mesh_ = last_stats_ = std::chrono::steady_clock::now();
+}
+
+StreamSession::~StreamSession() = default;
+
+wire::StreamCounters StreamSession::counters() const {
+  wire::StreamCounters c = server_ ? server_->counters() : wire::StreamCounters{};
+  if (recorder_ && recorder_->dropped()) c.dropped["recording"] = recorder_->dropped();
+  return c;
+}
+
+void StreamSession::publish(Topic topic, std::string payload) {
+  if (recorder_) recorder_->write(topic, server_ ? payload : std::move(payload), wire::unix_time_ns());
+  if (server_) server_->publish(topic, std::move(payload));
+}
+
+void StreamSession::serve_commands(const fusion::KinectFusion& fusion) {
+  if (!server_) return;
+  if (sim_ && !commands_) commands_ = std::make_unique<CommandExecutor>(*sim_, fusion.volume().bounds());
+  const Rigid3& camera_to_world = fusion.pose();
+  for (auto& pc : server_->take_commands()) {
+    v1::Reply r;
+    if (!sim_) {
+      r.set_request_id(pc.command.request_id());
+      r.mutable_error()->set_message("this server runs no simulation");
+    } else {
+      r = commands_->execute(pc.command, camera_to_world);
+    }
+    if (r.ok()) ++served_;
+    else {
+      ++refused_;
+      spdlog::warn("command refused: {}", r.error().message());
+    }
+    server_->reply(pc, r);
+  }
+}
+
+void StreamSession::publish_header(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion) {
+  v1::StreamHeader h;
+  h.set_protocol_major(wire::kProtocolMajor);
+  h.set_protocol_minor(wire::kProtocolMinor);
+  h.set_server_version("arsim-server 0.1.0");
+  h.set_length_unit("m");
+  h.set_time_unit("s");
+  auto* k = h.mutable_intrinsics();
+  k->set_fx(frame.intrinsics.fx);
+  k->set_fy(frame.intrinsics.fy);
+  k->set_cx(frame.intrinsics.cx);
+  k->set_cy(frame.intrinsics.cy);
+  k->set_width(frame.intrinsics.width);
+  k->set_height(frame.intrinsics.height);
+  const fusion::Box b = fusion.volume().bounds();
+  set_vec3(h.mutable_scene_bounds()->mutable_min(), b.min);
+  set_vec3(h.mutable_scene_bounds()->mutable_max(), b.max);
+  h.set_source(source_uri_);
+  h.set_particle_radius(sim_ ? sim_->solver().params().radius : 0.0f);
+  h.set_session_id(session_id_);
+  h.set_world_frame("the fused model's frame: the first camera's (x right, y down, z forward) unless the source's "
+                    "ground truth placed it");
+  publish(Topic::Header, h.SerializeAsString());
+  header_sent_ = true;
+}
+
+void StreamSession::publish_registry_if_changed() {
+  if (!sim_) return;
+  v1::ObjectRegistry reg = object_registry(sim_->solver(), 0);
+  std::string bytes = reg.SerializeAsString();
+  if (bytes == last_registry_) return;
+  last_registry_ = bytes;
+  reg.set_sequence(++registry_seq_);
+  publish(Topic::Objects, reg.SerializeAsString());
+}
+
+void StreamSession::publish_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion) {
+  const Mesh mesh = fusion.volume().extract_mesh();
+  auto chunks = mesh_chunks(mesh, settings_.mesh_chunk_m);
+  v1::MeshUpdate u;
+  std::map<std::tuple<int, int, int>, std::size_t> hashes;
+  for (auto& [key, chunk] : chunks) {
+    const std::size_t h = std::hash<std::string>{}(chunk.vertices()) ^ (std::hash<std::string>{}(chunk.indices()) * 31);
+    hashes[key] = h;
+    const auto it = mesh_hashes_.find(key);
+    if (it == mesh_hashes_.end() || it->second != h) *u.add_chunks() = std::move(chunk);
+  }
+  for (const auto& [key, h] : mesh_hashes_)
+    if (!hashes.count(key)) {  // lost its surface: an empty chunk says so
+      auto* c = u.add_chunks();
+      c->set_x(std::get<0>(key));
+      c->set_y(std::get<1>(key));
+      c->set_z(std::get<2>(key));
+    }
+  mesh_hashes_ = std::move(hashes);
+  if (u.chunks().empty()) return;
+  u.set_sequence(++mesh_seq_);
+  u.set_source_time(frame.timestamp);
+  u.set_chunk_size(settings_.mesh_chunk_m);
+  publish(Topic::Mesh, u.SerializeAsString());
+}
+
+void StreamSession::publish_stats(double source_time, const StageTimes& times) {
+  v1::Stats st;
+  st.set_sequence(++stats_seq_);
+  st.set_source_time(source_time);
+  auto add = [&](const std::string& name, const StageTimes& t, const std::string& stage) {
+    const StageSummary s = t.summary(stage);
+    if (!s.count) return;
+    auto* x = st.add_stages();
+    x->set_name(name);
+    x->set_median_ms(s.median_ms);
+    x->set_p95_ms(s.p95_ms);
+    x->set_last_ms(t.samples(stage).back());
+  };
+  for (const auto& stage : times.stages()) add(stage, times, stage);
+  if (sim_) {
+    const auto& solver_stats = sim_->solver().last_stats();
+    for (const auto& stage : sim_->times().stages()) {
+      add(stage, sim_->times(), stage);
+      const std::string prefix = "solver.";
+      if (stage.rfind(prefix, 0) == 0) st.mutable_stages(st.stages_size() - 1)->set_launches(solver_stats.launches(stage.substr(prefix.size())));
+    }
+    st.set_particles(uint32_t(solver_stats.particles));
+    st.set_awake_particles(uint32_t(solver_stats.awake_particles));
+  }
+  st.set_frames_read(frames_read_);
+  st.set_frames_tracked(tracked_);
+  st.set_frames_lost(lost_);
+  const wire::StreamCounters c = counters();
+  for (const auto& [k, v] : c.dropped) (*st.mutable_dropped())[k] = v;
+  st.set_commands_served(served_);
+  st.set_commands_refused(refused_ + c.malformed + c.busy);
+  publish(Topic::Stats, st.SerializeAsString());
+}
+
+void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
+                                  const fusion::FrameReport& report, const StageTimes& times) {
+  if (!header_sent_) publish_header(frame, fusion);
+  ++frames_read_;
+  const bool ok = report.state == fusion::TrackState::First || report.state == fusion::TrackState::Tracked;
+  ok ? ++tracked_ : ++lost_;
+  last_source_time_ = frame.timestamp;
+  publish_registry_if_changed();
+
+  v1::Frame f;
+  f.set_sequence(++frame_seq_);
+  f.set_source_time(frame.timestamp);
+  f.set_capture_time_ns(frame.received_unix_ns);
+  set_pose(f.mutable_camera(), report.pose);
+  f.set_tracking_ok(ok);
+  if (sim_) {
+    const solver::ParticleSolver& s = sim_->solver();
+    f.set_sim_time(s.time());
+    const solver::ParticleSnapshot snap = s.snapshot();
+    const std::size_t n = snap.positions.size();
+    std::vector<uint8_t> retired(n);
+    auto* particles = f.mutable_particles();
+    wire::RunBuilder runs;
+    for (std::size_t i = 0; i < n; ++i) {
+      const uint32_t ph = snap.phases[i];
+      retired[i] = (ph & solver::kPhaseRetired) != 0;
+      runs.add(solver::phase_object(ph), kind_of_phase(ph), retired[i]);
+    }
+    runs.finish(*particles);
+    const fusion::Box b = fusion.volume().bounds();
+    wire::Box box;
+    for (int a = 0; a < 3; ++a) box.min[a] = (&b.min.x)[a], box.max[a] = (&b.max.x)[a];
+    static_assert(sizeof(Vec3) == 12, "Vec3 is three packed floats");
+    wire::encode_positions(reinterpret_cast<const float*>(snap.positions.data()), n, retired.data(), settings_.encoding,
+                           box, *particles);
+    const auto& objects = s.objects();
+    for (std::size_t id = 0; id < objects.size(); ++id) {
+      const auto& o = objects[id];
+      if (o.removed) continue;
+      if (o.kind == solver::ObjectKind::Rigid) {
+        auto* r = f.add_rigids();
+        r->set_object_id(uint32_t(id));
+        set_pose(r->mutable_pose(), s.rigid_pose(int(id)));
+      } else if (o.kind == solver::ObjectKind::Cloth) {
+        const auto [nu, nv] = sim_->cloth_grid(int(id));
+        auto* c = f.add_cloths();
+        c->set_object_id(uint32_t(id));
+        c->set_first_particle(uint32_t(o.first));
+        c->set_nu(uint32_t(nu));
+        c->set_nv(uint32_t(nv));
+      }
+    }
+  }
+  f.set_publish_time_ns(wire::unix_time_ns());
+  publish(Topic::State, f.SerializeAsString());
+
+  const auto now = std::chrono::steady_clock::now();
+  if (settings_.mesh_interval_s > 0 && std::chrono::duration<double>(now - last_mesh_).count() >= settings_.mesh_interval_s) {
+    last_mesh_ = now;
+    publish_mesh(frame, fusion);
+  }
+  if (std::chrono::duration<double>(now - last_stats_).count() >= settings_.stats_interval_s) {
+    last_stats_ = now;
+    publish_stats(frame.timestamp, times);
+  }
+}
+
+void StreamSession::finish(const StageTimes& times) {
+  if (header_sent_) publish_stats(last_source_time_, times);
+  if (recorder_) {
+    recorder_->close();
+    spdlog::info("recording: {} messages in {}{}", recorder_->written(), recorder_->path(),
+                 recorder_->dropped() ? fmt::format(" ({} dropped)", recorder_->dropped()) : "");
+  }
+}
+
+}  // namespace arsim

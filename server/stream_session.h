@@ -1,0 +1,83 @@
+#pragma once
+// What arsim-server puts on the stream: the header, a state frame per
+// processed frame (camera pose, particles, rigid transforms, cloth meshes),
+// the fused mesh in chunks when they change, the registry when it changes and
+// stats once a second; and the commands it serves between frames. With a
+// recording file, every published message is also written to it.
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <tuple>
+
+#include "arsim.pb.h"
+#include "commands.h"
+#include "core/stage_timer.h"
+#include "fusion/kinfu.h"
+#include "sim_runner.h"
+#include "source/source.h"
+#include "wire/recording.h"
+#include "wire/stream_server.h"
+
+namespace arsim {
+
+struct StreamSettings {
+  std::string bind_address = "127.0.0.1";
+  int stream_port = 7700, command_port = 7701;  // 0: an ephemeral port (tests)
+  v1::ParticleEncoding encoding = v1::PARTICLE_ENCODING_FIXED16;
+  double mesh_interval_s = 2.0;  // wall seconds between mesh extractions; 0 = no mesh
+  float mesh_chunk_m = 0.5f;
+  double stats_interval_s = 1.0;
+  std::string curve_key_file, allow_dir;  // CURVE with an allowlist: both or neither
+  std::string record_file;                // "" = no recording
+  bool serve = true;                      // false: record only, no sockets
+};
+
+// The chunks of a mesh: each triangle goes to the chunk holding its centroid
+// (the chunk keeps its own copies of the vertices it uses).
+std::map<std::tuple<int, int, int>, v1::MeshChunk> mesh_chunks(const Mesh& mesh, float chunk_m);
+
+class StreamSession {
+ public:
+  StreamSession(StreamSettings settings, const std::string& source_uri, SimRunner* sim);
+  ~StreamSession();
+
+  // Before the frame's physics: carries out the commands that came in
+  // (spawns in camera coordinates are placed by the fusion's current pose).
+  void serve_commands(const fusion::KinectFusion& fusion);
+  // After it: publishes what the frame changed.
+  void publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
+                     const fusion::FrameReport& report, const StageTimes& times);
+  // Final stats, then the recording is closed.
+  void finish(const StageTimes& times);
+
+  const wire::StreamServer* server() const { return server_.get(); }
+  wire::StreamCounters counters() const;
+  uint64_t commands_served() const { return served_; }
+  uint64_t commands_refused() const { return refused_; }
+
+ private:
+  void publish(wire::Topic topic, std::string payload);
+  void publish_header(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
+  void publish_registry_if_changed();
+  void publish_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
+  void publish_stats(double source_time, const StageTimes& times);
+
+  StreamSettings settings_;
+  std::string source_uri_;
+  SimRunner* sim_;
+  std::unique_ptr<wire::StreamServer> server_;
+  std::unique_ptr<wire::StreamRecorder> recorder_;
+  std::unique_ptr<CommandExecutor> commands_;
+  uint64_t session_id_;
+  uint64_t frame_seq_ = 0, mesh_seq_ = 0, registry_seq_ = 0, stats_seq_ = 0;
+  std::string last_registry_;
+  std::map<std::tuple<int, int, int>, std::size_t> mesh_hashes_;  // what clients hold
+  std::chrono::steady_clock::time_point last_mesh_, last_stats_;
+  bool header_sent_ = false;
+  uint64_t served_ = 0, refused_ = 0;
+  uint64_t frames_read_ = 0, tracked_ = 0, lost_ = 0;
+  double last_source_time_ = 0;
+};
+
+}  // namespace arsim

@@ -1,0 +1,363 @@
+// The stream as users run it: arsim-server streaming and recording,
+// arsim-spawn against it, arsim-play serving a recording (and one cut by
+// kill -9) to a client that compares what it gets with the file.
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <thread>
+
+#include "io/image_io.h"
+#include "mcap/mcap.h"
+#include "test_util.h"
+#include "wire/particle_codec.h"
+#include "wire/recording.h"
+#include "wire/stream_client.h"
+#include "wire/stream_server.h"
+
+extern char** environ;
+
+using namespace arsim;
+using namespace std::chrono_literals;
+
+namespace {
+
+const std::string kClients = ARSIM_CLIENT_DIR;
+
+// A program running in the background, its output in a file; killed (SIGKILL) if still running at the end.
+class Background {
+ public:
+  Background(const std::string& command, const std::string& log) : log_(log) {
+    const std::string sh = "exec " + command + " >" + log + " 2>&1";
+    const char* argv[] = {"/bin/sh", "-c", sh.c_str(), nullptr};
+    if (posix_spawn(&pid_, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) pid_ = -1;
+  }
+  ~Background() {
+    if (pid_ > 0 && !exited_) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  // Exit status after `sig` (or after it ends by itself when sig is 0), -1 if killed by a signal.
+  int stop(int sig, std::chrono::seconds limit = 60s) {
+    if (sig) ::kill(pid_, sig);
+    const auto end = std::chrono::steady_clock::now() + limit;
+    int status = 0;
+    while (std::chrono::steady_clock::now() < end) {
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        exited_ = true;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+      }
+      std::this_thread::sleep_for(20ms);
+    }
+    return -2;
+  }
+  std::string output() const { return test::read_text(log_); }
+
+ private:
+  pid_t pid_ = -1;
+  bool exited_ = false;
+  std::string log_;
+};
+
+// Two consecutive free TCP ports on loopback (stream, command).
+int free_port_pair() {
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    int s = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    ::getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
+    const int port = ntohs(a.sin_port);
+    ::close(s);
+    int t = ::socket(AF_INET, SOCK_STREAM, 0);
+    a.sin_port = htons(uint16_t(port + 1));
+    const bool next_free = port < 65535 && ::bind(t, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    ::close(t);
+    if (next_free) return port;
+  }
+  return 0;
+}
+
+const char* kSmallRoom = "--source synthetic:room --volume-dims 128 --voxel-size 0.03 --volume-center 0,0,1.6 --quiet";
+
+// A block of fluid and a box in the first camera's frame (y down), inside the room.
+std::string write_scene(const test::TempDir& tmp) {
+  test::write_text(tmp.file("scene.json"), R"({
+    "solver": {"gravity": [0, 9.81, 0], "capacity": 20000, "radius": 0.02},
+    "objects": [
+      {"type": "fluid_block", "min": [-0.1, -0.2, 1.2], "max": [0.1, 0.0, 1.4]},
+      {"type": "rigid", "shape": "box", "half_extents": [0.05, 0.05, 0.05], "position": [0.2, -0.3, 1.3]}
+    ]})");
+  return tmp.file("scene.json");
+}
+
+// arsim-server --no-stream --record tmp/rec.mcap of the scene above for `frames` frames.
+int record_scene(const test::TempDir& tmp, int frames, const std::string& extra, std::string& out) {
+  return test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --no-stream --frames " +
+                               std::to_string(frames) + " --scene " + write_scene(tmp) + " " + extra + " --record " +
+                               tmp.file("rec.mcap"),
+                           out);
+}
+
+wire::ClientOptions at(int port) {
+  wire::ClientOptions o = wire::client_options("127.0.0.1:" + std::to_string(port));
+  o.receive_high_water_mark = 10000;
+  return o;
+}
+
+// Waits for a server to answer a snapshot request.
+bool wait_for_server(zmq::context_t& ctx, int port, std::chrono::seconds limit) {
+  wire::CommandClient c(ctx, at(port));
+  v1::Command snap;
+  snap.mutable_snapshot();
+  const auto end = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < end) {
+    try {
+      if (c.request(snap, 500).ok()) return true;
+    } catch (const std::runtime_error&) {
+    }
+  }
+  return false;
+}
+
+std::vector<std::string> recorded_states(const std::string& file) {
+  std::vector<std::string> out;
+  mcap::Reader r(file);
+  wire::read_recording(r, [&](const wire::RecordedMessage& m) {
+    if (m.topic == wire::Topic::State) out.push_back(m.payload);
+    return true;
+  });
+  return out;
+}
+
+int spawn_cli(const std::string& args, std::string& out) {
+  return test::run_command(kClients + "/arsim-spawn " + args, out);
+}
+
+bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+}  // namespace
+
+TEST(StreamCli, ServerStreamsFramesAndServesSpawnCommands) {
+  test::TempDir tmp;
+  const int port = free_port_pair();
+  ASSERT_GT(port, 0);
+  Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --loop --frames 0 --mesh-interval 0.5" +
+                        " --stream-port " + std::to_string(port) + " --command-port " + std::to_string(port + 1) +
+                        " --record " + tmp.file("rec.mcap"),
+                    tmp.file("server.log"));
+  zmq::context_t ctx(1);
+  ASSERT_TRUE(wait_for_server(ctx, port, 60s)) << server.output();
+  const std::string connect = "--connect 127.0.0.1:" + std::to_string(port) + " ";
+  std::string out;
+  ASSERT_EQ(spawn_cli(connect + "fluid --max-particles 300", out), 0) << out;
+  EXPECT_TRUE(contains(out, "ok: object 0")) << out;
+  ASSERT_EQ(spawn_cli(connect + "rigid --shape sphere --radius 0.04", out), 0) << out;
+  EXPECT_TRUE(contains(out, "ok: object 1")) << out;
+  // Refusals name the field, and the client exits non-zero with the server's message.
+  EXPECT_EQ(spawn_cli(connect + "--world rigid --position 0,0,40", out), 1);
+  EXPECT_TRUE(contains(out, "spawn_rigid.position: (0, 0, 40) is outside the scene bounds")) << out;
+  EXPECT_EQ(spawn_cli(connect + "remove 9", out), 1);
+  EXPECT_TRUE(contains(out, "remove.object_id: no object 9 (the server has 2)")) << out;
+  EXPECT_EQ(spawn_cli(connect + "params --substeps 0", out), 1);
+  EXPECT_TRUE(contains(out, "set_solver_params.substeps")) << out;
+  EXPECT_NE(spawn_cli(connect + "rigid --half-extents 0.1,0.1", out), 0);  // refused before sending
+  EXPECT_TRUE(contains(out, "--half-extents")) << out;
+  EXPECT_EQ(spawn_cli("--connect 127.0.0.1:" + std::to_string(free_port_pair()) + " --timeout 300 reset", out), 1);
+  EXPECT_TRUE(contains(out, "no reply from tcp://127.0.0.1:")) << out;
+
+  // A viewer joining now gets the registry and then frames with the fluid pouring.
+  wire::CommandClient commands(ctx, at(port));
+  wire::StreamClient viewer(ctx, at(port));
+  const v1::Snapshot snap = viewer.join(commands);
+  EXPECT_EQ(snap.header().protocol_major(), wire::kProtocolMajor);
+  EXPECT_GT(snap.header().scene_bounds().max().z(), snap.header().scene_bounds().min().z());
+  ASSERT_GE(snap.objects_size(), 2);
+  EXPECT_EQ(snap.objects(0).kind(), v1::OBJECT_KIND_FLUID);
+  EXPECT_EQ(snap.objects(1).kind(), v1::OBJECT_KIND_RIGID);
+  std::size_t fluid = 0, frames = 0, mesh_updates = 0;
+  const auto end = std::chrono::steady_clock::now() + 60s;
+  while ((fluid < 50 || mesh_updates == 0) && std::chrono::steady_clock::now() < end) {
+    auto m = viewer.receive(200);
+    if (!m) continue;
+    if (m->topic == wire::Topic::Mesh) ++mesh_updates;
+    if (m->topic != wire::Topic::State) continue;
+    ++frames;
+    v1::Frame f;
+    ASSERT_TRUE(f.ParseFromString(m->payload));
+    EXPECT_GE(m->receive_time_ns, f.capture_time_ns());
+    const auto xyz = wire::decode_positions(f.particles());
+    fluid = 0;
+    for (const auto& r : f.particles().runs()) fluid += r.kind() == v1::OBJECT_KIND_FLUID ? r.count() : 0;
+    for (float v : xyz) ASSERT_TRUE(std::isfinite(v));
+    EXPECT_EQ(f.rigids_size(), 1);
+  }
+  EXPECT_GE(fluid, 50u) << "fluid particles in the last frame";
+  EXPECT_GT(mesh_updates + std::size_t(snap.mesh_size()), 0u);
+  EXPECT_EQ(server.stop(SIGINT), 0) << server.output();
+  // The recording holds every frame the server published, readable to the end.
+  mcap::Reader rec(tmp.file("rec.mcap"));
+  EXPECT_TRUE(rec.indexed());
+  EXPECT_GE(recorded_states(tmp.file("rec.mcap")).size(), frames);
+}
+
+TEST(StreamCli, PlaybackServesTheRecordedStateMessagesByteForByte) {
+  test::TempDir tmp;
+  std::string out;
+  ASSERT_EQ(record_scene(tmp, 12, "", out), 0) << out;
+  const auto expected = recorded_states(tmp.file("rec.mcap"));
+  ASSERT_EQ(expected.size(), 12u);
+  v1::Frame first;
+  ASSERT_TRUE(first.ParseFromString(expected[0]));
+  EXPECT_GT(first.particles().count(), 100u);
+
+  const int port = free_port_pair();
+  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --wait 1.5 --speed 2 --stream-port " +
+                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
+                  tmp.file("play.log"));
+  zmq::context_t ctx(1);
+  wire::StreamClient viewer(ctx, at(port));
+  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
+  // A recording takes no spawns.
+  EXPECT_EQ(spawn_cli("--connect 127.0.0.1:" + std::to_string(port) + " fluid", out), 1);
+  EXPECT_TRUE(contains(out, "playback")) << out;
+  std::vector<std::string> got;
+  const auto end = std::chrono::steady_clock::now() + 30s;
+  while (got.size() < expected.size() && std::chrono::steady_clock::now() < end)
+    if (auto m = viewer.receive(200); m && m->topic == wire::Topic::State) got.push_back(m->payload);
+  ASSERT_EQ(got.size(), expected.size()) << play.output();
+  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], expected[i]) << "state message " << i;
+  EXPECT_EQ(play.stop(0, 30s), 0) << play.output();
+}
+
+TEST(StreamCli, ARecordingCutByKillMinusNineStillPlays) {
+  test::TempDir tmp;
+  Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --no-stream --loop --frames 0 --scene " +
+                        write_scene(tmp) + " --record " + tmp.file("cut.mcap"),
+                    tmp.file("server.log"));
+  // Past the first chunk flushes (one a second).
+  const auto end = std::chrono::steady_clock::now() + 60s;
+  while (std::chrono::steady_clock::now() < end &&
+         (!std::filesystem::exists(tmp.file("cut.mcap")) || std::filesystem::file_size(tmp.file("cut.mcap")) < 200000))
+    std::this_thread::sleep_for(100ms);
+  std::this_thread::sleep_for(1500ms);
+  EXPECT_EQ(server.stop(SIGKILL), -1);
+  mcap::Reader cut(tmp.file("cut.mcap"));
+  EXPECT_TRUE(cut.truncated());
+  EXPECT_FALSE(cut.indexed());
+  const auto states = recorded_states(tmp.file("cut.mcap"));
+  EXPECT_GE(states.size(), 2u);
+  for (const auto& s : states) {
+    v1::Frame f;
+    EXPECT_TRUE(f.ParseFromString(s));
+  }
+  std::string out;
+  const int port = free_port_pair();
+  ASSERT_EQ(test::run_command(kClients + "/arsim-play " + tmp.file("cut.mcap") + " --speed 0 --stream-port " +
+                                  std::to_string(port) + " --command-port " + std::to_string(port + 1),
+                              out),
+            0)
+      << out;
+  EXPECT_TRUE(contains(out, "incomplete")) << out;
+  EXPECT_TRUE(contains(out, "played " + std::to_string(cut.message_count()) + " messages")) << out;
+}
+
+#ifdef ARSIM_HAVE_VIEWER
+// arsim-view --headless draws what a viewer would show: the fused room and,
+// in front of the camera, the fluid block in the fluid's colour.
+TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
+  test::TempDir tmp;
+  std::string out;
+  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out), 0) << out;
+  const int port = free_port_pair();
+  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
+                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
+                  tmp.file("play.log"));
+  zmq::context_t ctx(1);
+  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
+  std::this_thread::sleep_for(1s);  // the mesh has been published
+  ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
+                                  " --headless --frames 3 --size 320x240 --save " + tmp.file("view"),
+                              out),
+            0)
+      << out;
+  const io::Image img = io::read_png(tmp.file("view/frame_000002.png"));
+  ASSERT_EQ(img.width, 320);
+  ASSERT_EQ(img.height, 240);
+  int background = 0, fluid = 0, box = 0;
+  for (std::size_t i = 0; i + 2 < img.data8.size(); i += 3) {
+    const int r = img.data8[i], g = img.data8[i + 1], b = img.data8[i + 2];
+    if (r < 30 && g < 30 && b < 35) ++background;
+    if (b > 80 && b > r + 60 && b > g + 30) ++fluid;  // shades of the fluid's blue
+    if (r > 100 && r > g + 30 && g > b + 30) ++box;   // the rigid box's orange
+  }
+  const int pixels = img.width * img.height;
+  EXPECT_LT(background, pixels * 85 / 100) << "the room's walls are drawn";
+  EXPECT_GT(fluid, 1000) << "the fluid block (20 cm, 1.3 m ahead) is in view";
+  EXPECT_GT(box, 50) << "and the 10 cm box beside it";
+  EXPECT_TRUE(contains(out, "drew 3 frames")) << out;
+  EXPECT_EQ(play.stop(SIGINT), 0) << play.output();
+}
+#endif
+
+// A relay forwards the stream and the commands: viewers behind it join (the
+// snapshot request goes through to the server) and get every frame.
+TEST(StreamCli, ViewersBehindARelayJoinAndReceiveFrames) {
+  test::TempDir tmp;
+  const int up = free_port_pair();
+  wire::StreamServerOptions so;
+  so.stream_endpoint = "tcp://127.0.0.1:" + std::to_string(up);
+  so.command_endpoint = "tcp://127.0.0.1:" + std::to_string(up + 1);
+  wire::StreamServer server(so);
+  v1::StreamHeader h;
+  h.set_source("synthetic:relayed");
+  server.publish(wire::Topic::Header, h.SerializeAsString());
+  const int down = free_port_pair();
+  Background relay(kClients + "/arsim-relay --connect 127.0.0.1:" + std::to_string(up) + " --listen-stream-port " +
+                       std::to_string(down) + " --listen-command-port " + std::to_string(down + 1),
+                   tmp.file("relay.log"));
+  zmq::context_t ctx(1);
+  std::atomic<bool> stop{false};
+  std::thread frames([&] {
+    for (uint64_t s = 1; !stop.load(); ++s) {
+      v1::Frame f;
+      f.set_sequence(s);
+      server.publish(wire::Topic::State, f.SerializeAsString());
+      std::this_thread::sleep_for(10ms);
+    }
+  });
+  ASSERT_TRUE(wait_for_server(ctx, down, 10s)) << relay.output();
+  std::vector<std::unique_ptr<wire::StreamClient>> viewers;
+  std::vector<v1::Snapshot> snaps;
+  wire::CommandClient commands(ctx, at(down));
+  for (int i = 0; i < 3; ++i) {
+    viewers.push_back(std::make_unique<wire::StreamClient>(ctx, at(down)));
+    snaps.push_back(viewers.back()->join(commands));
+    EXPECT_EQ(snaps.back().header().source(), "synthetic:relayed");
+  }
+  for (std::size_t i = 0; i < viewers.size(); ++i) {
+    std::vector<uint64_t> seqs;
+    const auto end = std::chrono::steady_clock::now() + 5s;
+    while (seqs.size() < 20 && std::chrono::steady_clock::now() < end)
+      if (auto m = viewers[i]->receive(100); m && m->topic == wire::Topic::State) {
+        v1::Frame f;
+        f.ParseFromString(m->payload);
+        seqs.push_back(f.sequence());
+      }
+    ASSERT_EQ(seqs.size(), 20u) << "viewer " << i;
+    EXPECT_GT(seqs.front(), snaps[i].last_frame().sequence());
+    for (std::size_t k = 1; k < seqs.size(); ++k) EXPECT_EQ(seqs[k], seqs[k - 1] + 1);
+  }
+  stop.store(true);
+  frames.join();
+  EXPECT_EQ(relay.stop(SIGINT, 10s), 0) << relay.output();
+}

@@ -1,0 +1,142 @@
+// The protocol library's pure parts: particle encodings, endpoints, keys.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+#include <random>
+
+#include "wire/curve.h"
+#include "wire/particle_codec.h"
+#include "wire/protocol.h"
+#include "wire/stream_client.h"
+
+using namespace arsim;
+
+namespace {
+
+std::vector<float> random_positions(std::size_t n, uint32_t seed, float lo = -2.0f, float hi = 2.0f) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(lo, hi);
+  std::vector<float> xyz(3 * n);
+  for (float& v : xyz) v = u(rng);
+  return xyz;
+}
+
+wire::Box room() {
+  wire::Box b;
+  for (int a = 0; a < 3; ++a) b.min[a] = -2.0f, b.max[a] = 2.0f;
+  return b;
+}
+
+}  // namespace
+
+TEST(ParticleCodec, Float32IsExactAtTwelveBytesAParticle) {
+  const auto xyz = random_positions(10000, 1);
+  v1::Particles p;
+  wire::encode_positions(xyz.data(), 10000, nullptr, v1::PARTICLE_ENCODING_FLOAT32, room(), p);
+  EXPECT_EQ(p.positions().size(), 10000u * 12);
+  EXPECT_EQ(wire::decode_positions(p), xyz);
+}
+
+TEST(ParticleCodec, Fixed16StaysWithinHalfAStepAtSixBytesAParticle) {
+  const auto xyz = random_positions(100000, 2);
+  v1::Particles p;
+  for (int i = 0; i < 100000; ++i) wire::append_to_runs(p, uint32_t(i / 25000), v1::OBJECT_KIND_FLUID, false);
+  wire::encode_positions(xyz.data(), 100000, nullptr, v1::PARTICLE_ENCODING_FIXED16, room(), p);
+  EXPECT_EQ(p.positions().size(), 100000u * 6);
+  ASSERT_EQ(p.runs_size(), 4);  // an id per object, not per particle
+  // Everything else the message carries is small: under 6.01 bytes a particle in all.
+  EXPECT_LT(double(p.ByteSizeLong()) / 100000.0, 6.01);
+  const auto back = wire::decode_positions(p);
+  const float bound = wire::fixed16_resolution(room()) * 1.001f;  // 4 m / 65535 / 2 = 0.031 mm
+  EXPECT_NEAR(bound, 4.0f / 65535.0f / 2.0f, 1e-6f);
+  float worst = 0;
+  for (std::size_t i = 0; i < xyz.size(); ++i) worst = std::max(worst, std::fabs(back[i] - xyz[i]));
+  EXPECT_LE(worst, bound);
+  EXPECT_GT(worst, 0.5f * bound);  // it does quantise
+}
+
+TEST(ParticleCodec, Fixed16GrowsItsBoxForParticlesOutsideTheSceneButClampsRetiredOnes) {
+  std::vector<float> xyz = {0, 0, 0, 3.5f, -0.5f, 0.25f, 40.0f, 40.0f, 40.0f};
+  const uint8_t retired[3] = {0, 0, 1};
+  v1::Particles p;
+  wire::encode_positions(xyz.data(), 3, retired, v1::PARTICLE_ENCODING_FIXED16, room(), p);
+  EXPECT_FLOAT_EQ(p.quantisation_bounds().max().x(), 3.5f);
+  EXPECT_FLOAT_EQ(p.quantisation_bounds().max().y(), 2.0f);
+  const auto back = wire::decode_positions(p);
+  EXPECT_NEAR(back[3], 3.5f, 1e-4f);
+  EXPECT_NEAR(back[4], -0.5f, 1e-4f);
+  EXPECT_NEAR(back[6], 3.5f, 1e-4f);  // the retired particle is clamped to the box
+}
+
+TEST(ParticleCodec, RefusesMessagesWhoseSizesDisagreeBeforeAllocating) {
+  v1::Particles p;
+  p.set_count(4000000000u);  // a hostile count: must not allocate 48 GB
+  p.set_encoding(v1::PARTICLE_ENCODING_FIXED16);
+  p.set_positions(std::string(60, '\0'));
+  try {
+    wire::decode_positions(p);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("particles.positions: 60 bytes"), std::string::npos) << e.what();
+  }
+  p.set_count(10);
+  EXPECT_THROW(wire::decode_positions(p), std::invalid_argument);  // 60 bytes but no bounds
+  p.set_encoding(v1::ParticleEncoding(7));
+  EXPECT_THROW(wire::decode_positions(p), std::invalid_argument);
+  v1::Particles q;
+  const std::vector<float> one = {1, 2, 3};
+  wire::encode_positions(one.data(), 1, nullptr, v1::PARTICLE_ENCODING_FLOAT32, room(), q);
+  wire::append_to_runs(q, 1, v1::OBJECT_KIND_RIGID, false);
+  wire::append_to_runs(q, 2, v1::OBJECT_KIND_RIGID, false);
+  EXPECT_THROW(wire::decode_positions(q), std::invalid_argument);  // runs say 2, count says 1
+  EXPECT_THROW(wire::object_ids(q), std::invalid_argument);
+}
+
+TEST(Protocol, EndpointsFromHostNames) {
+  EXPECT_EQ(wire::tcp_endpoint("example.org", 7700), "tcp://example.org:7700");
+  EXPECT_EQ(wire::tcp_endpoint("10.0.0.2:9000", 7700), "tcp://10.0.0.2:9000");
+  EXPECT_EQ(wire::tcp_endpoint("[::1]", 7700), "tcp://[::1]:7700");
+  EXPECT_EQ(wire::tcp_endpoint("[::1]:81", 7700), "tcp://[::1]:81");
+  EXPECT_EQ(wire::tcp_endpoint("ipc:///tmp/x", 7700), "ipc:///tmp/x");
+  EXPECT_THROW(wire::tcp_endpoint("host:99999", 7700), std::invalid_argument);
+  EXPECT_THROW(wire::tcp_endpoint("host:", 7700), std::invalid_argument);
+  EXPECT_THROW(wire::tcp_endpoint("::1", 7700), std::invalid_argument);
+  EXPECT_THROW(wire::tcp_endpoint("", 7700), std::invalid_argument);
+  const auto o = wire::client_options("server:8000");
+  EXPECT_EQ(o.stream_endpoint, "tcp://server:8000");
+  EXPECT_EQ(o.command_endpoint, "tcp://server:8001");
+  EXPECT_EQ(wire::client_options("server").command_endpoint, "tcp://server:7701");
+  for (wire::Topic t : wire::kAllTopics) EXPECT_EQ(wire::topic_from_name(wire::topic_name(t)), t);
+  EXPECT_FALSE(wire::topic_from_name("stat"));
+}
+
+TEST(CurveKeys, GeneratedKeysRoundTripThroughTheirFiles) {
+  const std::string dir = std::filesystem::temp_directory_path() / ("arsim-keys-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  const auto keys = wire::generate_curve_keys();
+  EXPECT_EQ(keys.public_key.size(), 40u);
+  wire::write_curve_keys(dir, "alice", keys);
+  const auto back = wire::read_curve_keys(dir + "/alice.key");
+  EXPECT_EQ(back.public_key, keys.public_key);
+  EXPECT_EQ(back.secret_key, keys.secret_key);
+  const auto pub = wire::read_curve_keys(dir + "/alice.pub");
+  EXPECT_EQ(pub.public_key, keys.public_key);
+  EXPECT_TRUE(pub.secret_key.empty());
+  EXPECT_EQ(std::filesystem::status(dir + "/alice.key").permissions() & std::filesystem::perms::others_read,
+            std::filesystem::perms::none);
+  EXPECT_THROW(wire::write_curve_keys(dir, "alice", keys), std::runtime_error);  // never overwrites
+  EXPECT_EQ(wire::read_allowlist(dir), std::set<std::string>{keys.public_key});
+  std::ofstream(dir + "/bad.pub") << "public = tooshort\n";
+  try {
+    wire::read_allowlist(dir);
+    FAIL() << "accepted a bad key";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.pub:1: the public key is not 40 Z85 characters"), std::string::npos)
+        << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
