@@ -47,11 +47,15 @@ void write_seeds(const std::string& dir) {
 
 }  // namespace
 
-extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
   if (const char* dir = std::getenv("ARSIM_FUZZ_WRITE_SEEDS")) {
     write_seeds(dir);
     std::exit(0);
   }
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   arsim::v1::Command command;
   if (!command.ParseFromArray(data, int(size))) return 0;
   arsim::SimRunner& sim = runner();

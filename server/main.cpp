@@ -204,7 +204,13 @@ int main(int argc, char** argv) {
     if (sim && gravity_from_camera && sim->frames() == 0) sim->set_gravity_along(rotate(kf.pose(), Vec3{0, 1, 0}));
     if (session) session->serve_commands(kf);
     if (sim) sim->advance(f.timestamp, kf.volume());
-    if (session) session->publish_frame(f, kf, rep, kf.times());
+    if (!session) return;
+    try {
+      session->publish_frame(f, kf, rep, kf.times());
+    } catch (const std::exception& e) {
+      // A frame that cannot go out is lost; the pipeline and the stream go on.
+      spdlog::error("frame {} not published: {}", f.index, e.what());
+    }
   };
   int last_printed = 0;
   opt.progress = [&](const RunProgress& p) {

@@ -263,7 +263,11 @@ TimedObject parse_scene_object(const json& o, const std::string& where, const so
     solver::FluidDesc d;
     d.name = name;
     const float s = params.fluid.rest_distance_ratio * diameter;
-    d.positions = solver::fluid_block_points(lo, hi, s);
+    try {
+      d.positions = solver::fluid_block_points(lo, hi, s);
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(where + ": " + e.what());
+    }
     if (d.positions.empty()) throw ConfigError(where + ": the block is smaller than one fluid particle spacing");
     read_field(o, "velocity", where, d.velocity);
     d.material = material_of(o, where, named, d.material);

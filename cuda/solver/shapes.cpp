@@ -10,6 +10,18 @@ namespace arsim::solver {
 
 namespace {
 
+// No shape holds more particles than a solver can (its capacity is at most
+// 2^26): larger requests are refused before anything is allocated.
+constexpr double kMaxShapeParticles = double(1 << 26);
+
+void check_count(double n, const char* what) {
+  if (!(n <= kMaxShapeParticles))
+    throw std::invalid_argument(std::string(what) + ": " + std::to_string(n) +
+                                " particles at this particle size, more than any solver holds (67108864)");
+}
+
+double fitting(float extent, float spacing) { return std::max(1.0, std::floor(double(extent) / spacing + 1e-4)); }
+
 // Lattice positions along one axis covering [-half, half], centred.
 std::vector<float> axis_samples(float half, float spacing) {
   // k particles of diameter `spacing` fit in the extent 2 * half.
@@ -26,6 +38,8 @@ std::vector<Vec3> box_points(Vec3 half, float spacing) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("box: spacing must be > 0");
   if (!(half.x > 0.0f && half.y > 0.0f && half.z > 0.0f) || !std::isfinite(half.x + half.y + half.z))
     throw std::invalid_argument("box.half_extents: must be finite and > 0");
+  check_count(fitting(2 * half.x, spacing) * fitting(2 * half.y, spacing) * fitting(2 * half.z, spacing),
+              "box.half_extents");
   std::vector<Vec3> out;
   for (float z : axis_samples(half.z, spacing))
     for (float y : axis_samples(half.y, spacing))
@@ -36,6 +50,7 @@ std::vector<Vec3> box_points(Vec3 half, float spacing) {
 std::vector<Vec3> sphere_points(float radius, float spacing) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("sphere: spacing must be > 0");
   if (!(radius > 0.0f) || !std::isfinite(radius)) throw std::invalid_argument("sphere.radius: must be finite and > 0");
+  check_count(std::pow(2.0 * std::ceil(double(radius) / spacing) + 1.0, 3.0), "sphere.radius");
   std::vector<Vec3> out;
   const int k = int(std::ceil(radius / spacing));
   for (int z = -k; z <= k; ++z)
@@ -103,6 +118,13 @@ namespace arsim::solver {
 
 std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("fluid block: spacing must be > 0");
+  // Far from the origin a float step of one spacing stops advancing: a
+  // kilometre is beyond any room.
+  for (float c : {lo.x, lo.y, lo.z, hi.x, hi.y, hi.z})
+    if (!(std::fabs(c) <= 1000.0f)) throw std::invalid_argument("fluid block: corners must be finite and within 1 km");
+  double n = 1;
+  for (float e : {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z}) n *= std::max(0.0, std::ceil(double(e) / spacing));
+  check_count(n, "fluid block");
   std::vector<Vec3> out;
   for (float z = lo.z + 0.5f * spacing; z < hi.z; z += spacing)
     for (float y = lo.y + 0.5f * spacing; y < hi.y; y += spacing)

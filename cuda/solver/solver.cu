@@ -1743,9 +1743,12 @@ int ParticleSolver::add_cloth(const ClothDesc& d) {
           what + ".bend_stiffness: [0, 1]");
   require(std::isfinite(d.drag) && d.drag >= 0.0f, what + ".drag: must be >= 0");
   require(std::isfinite(d.lift) && d.lift >= 0.0f, what + ".lift: must be >= 0");
-  const int count = d.nu * d.nv;
-  for (int i : d.pinned) require(i >= 0 && i < count, what + ".pinned: index " + std::to_string(i) + " outside 0.." +
-                                                          std::to_string(count - 1));
+  const int64_t cells = int64_t(d.nu) * d.nv;  // in 64 bits: a hostile resolution must not wrap
+  for (int i : d.pinned) require(i >= 0 && i < cells, what + ".pinned: index " + std::to_string(i) + " outside 0.." +
+                                                          std::to_string(cells - 1));
+  require(cells <= s.capacity, what + ".resolution: " + std::to_string(d.nu) + " x " + std::to_string(d.nv) +
+                                   " particles exceed the capacity " + std::to_string(s.capacity));
+  const int count = int(cells);
   s.require_room(count, what);
 
   const int mat = s.add_material(d.material);
@@ -1881,11 +1884,13 @@ void ParticleSolver::remove(int object) {
   require(!o.removed, "remove: object " + std::to_string(object) + " ('" + o.name + "') is removed already");
   uint32_t* PH = s.phase.data();
   Vec3* V = s.v.data();
-  for (const auto& [first, count] : o.ranges)
-    s.kernel("remove", count, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  for (const auto& range : o.ranges) {
+    const int first = range.first;  // a plain local: lambdas may not capture structured bindings in C++17
+    s.kernel("remove", range.second, [=] ARSIM_DEVICE_LAMBDA(int k) {
       PH[first + k] |= kPhaseRetired;
       V[first + k] = Vec3{0, 0, 0};
     });
+  }
   for (auto& e : s.emitters)
     if (e.object == object) e.desc.max_particles = e.emitted;
   o.removed = true;

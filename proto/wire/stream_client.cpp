@@ -84,13 +84,17 @@ StreamClient::StreamClient(zmq::context_t& context, const ClientOptions& options
 std::optional<Received> StreamClient::receive_raw(int timeout_ms) {
   zmq::pollitem_t item{socket_.handle(), 0, ZMQ_POLLIN, 0};
   if (zmq::poll(&item, 1, std::chrono::milliseconds(timeout_ms)) == 0) return std::nullopt;
-  std::vector<zmq::message_t> frames;
-  if (!zmq::recv_multipart(socket_, std::back_inserter(frames), zmq::recv_flags::dontwait)) return std::nullopt;
-  const uint64_t now = unix_time_ns();
-  if (frames.size() != 2) return receive_raw(0);  // not ours: skip
-  const auto topic = topic_from_name(frames[0].to_string_view());
-  if (!topic) return receive_raw(0);  // a topic newer than this client (prefix match): skip
-  return Received{*topic, frames[1].to_string(), now};
+  for (;;) {
+    std::vector<zmq::message_t> frames;
+    if (!zmq::recv_multipart(socket_, std::back_inserter(frames), zmq::recv_flags::dontwait)) return std::nullopt;
+    const uint64_t now = unix_time_ns();
+    // Not two frames, or a topic newer than this client (subscriptions match
+    // prefixes): skip it and take what else has arrived.
+    if (frames.size() != 2) continue;
+    const auto topic = topic_from_name(frames[0].to_string_view());
+    if (!topic) continue;
+    return Received{*topic, frames[1].to_string(), now};
+  }
 }
 
 v1::Snapshot StreamClient::join(CommandClient& commands, int timeout_ms, int settle_ms) {

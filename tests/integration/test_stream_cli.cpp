@@ -175,6 +175,12 @@ TEST(StreamCli, ServerStreamsFramesAndServesSpawnCommands) {
   EXPECT_EQ(spawn_cli("--connect 127.0.0.1:" + std::to_string(free_port_pair()) + " --timeout 300 reset", out), 1);
   EXPECT_TRUE(contains(out, "no reply from tcp://127.0.0.1:")) << out;
 
+  // A client killed mid-stream (-9: no goodbye) costs the server nothing.
+  {
+    Background doomed(kClients + "/arsim-record " + connect + tmp.file("doomed.mcap"), tmp.file("doomed.log"));
+    std::this_thread::sleep_for(1500ms);
+    EXPECT_EQ(doomed.stop(SIGKILL), -1);
+  }
   // A viewer joining now gets the registry and then frames with the fluid pouring.
   wire::CommandClient commands(ctx, at(port));
   wire::StreamClient viewer(ctx, at(port));

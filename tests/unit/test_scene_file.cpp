@@ -56,6 +56,47 @@ TEST(SceneFile, MistakesNameTheirField) {
   EXPECT_NE(missing.find("objects[0].file: ./nope.obj: cannot open"), std::string::npos) << missing;
 }
 
+// Sizes a file (or a client's spawn) may state but no solver could hold are
+// refused before anything is allocated (the command fuzzer found the block).
+TEST(SceneFile, ObjectsTooLargeForAnySolverAreRefusedUpFront) {
+  const std::string block = error_of(json::parse(R"({"objects": [{"type": "fluid_block", "min": [-300, -300, -300], "max": [300, 300, 300]}]})"));
+  EXPECT_NE(block.find("objects[0]: fluid block: "), std::string::npos) << block;
+  EXPECT_NE(block.find("more than any solver holds"), std::string::npos) << block;
+  const std::string far = error_of(json::parse(R"({"objects": [{"type": "fluid_block", "min": [1e8, 0, 0], "max": [100001000, 1, 1]}]})"));
+  EXPECT_NE(far.find("within 1 km"), std::string::npos) << far;
+  const std::string box = error_of(json::parse(R"({"objects": [{"type": "rigid", "shape": "box", "half_extents": [100, 100, 100]}]})"));
+  EXPECT_NE(box.find("objects[0]: box.half_extents: "), std::string::npos) << box;
+  const std::string ball = error_of(json::parse(R"({"objects": [{"type": "rigid", "shape": "sphere", "radius": 1e6}]})"));
+  EXPECT_NE(ball.find("more than any solver holds"), std::string::npos) << ball;
+}
+
+TEST(SceneFile, InlineMeshesNeedNoFile) {
+  // A closed tetrahedron, 20 cm on a side, sent inline as a spawn command sends it.
+  const json tet = json::parse(R"({"type": "rigid", "shape": "mesh",
+      "vertices": [0, 0, 0, 0.2, 0, 0, 0, 0.2, 0, 0, 0, 0.2],
+      "triangles": [0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3]})");
+  const TimedObject t = parse_scene_object(tet, "spawn_rigid", solver::SolverParams{}, "");
+  EXPECT_GT(std::get<solver::RigidDesc>(t.desc).local_points.size(), 50u);
+  json bad = tet;
+  bad["triangles"] = json::array({0, 1, 9});
+  try {
+    parse_scene_object(bad, "spawn_rigid", solver::SolverParams{}, "");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "spawn_rigid.triangles: index 9 is not one of the 4 vertices");
+  }
+  json file = tet;
+  file.erase("vertices");
+  file.erase("triangles");
+  file["file"] = "/etc/passwd";
+  try {
+    parse_scene_object(file, "spawn_rigid", solver::SolverParams{}, "");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_STREQ(e.what(), "spawn_rigid.file: mesh files are not read here; send vertices and triangles");
+  }
+}
+
 TEST(SceneFile, MeshShapesAreVoxelisedFromObj) {
   test::TempDir tmp;
   // A 10 cm cube (8 vertices, 6 quads fanned into triangles).

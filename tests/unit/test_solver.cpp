@@ -83,6 +83,38 @@ TEST(SolverSchedule, FluidSceneRunsTheDensityStages) {
   EXPECT_FALSE(has_stage_prefix(s.last_stats(), "rigid"));
 }
 
+TEST(SolverSchedule, ARemovedFluidTakesItsStagesWithIt) {
+  auto grid = floor_grid();
+  SolverParams p;
+  ParticleSolver s(p, 2000);
+  s.set_scene(grid->view());
+  FluidDesc f;
+  f.name = "drop";
+  const float sp = s.fluid_spacing();
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 5; ++k) f.positions.push_back(Vec3{i * sp, 0.5f + j * sp, k * sp});
+  const int fluid = s.add_fluid(f);
+  const int box = s.add_rigid(box_at(Vec3{0.3f, 0.05f, 0}, p.radius));
+  s.step(1.0f / 60.0f);
+  EXPECT_GT(s.last_stats().launches("fluid_density"), 0);
+  const Vec3 before = s.snapshot().positions[0];
+  s.remove(fluid);
+  EXPECT_TRUE(s.objects()[fluid].removed);
+  for (int i = 0; i < 5; ++i) s.step(1.0f / 60.0f);
+  EXPECT_FALSE(has_stage_prefix(s.last_stats(), "fluid"));
+  EXPECT_GT(s.last_stats().launches("rigid_shape_matching"), 0);  // the box goes on
+  const ParticleSnapshot snap = s.snapshot();
+  EXPECT_TRUE(snap.phases[0] & kPhaseRetired);
+  EXPECT_EQ(snap.positions[0].y, before.y);  // retired where it was
+  EXPECT_THROW(s.remove(fluid), std::invalid_argument);
+  EXPECT_THROW(s.remove(7), std::invalid_argument);
+  s.remove(box);
+  s.step(1.0f / 60.0f);
+  EXPECT_EQ(s.last_stats().total_launches(), s.last_stats().launches("sleep") + s.last_stats().launches("count_retired"))
+      << "nothing left to simulate";
+}
+
 TEST(SolverSchedule, CostFollowsParticlesPresentNotCapacity) {
   auto grid = floor_grid();
   SolverParams p;
