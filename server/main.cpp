@@ -305,5 +305,15 @@ int main(int argc, char** argv) {
               << st.retired_particles << " retired)" << (dump_dir.empty() ? "" : ", particles in " + dump_dir) << "\n";
     print_timing_table(std::cout, sim->times());
   }
+  if (session) {
+    const wire::StreamCounters c = session->counters();
+    uint64_t published = 0, dropped = 0;
+    for (const auto& [topic, n] : c.published) published += n;
+    for (const auto& [what, n] : c.dropped) dropped += n;
+    std::cout << "stream: " << published << " messages published, " << dropped << " dropped, "
+              << session->commands_served() << " commands served, " << session->commands_refused() + c.malformed
+              << " refused\n";
+    print_timing_table(std::cout, session->times());
+  }
   return rc;
 }

@@ -212,6 +212,7 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
     x->set_last_ms(t.samples(stage).back());
   };
   for (const auto& stage : times.stages()) add(stage, times, stage);
+  for (const auto& stage : times_.stages()) add(stage, times_, stage);
   if (sim_) {
     const auto& solver_stats = sim_->solver().last_stats();
     for (const auto& stage : sim_->times().stages()) {
@@ -234,6 +235,7 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
 
 void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                                   const fusion::FrameReport& report, const StageTimes& times) {
+  const auto t0 = std::chrono::steady_clock::now();
   if (!header_sent_) publish_header(frame, fusion);
   ++frames_read_;
   const bool ok = report.state == fusion::TrackState::First || report.state == fusion::TrackState::Tracked;
@@ -250,39 +252,39 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
   if (sim_) {
     const solver::ParticleSolver& s = sim_->solver();
     f.set_sim_time(s.time());
-    const solver::ParticleSnapshot snap = s.snapshot();
-    const std::size_t n = snap.positions.size();
-    std::vector<uint8_t> retired(n);
+    s.positions_and_phases(positions_, phases_);
+    const std::size_t n = positions_.size();
+    retired_.resize(n);
     auto* particles = f.mutable_particles();
     wire::RunBuilder runs;
     for (std::size_t i = 0; i < n; ++i) {
-      const uint32_t ph = snap.phases[i];
-      retired[i] = (ph & solver::kPhaseRetired) != 0;
-      runs.add(solver::phase_object(ph), kind_of_phase(ph), retired[i]);
+      const uint32_t ph = phases_[i];
+      retired_[i] = (ph & solver::kPhaseRetired) != 0;
+      runs.add(solver::phase_object(ph), kind_of_phase(ph), retired_[i]);
     }
     runs.finish(*particles);
     const fusion::Box b = fusion.volume().bounds();
     wire::Box box;
     for (int a = 0; a < 3; ++a) box.min[a] = (&b.min.x)[a], box.max[a] = (&b.max.x)[a];
     static_assert(sizeof(Vec3) == 12, "Vec3 is three packed floats");
-    wire::encode_positions(reinterpret_cast<const float*>(snap.positions.data()), n, retired.data(), settings_.encoding,
+    wire::encode_positions(reinterpret_cast<const float*>(positions_.data()), n, retired_.data(), settings_.encoding,
                            box, *particles);
     const auto& objects = s.objects();
+    for (const auto& [id, pose] : s.rigid_poses()) {
+      if (objects[std::size_t(id)].removed) continue;
+      auto* r = f.add_rigids();
+      r->set_object_id(uint32_t(id));
+      set_pose(r->mutable_pose(), pose);
+    }
     for (std::size_t id = 0; id < objects.size(); ++id) {
       const auto& o = objects[id];
-      if (o.removed) continue;
-      if (o.kind == solver::ObjectKind::Rigid) {
-        auto* r = f.add_rigids();
-        r->set_object_id(uint32_t(id));
-        set_pose(r->mutable_pose(), s.rigid_pose(int(id)));
-      } else if (o.kind == solver::ObjectKind::Cloth) {
-        const auto [nu, nv] = sim_->cloth_grid(int(id));
-        auto* c = f.add_cloths();
-        c->set_object_id(uint32_t(id));
-        c->set_first_particle(uint32_t(o.first));
-        c->set_nu(uint32_t(nu));
-        c->set_nv(uint32_t(nv));
-      }
+      if (o.removed || o.kind != solver::ObjectKind::Cloth) continue;
+      const auto [nu, nv] = sim_->cloth_grid(int(id));
+      auto* c = f.add_cloths();
+      c->set_object_id(uint32_t(id));
+      c->set_first_particle(uint32_t(o.first));
+      c->set_nu(uint32_t(nu));
+      c->set_nv(uint32_t(nv));
     }
   }
   f.set_publish_time_ns(wire::unix_time_ns());
@@ -291,12 +293,15 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
   const auto now = std::chrono::steady_clock::now();
   if (settings_.mesh_interval_s > 0 && std::chrono::duration<double>(now - last_mesh_).count() >= settings_.mesh_interval_s) {
     last_mesh_ = now;
+    const auto m0 = std::chrono::steady_clock::now();
     publish_mesh(frame, fusion);
+    times_.add("stream.mesh", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m0).count());
   }
   if (std::chrono::duration<double>(now - last_stats_).count() >= settings_.stats_interval_s) {
     last_stats_ = now;
     publish_stats(frame.timestamp, times);
   }
+  times_.add("stream.frame", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
 }
 
 void StreamSession::finish(const StageTimes& times) {

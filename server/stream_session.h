@@ -53,6 +53,9 @@ class StreamSession {
 
   const wire::StreamServer* server() const { return server_.get(); }
   wire::StreamCounters counters() const;
+  // Time the pipeline spends on the stream: "stream.frame" each frame (the
+  // state, and the mesh and stats when due), "stream.mesh" the extractions.
+  const StageTimes& times() const { return times_; }
   uint64_t commands_served() const { return served_; }
   uint64_t commands_refused() const { return refused_; }
 
@@ -78,6 +81,11 @@ class StreamSession {
   uint64_t served_ = 0, refused_ = 0;
   uint64_t frames_read_ = 0, tracked_ = 0, lost_ = 0;
   double last_source_time_ = 0;
+  // Kept between frames: a million particles' worth is not reallocated each time.
+  std::vector<Vec3> positions_;
+  std::vector<uint32_t> phases_;
+  std::vector<uint8_t> retired_;
+  StageTimes times_;
 };
 
 }  // namespace arsim

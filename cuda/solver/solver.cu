@@ -1929,6 +1929,31 @@ Rigid3 ParticleSolver::rigid_pose(int object) const {
   return Rigid3{R, body.center - R * s.body_com_local[std::size_t(b)]};
 }
 
+void ParticleSolver::positions_and_phases(std::vector<Vec3>& positions, std::vector<uint32_t>& phases) const {
+  const Impl& s = *impl_;
+  const std::size_t n = std::size_t(s.n);
+  positions.resize(n);
+  phases.resize(n);
+  if (n == 0) return;
+  backend::copy_to_host(positions.data(), s.x.data(), n * sizeof(Vec3));
+  backend::copy_to_host(phases.data(), s.phase.data(), n * sizeof(uint32_t));
+}
+
+std::vector<std::pair<int, Rigid3>> ParticleSolver::rigid_poses() const {
+  const Impl& s = *impl_;
+  std::vector<std::pair<int, Rigid3>> out;
+  if (s.bodies.empty()) return out;
+  std::vector<RigidBody> bodies(s.bodies.size());
+  backend::copy_to_host(bodies.data(), s.d_bodies.data(), bodies.size() * sizeof(RigidBody));
+  for (std::size_t obj = 0; obj < s.objects.size(); ++obj) {
+    const int b = s.object_body[obj];
+    if (b < 0) continue;
+    const Mat3 R = quat_to_mat(bodies[std::size_t(b)].rotation);
+    out.emplace_back(int(obj), Rigid3{R, bodies[std::size_t(b)].center - R * s.body_com_local[std::size_t(b)]});
+  }
+  return out;
+}
+
 std::vector<float> ParticleSolver::fluid_density_ratios() const {
   const Impl& s = *impl_;
   // density[] is in grid order; map it back to particle order.

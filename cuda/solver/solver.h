@@ -141,6 +141,11 @@ class ParticleSolver {
   ParticleSnapshot snapshot() const;
   // Rigid body transform (body frame to world) of an object made by add_rigid.
   Rigid3 rigid_pose(int object) const;
+  // What the stream sends every frame, in one copy each: the positions and
+  // phases (into buffers the caller keeps, resized to particle_count()), and
+  // every rigid body's transform by object id.
+  void positions_and_phases(std::vector<Vec3>& positions, std::vector<uint32_t>& phases) const;
+  std::vector<std::pair<int, Rigid3>> rigid_poses() const;
   // Fluid density of each particle at the last step, divided by the rest
   // density (0 for non-fluid particles).
   std::vector<float> fluid_density_ratios() const;
