@@ -179,6 +179,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   spdlog::info("source: {}", src->describe());
+  if (session) session->set_source(src.get());
 
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);

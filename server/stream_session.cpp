@@ -228,6 +228,7 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
   st.set_frames_lost(lost_);
   const wire::StreamCounters c = counters();
   for (const auto& [k, v] : c.dropped) (*st.mutable_dropped())[k] = v;
+  if (source_ && source_->dropped_frames()) (*st.mutable_dropped())["capture"] = source_->dropped_frames();
   st.set_commands_served(served_);
   st.set_commands_refused(refused_ + c.malformed + c.busy);
   publish(Topic::Stats, st.SerializeAsString());

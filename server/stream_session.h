@@ -48,6 +48,8 @@ class StreamSession {
   // After it: publishes what the frame changed.
   void publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                      const fusion::FrameReport& report, const StageTimes& times);
+  // Where the stats find the source's dropped frames.
+  void set_source(const source::RgbdSource* src) { source_ = src; }
   // Final stats, then the recording is closed.
   void finish(const StageTimes& times);
 
@@ -69,6 +71,7 @@ class StreamSession {
   StreamSettings settings_;
   std::string source_uri_;
   SimRunner* sim_;
+  const source::RgbdSource* source_ = nullptr;
   std::unique_ptr<wire::StreamServer> server_;
   std::unique_ptr<wire::StreamRecorder> recorder_;
   std::unique_ptr<CommandExecutor> commands_;

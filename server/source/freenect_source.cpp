@@ -181,7 +181,7 @@ class FreenectSource final : public RgbdSource {
     cv_.notify_all();
   }
 
-  int dropped() const { return dropped_; }
+  uint64_t dropped_frames() const override { return dropped_.load(); }
 
  private:
   void start() {
@@ -313,7 +313,7 @@ class FreenectSource final : public RgbdSource {
   std::deque<CapturedFrame> queue_;
   bool stopping_ = false;
   int index_ = 0;
-  int dropped_ = 0;
+  std::atomic<uint64_t> dropped_{0};  // written by the capture thread
   std::vector<uint8_t> latest_rgb_;  // touched only by the capture thread
   std::chrono::steady_clock::time_point t0_;
 };

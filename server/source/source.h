@@ -67,6 +67,9 @@ class RgbdSource {
   virtual void request_stop() {}
   // The source's whole true trajectory, where it has one.
   virtual std::vector<io::StampedPose> ground_truth() const { return {}; }
+  // Frames a live source dropped because the pipeline was still busy with
+  // earlier ones (it keeps the newest, never stalling the sensor); any thread.
+  virtual uint64_t dropped_frames() const { return 0; }
 };
 
 struct SourceOptions {
