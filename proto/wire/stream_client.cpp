@@ -20,6 +20,8 @@ void apply_curve(zmq::socket_t& s, const ClientOptions& o) {
 ClientOptions client_options(const std::string& host, int stream_port, int command_port) {
   ClientOptions o;
   o.stream_endpoint = tcp_endpoint(host, stream_port);
+  if (o.stream_endpoint.rfind("tcp://", 0) != 0)
+    throw std::invalid_argument("'" + host + "': connect to HOST or HOST:PORT (the stream and its commands are two TCP ports)");
   // The command socket listens on the given port, or on the one after a port named in host.
   const auto colon = o.stream_endpoint.rfind(':');
   const std::string base = o.stream_endpoint.substr(0, colon + 1);

@@ -110,6 +110,7 @@ TEST(Protocol, EndpointsFromHostNames) {
   EXPECT_EQ(o.stream_endpoint, "tcp://server:8000");
   EXPECT_EQ(o.command_endpoint, "tcp://server:8001");
   EXPECT_EQ(wire::client_options("server").command_endpoint, "tcp://server:7701");
+  EXPECT_THROW(wire::client_options("ipc:///tmp/x"), std::invalid_argument);
   for (wire::Topic t : wire::kAllTopics) EXPECT_EQ(wire::topic_from_name(wire::topic_name(t)), t);
   EXPECT_FALSE(wire::topic_from_name("stat"));
 }
