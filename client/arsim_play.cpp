@@ -38,10 +38,9 @@ int main(int argc, char** argv) {
     if (reader.truncated())
       spdlog::warn("{} is incomplete ({}); playing its {} complete messages", file, reader.truncation_reason(),
                    reader.message_count());
-    auto port = [](int p) { return p == 0 ? std::string("*") : std::to_string(p); };
     wire::StreamServerOptions o;
-    o.stream_endpoint = "tcp://" + bind + ":" + port(stream_port);
-    o.command_endpoint = "tcp://" + bind + ":" + port(command_port);
+    o.stream_endpoint = wire::bind_endpoint(bind, stream_port);
+    o.command_endpoint = wire::bind_endpoint(bind, command_port);
     o.curve_key_file = curve_key;
     o.allow_dir = allow;
     o.publish_queue = 64;  // a recording is not dropped on the way out (subscribers still lose frames at their HWM)

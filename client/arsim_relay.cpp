@@ -40,8 +40,8 @@ int main(int argc, char** argv) {
     }
     xsub.connect(up.stream_endpoint);
     dealer.connect(up.command_endpoint);
-    const std::string s_ep = "tcp://" + bind + ":" + std::to_string(stream_port);
-    const std::string c_ep = "tcp://" + bind + ":" + std::to_string(command_port);
+    const std::string s_ep = arsim::wire::bind_endpoint(bind, stream_port);
+    const std::string c_ep = arsim::wire::bind_endpoint(bind, command_port);
     try {
       xpub.bind(s_ep);
       router.bind(c_ep);

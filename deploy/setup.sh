@@ -10,6 +10,7 @@ packages=(
   libpng-dev libturbojpeg0-dev
   libfreenect-dev libfreenect-bin
   libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev liblz4-dev libzstd-dev
+  python3-venv python3-pip
   libglfw3-dev libepoxy-dev libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
 )
 

@@ -1,15 +1,8 @@
 #include "fusion_runner.h"
 
-#include <chrono>
+#include "wire/protocol.h"
 
-namespace {
-// The clock stream messages are stamped with (nanoseconds since the Unix epoch).
-uint64_t wire_clock_ns() {
-  return uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
-                      std::chrono::system_clock::now().time_since_epoch())
-                      .count());
-}
-}  // namespace
+#include <chrono>
 
 namespace arsim {
 
@@ -27,7 +20,7 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
     {
       const auto s0 = std::chrono::steady_clock::now();
       step = src.next();
-      if (step.kind == source::SourceStep::Kind::Frame) step.frame.received_unix_ns = wire_clock_ns();
+      if (step.kind == source::SourceStep::Kind::Frame) step.frame.received_unix_ns = wire::unix_time_ns();
       r.source_times.add("source", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
     }
     if (step.kind == source::SourceStep::Kind::End) {

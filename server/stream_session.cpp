@@ -38,10 +38,6 @@ v1::ObjectKind kind_of_phase(uint32_t ph) {
   return v1::OBJECT_KIND_UNSPECIFIED;
 }
 
-std::string endpoint(const std::string& address, int port) {
-  return "tcp://" + address + ":" + (port == 0 ? std::string("*") : std::to_string(port));
-}
-
 template <class T>
 void append_bytes(std::string& out, const T* data, std::size_t n) {
   out.append(reinterpret_cast<const char*>(data), n * sizeof(T));
@@ -87,8 +83,8 @@ StreamSession::StreamSession(StreamSettings settings, const std::string& source_
   session_id_ = (uint64_t(rd()) << 32) | rd();
   if (settings_.serve) {
     wire::StreamServerOptions o;
-    o.stream_endpoint = endpoint(settings_.bind_address, settings_.stream_port);
-    o.command_endpoint = endpoint(settings_.bind_address, settings_.command_port);
+    o.stream_endpoint = wire::bind_endpoint(settings_.bind_address, settings_.stream_port);
+    o.command_endpoint = wire::bind_endpoint(settings_.bind_address, settings_.command_port);
     o.curve_key_file = settings_.curve_key_file;
     o.allow_dir = settings_.allow_dir;
     server_ = std::make_unique<wire::StreamServer>(o);

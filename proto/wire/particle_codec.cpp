@@ -127,22 +127,6 @@ std::vector<float> decode_positions(const v1::Particles& p) {
   return xyz;
 }
 
-void append_to_runs(v1::Particles& p, uint32_t object_id, v1::ObjectKind kind, bool retired) {
-  const int n = p.runs_size();
-  if (n > 0) {
-    auto* last = p.mutable_runs(n - 1);
-    if (last->object_id() == object_id && last->kind() == kind && last->retired() == retired) {
-      last->set_count(last->count() + 1);
-      return;
-    }
-  }
-  auto* r = p.add_runs();
-  r->set_object_id(object_id);
-  r->set_kind(kind);
-  r->set_count(1);
-  r->set_retired(retired);
-}
-
 std::vector<uint32_t> object_ids(const v1::Particles& p) {
   std::vector<uint32_t> ids;
   ids.reserve(p.count());

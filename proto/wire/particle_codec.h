@@ -28,11 +28,8 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
 // do not agree.
 std::vector<float> decode_positions(const v1::Particles& p);
 
-// Appends one particle's label to the runs (extending the last run when it
-// has the same object, kind and retired flag).
-void append_to_runs(v1::Particles& p, uint32_t object_id, v1::ObjectKind kind, bool retired);
-
-// The same for a whole frame, touching the message only where the label
+// Builds the runs particle by particle (a run grows while the object, kind
+// and retired flag stay the same), touching the message only where the label
 // changes (a million particles are a few runs).
 class RunBuilder {
  public:

@@ -60,6 +60,10 @@ std::string tcp_endpoint(const std::string& host, int default_port) {
   return "tcp://" + host;
 }
 
+std::string bind_endpoint(const std::string& address, int port) {
+  return "tcp://" + address + ":" + (port == 0 ? std::string("*") : std::to_string(port));
+}
+
 uint64_t unix_time_ns() {
   return uint64_t(
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count());

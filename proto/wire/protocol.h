@@ -29,6 +29,9 @@ std::string_view topic_message_type(Topic t);
 // "tcp://HOST:PORT" from a host that may carry its own ":PORT".
 std::string tcp_endpoint(const std::string& host, int default_port);
 
+// The endpoint a server binds: "tcp://ADDRESS:PORT", port 0 meaning any free one.
+std::string bind_endpoint(const std::string& address, int port);
+
 // Nanoseconds since the Unix epoch (the clock frames are stamped with).
 uint64_t unix_time_ns();
 

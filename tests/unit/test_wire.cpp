@@ -44,7 +44,9 @@ TEST(ParticleCodec, Float32IsExactAtTwelveBytesAParticle) {
 TEST(ParticleCodec, Fixed16StaysWithinHalfAStepAtSixBytesAParticle) {
   const auto xyz = random_positions(100000, 2);
   v1::Particles p;
-  for (int i = 0; i < 100000; ++i) wire::append_to_runs(p, uint32_t(i / 25000), v1::OBJECT_KIND_FLUID, false);
+  wire::RunBuilder runs;
+  for (int i = 0; i < 100000; ++i) runs.add(uint32_t(i / 25000), v1::OBJECT_KIND_FLUID, false);
+  runs.finish(p);
   wire::encode_positions(xyz.data(), 100000, nullptr, v1::PARTICLE_ENCODING_FIXED16, room(), p);
   EXPECT_EQ(p.positions().size(), 100000u * 6);
   ASSERT_EQ(p.runs_size(), 4);  // an id per object, not per particle
@@ -90,8 +92,10 @@ TEST(ParticleCodec, RefusesMessagesWhoseSizesDisagreeBeforeAllocating) {
   v1::Particles q;
   const std::vector<float> one = {1, 2, 3};
   wire::encode_positions(one.data(), 1, nullptr, v1::PARTICLE_ENCODING_FLOAT32, room(), q);
-  wire::append_to_runs(q, 1, v1::OBJECT_KIND_RIGID, false);
-  wire::append_to_runs(q, 2, v1::OBJECT_KIND_RIGID, false);
+  wire::RunBuilder two;
+  two.add(1, v1::OBJECT_KIND_RIGID, false);
+  two.add(2, v1::OBJECT_KIND_RIGID, false);
+  two.finish(q);
   EXPECT_THROW(wire::decode_positions(q), std::invalid_argument);  // runs say 2, count says 1
   EXPECT_THROW(wire::object_ids(q), std::invalid_argument);
 }
