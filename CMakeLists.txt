@@ -71,6 +71,7 @@ include(cmake/ArsimKernels.cmake)
 
 add_subdirectory(cuda)
 add_subdirectory(proto)
+add_subdirectory(shaders)
 add_subdirectory(server)
 add_subdirectory(client)
 

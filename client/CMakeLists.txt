@@ -19,37 +19,20 @@ target_link_libraries(arsim-record PRIVATE arsim_client_common spdlog::spdlog fm
 add_executable(arsim-play arsim_play.cpp)
 target_link_libraries(arsim-play PRIVATE arsim_client_common spdlog::spdlog fmt::fmt)
 
-# arsim-view: OpenGL 3.3 core through GLFW (a window) or EGL (headless), with
-# libepoxy loading the functions. Built where those are found; the shaders of
-# shaders/ are compiled in.
-find_path(EPOXY_INCLUDE_DIR epoxy/gl.h)
-find_library(EPOXY_LIBRARY NAMES epoxy libepoxy.so.0)
+# arsim-view: the server's compositing renderer (server/render, OpenGL 3.3
+# core through libepoxy) in a GLFW window, or headless through EGL. Built
+# where those are found.
 find_package(glfw3 3.3 CONFIG QUIET)
-if(EPOXY_INCLUDE_DIR AND EPOXY_LIBRARY AND glfw3_FOUND)
-  set(_shader_header ${CMAKE_CURRENT_BINARY_DIR}/view_shaders.h)
-  set(_shader_text "// Generated from shaders/ by client/CMakeLists.txt.\n#pragma once\nnamespace arsim::view::shaders {\n")
-  foreach(_s view_mesh.vert view_mesh.frag view_points.vert view_points.frag)
-    file(READ ${PROJECT_SOURCE_DIR}/shaders/${_s} _src)
-    string(REGEX REPLACE "[._]([a-z])" ";\\1" _parts "${_s}")
-    set(_name "k")
-    foreach(_p IN LISTS _parts)
-      string(SUBSTRING "${_p}" 0 1 _first)
-      string(TOUPPER "${_first}" _first)
-      string(SUBSTRING "${_p}" 1 -1 _rest)
-      string(APPEND _name "${_first}${_rest}")
-    endforeach()
-    string(APPEND _shader_text "constexpr const char* ${_name} = R\"glsl(${_src})glsl\";\n")
-    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/shaders/${_s})
-  endforeach()
-  string(APPEND _shader_text "}  // namespace arsim::view::shaders\n")
-  file(WRITE ${_shader_header}.tmp "${_shader_text}")
-  file(COPY_FILE ${_shader_header}.tmp ${_shader_header} ONLY_IF_DIFFERENT)
-
-  add_library(arsim_view STATIC view/scene_state.cpp view/renderer.cpp view/headless_context.cpp)
-  target_include_directories(arsim_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR} ${EPOXY_INCLUDE_DIR})
-  target_link_libraries(arsim_view PUBLIC arsim_wire ${EPOXY_LIBRARY} PNG::PNG)
+if(ARSIM_HAVE_RENDER AND glfw3_FOUND)
+  add_library(arsim_view STATIC view/scene_state.cpp view/renderer.cpp)
+  target_include_directories(arsim_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(arsim_view PUBLIC arsim_wire arsim_render)
   add_executable(arsim-view arsim_view.cpp)
   target_link_libraries(arsim-view PRIVATE arsim_view arsim_client_common glfw spdlog::spdlog fmt::fmt)
+  if(TARGET arsim_video)
+    target_link_libraries(arsim-view PRIVATE arsim_video)
+    target_compile_definitions(arsim-view PRIVATE ARSIM_VIEW_VIDEO=1)
+  endif()
   set(ARSIM_HAVE_VIEWER ON PARENT_SCOPE)
 else()
   message(STATUS "arsim: arsim-view not built (needs libepoxy-dev and libglfw3-dev)")

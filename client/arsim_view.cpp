@@ -1,7 +1,8 @@
 // arsim-view: shows a server's (or a playback's) scene from another machine:
 // the fused mesh with its colours and the virtual objects' particles, from
-// the server's camera or an orbit camera of its own. --headless draws the
-// same pictures without a window and writes them as PNG files.
+// the server's camera or an orbit camera of its own; or, with --video, the
+// server's composited video decoded. --headless draws the same pictures
+// without a window and writes them as PNG files.
 #include <epoxy/gl.h>
 #include <GLFW/glfw3.h>
 #include <spdlog/spdlog.h>
@@ -10,11 +11,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 
 #include "common.h"
-#include "view/headless_context.h"
+#include "render/gl_context.h"
 #include "view/renderer.h"
 #include "view/scene_state.h"
+#ifdef ARSIM_VIEW_VIDEO
+#include "video/h264_decoder.h"
+#endif
 
 namespace {
 
@@ -29,10 +34,32 @@ view::ViewCamera camera_for(const view::SceneState& s, const ViewFlags& v, int w
   return v.mode == "camera" ? view::camera_view(s, w, h) : view::orbit_view(s, v.yaw, v.pitch, v.distance, w, h);
 }
 
-// Applies one received message; returns true for a state frame.
-bool apply(view::SceneState& s, const wire::Received& m) {
+// The server's video, decoded as it arrives (--video).
+struct VideoFeed {
+#ifdef ARSIM_VIEW_VIDEO
+  video::H264Decoder decoder;
+  video::DecodedPicture picture;
+#endif
+  bool has_picture = false;
+};
+
+// Applies one received message; returns true for something new to draw (a
+// state frame, or with a video feed a decoded picture).
+bool apply(view::SceneState& s, const wire::Received& m, VideoFeed* feed) {
   switch (m.topic) {
+#ifdef ARSIM_VIEW_VIDEO
+    case wire::Topic::Video: {
+      if (!feed) return false;
+      v1::VideoPacket p;
+      if (!p.ParseFromString(m.payload)) throw std::runtime_error("a video message does not parse as arsim.v1.VideoPacket");
+      if (p.codec() != "h264") throw std::runtime_error("video codec '" + p.codec() + "' is not one this viewer decodes");
+      if (!feed->decoder.decode(p.data(), p.keyframe(), feed->picture)) return false;
+      feed->has_picture = true;
+      return true;
+    }
+#endif
     case wire::Topic::State: {
+      if (feed) return false;
       v1::Frame f;
       if (!f.ParseFromString(m.payload)) throw std::runtime_error("a state message does not parse as arsim.v1.Frame");
       s.apply(f);
@@ -59,9 +86,21 @@ std::string frame_file(const std::string& dir, int n) {
   return dir + name;
 }
 
-int run_headless(wire::StreamClient& stream, view::SceneState& scene, const ViewFlags& v, int w, int h, int frames,
-                 const std::string& save_dir, int timeout_ms) {
-  view::HeadlessContext gl(w, h);
+// Draws the video's last picture or the scene.
+void draw(view::Renderer& renderer, const view::SceneState& scene, const VideoFeed* feed, const ViewFlags& v, int w, int h) {
+#ifdef ARSIM_VIEW_VIDEO
+  if (feed) {
+    if (feed->has_picture)
+      renderer.draw_picture(feed->picture.rgb.data(), feed->picture.width, feed->picture.height, w, h);
+    return;
+  }
+#endif
+  renderer.draw(scene, camera_for(scene, v, w, h), w, h);
+}
+
+int run_headless(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* feed, const ViewFlags& v, int w,
+                 int h, int frames, const std::string& save_dir, int timeout_ms) {
+  render::HeadlessContext gl(w, h);
   view::Renderer renderer;
   spdlog::info("headless on {}", gl.renderer());
   int saved = 0;
@@ -71,14 +110,18 @@ int run_headless(wire::StreamClient& stream, view::SceneState& scene, const View
       std::cerr << "arsim-view: no frame within " << timeout_ms << " ms\n";
       return 1;
     }
-    if (!apply(scene, *m)) continue;
-    renderer.draw(scene, camera_for(scene, v, w, h), w, h);
-    if (!save_dir.empty()) view::write_png(frame_file(save_dir, saved), gl.read_rgb(), w, h);
+    if (!apply(scene, *m, feed)) continue;
+    gl.bind();
+    draw(renderer, scene, feed, v, w, h);
+    if (!save_dir.empty()) render::write_png(frame_file(save_dir, saved), gl.read_rgb(), w, h);
     ++saved;
   }
-  std::cout << "drew " << saved << " frames (" << scene.mesh_triangles() << " mesh triangles, "
-            << scene.particle_positions().size() / 3 << " particles in the last)"
-            << (save_dir.empty() ? "" : " into " + save_dir) << "\n";
+  if (feed)
+    std::cout << "drew " << saved << " decoded video pictures" << (save_dir.empty() ? "" : " into " + save_dir) << "\n";
+  else
+    std::cout << "drew " << saved << " frames (" << scene.mesh_triangles() << " mesh triangles, "
+              << scene.particle_positions().size() / 3 << " particles in the last)"
+              << (save_dir.empty() ? "" : " into " + save_dir) << "\n";
   return 0;
 }
 
@@ -88,7 +131,7 @@ struct WindowInput {
   bool dragging = false;
 };
 
-int run_window(wire::StreamClient& stream, view::SceneState& scene, ViewFlags& v, int w, int h,
+int run_window(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* feed, ViewFlags& v, int w, int h,
                const std::string& save_dir) {
   if (!glfwInit()) throw std::runtime_error("GLFW could not start (no display? use --headless)");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
@@ -139,19 +182,19 @@ int run_window(wire::StreamClient& stream, view::SceneState& scene, ViewFlags& v
       for (int i = 0; i < 64; ++i) {  // everything that has arrived, without waiting
         auto m = stream.receive(0);
         if (!m) break;
-        new_frame = apply(scene, *m) || new_frame;
+        new_frame = apply(scene, *m, feed) || new_frame;
       }
       int fw, fh;
       glfwGetFramebufferSize(window, &fw, &fh);
       glBindFramebuffer(GL_FRAMEBUFFER, 0);
-      renderer.draw(scene, camera_for(scene, v, fw, fh), fw, fh);
+      draw(renderer, scene, feed, v, fw, fh);
       if (new_frame && !save_dir.empty()) {
         std::vector<uint8_t> rgb(std::size_t(fw) * fh * 3), flipped(rgb.size());
         glPixelStorei(GL_PACK_ALIGNMENT, 1);
         glReadPixels(0, 0, fw, fh, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
         for (int y = 0; y < fh; ++y)
           std::copy_n(&rgb[std::size_t(fh - 1 - y) * fw * 3], std::size_t(fw) * 3, &flipped[std::size_t(y) * fw * 3]);
-        view::write_png(frame_file(save_dir, saved++), flipped, fw, fh);
+        render::write_png(frame_file(save_dir, saved++), flipped, fw, fh);
       }
       glfwSwapBuffers(window);
       glfwPollEvents();
@@ -187,10 +230,12 @@ int main(int argc, char** argv) {
     std::cerr << "arsim-view: --size: expected WIDTHxHEIGHT, e.g. 640x480\n";
     return 2;
   }
+#ifndef ARSIM_VIEW_VIDEO
   if (video) {
-    std::cerr << "arsim-view: --video: this stream carries no video yet (the server's encoder is issue #5)\n";
+    std::cerr << "arsim-view: --video: this build has no H.264 decoder (it needs FFmpeg's libavcodec at build time)\n";
     return 2;
   }
+#endif
   if (headless && frames <= 0) {
     std::cerr << "arsim-view: --headless needs --frames N\n";
     return 2;
@@ -200,9 +245,20 @@ int main(int argc, char** argv) {
     zmq::context_t ctx(1);
     const auto options = connect.options();
     wire::CommandClient commands(ctx, options);
-    wire::StreamClient stream(ctx, options, {wire::Topic::Header, wire::Topic::State, wire::Topic::Mesh});
+    const std::vector<wire::Topic> topics = video ? std::vector<wire::Topic>{wire::Topic::Header, wire::Topic::Video}
+                                                  : std::vector<wire::Topic>{wire::Topic::Header, wire::Topic::State, wire::Topic::Mesh};
+    wire::StreamClient stream(ctx, options, topics);
     view::SceneState scene;
     scene.apply(stream.join(commands, connect.timeout_ms));
+    std::unique_ptr<VideoFeed> feed;
+    if (video) {
+      feed = std::make_unique<VideoFeed>();
+      // Joined mid-GOP: ask for a keyframe to start decoding at.
+      v1::Command key;
+      key.mutable_request_keyframe();
+      const v1::Reply r = commands.request(key, connect.timeout_ms);
+      if (!r.ok()) throw std::runtime_error("the server sends no video: " + r.error().message());
+    }
     spdlog::info("joined {}: {} mesh triangles, source {}", options.stream_endpoint, scene.mesh_triangles(),
                  scene.header().source());
     if (v.mode == "orbit" && !app.count("--distance")) {
@@ -210,8 +266,8 @@ int main(int argc, char** argv) {
       const float dx = b.max().x() - b.min().x(), dy = b.max().y() - b.min().y(), dz = b.max().z() - b.min().z();
       if (dx > 0) v.distance = 0.9f * std::sqrt(dx * dx + dy * dy + dz * dz);
     }
-    return headless ? run_headless(stream, scene, v, w, h, frames, save_dir, connect.timeout_ms)
-                    : run_window(stream, scene, v, w, h, save_dir);
+    return headless ? run_headless(stream, scene, feed.get(), v, w, h, frames, save_dir, connect.timeout_ms)
+                    : run_window(stream, scene, feed.get(), v, w, h, save_dir);
   } catch (const std::exception& e) {
     std::cerr << "arsim-view: " << e.what() << "\n";
     return 1;

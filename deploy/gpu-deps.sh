@@ -17,6 +17,10 @@ packages=(
   libprotobuf-dev libprotobuf32 protobuf-compiler libprotoc32
   libzmq3-dev libzmq5 cppzmq-dev libsodium23 libpgm-5.3-0 libnorm1
   liblz4-dev liblz4-1 libzstd-dev libzstd1
+  # The compositing renderer: libepoxy over libglvnd's EGL and OpenGL, which
+  # dispatch to the NVIDIA driver's EGL there (headless, no X server).
+  libepoxy0 libepoxy-dev libegl1 libegl-dev libglvnd0 libopengl0 libgl1 libglx0 libgl-dev
+  libx11-6 libxcb1 libxau6 libxdmcp6 libbsd0 libmd0
 )
 
 mkdir -p .deps/debs

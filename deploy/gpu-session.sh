@@ -71,6 +71,15 @@ done
 # The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).
 step bench_stream 60 build-gpu/server/arsim-bench-stream --frames 60 --json "$logs/bench_stream.json"
 cat "$logs/bench_stream.log"
+# The compositing renderer on the NVIDIA driver's OpenGL (issue #5: render <= 4 ms a 640x480 frame with a 100k fluid).
+if [ -x build-gpu/server/arsim-bench-render ]; then
+  step bench_render 60 build-gpu/server/arsim-bench-render --frames 60 --json "$logs/bench_render.json"
+  cat "$logs/bench_render.log"
+  step test_render 60 build-gpu/tests/test_render
+  grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]|renderer" "$logs/test_render.log"
+fi
+# What FFmpeg there is for the encoder (none of it travels yet).
+ls /usr/lib/x86_64-linux-gnu 2>/dev/null | grep -E "^lib(avcodec|avformat|swscale|x264)\.so|nvidia-encode" | head
 step validate 120 build-gpu/server/arsim-validate
 grep -E "^(ok|FAIL)|<--" "$logs/validate.log"
 step bandwidth 220 env OUT="$logs" deploy/gpu-bandwidth.sh 1000000
@@ -85,4 +94,4 @@ step bench_kernels 60 build-gpu/tests/bench_kernels --benchmark_min_time=0.2 --b
 tail -12 "$logs/bench_kernels.log"
 # Few files come back from the device tool: the session's output (every
 # table above) and the benchmarks' JSON.
-cp "$logs"/bench_solver.json "$logs"/bench_sweep.json "$logs"/bench_stream.json "$logs"/tum_512.json "$logs"/synthetic_512.json "$out"/ 2>/dev/null
+cp "$logs"/bench_render.json "$logs"/bench_solver.json "$logs"/bench_sweep.json "$logs"/bench_stream.json "$logs"/tum_512.json "$logs"/synthetic_512.json "$out"/ 2>/dev/null

@@ -12,6 +12,7 @@ packages=(
   libprotobuf-dev protobuf-compiler libzmq3-dev cppzmq-dev liblz4-dev libzstd-dev
   python3-venv python3-pip
   libglfw3-dev libepoxy-dev libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
+  libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
 )
 
 missing=()

@@ -197,7 +197,13 @@ v1::Reply CommandExecutor::execute(const v1::Command& c, const Rigid3& camera_to
         break;
       }
       case v1::Command::kRequestKeyframe:
-        return refusal(c, "request_keyframe: this server sends no video (the encoder is not built yet)", "request_keyframe");
+        if (!keyframe_)
+          return refusal(c, "request_keyframe: this server sends no video (start it with --stream-video)",
+                         "request_keyframe");
+        field = "request_keyframe";
+        keyframe_();
+        r.set_ok(true);
+        break;
       default:
         return refusal(c, "action: not one this server carries out here", "action");
     }

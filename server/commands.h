@@ -3,6 +3,7 @@
 // parameters) on the running simulation. A spawn is described by the same
 // keys as a scene file's objects and goes through the same parser, so the
 // network and the file refuse the same things with the same field names.
+#include <functional>
 #include <string>
 
 #include "arsim.pb.h"
@@ -20,6 +21,8 @@ class CommandExecutor {
   // camera_to_world places spawns given in camera coordinates. The reply
   // names the offending field when it refuses.
   v1::Reply execute(const v1::Command& command, const Rigid3& camera_to_world);
+  // What request_keyframe does; without one (no video on the stream) it is refused.
+  void set_keyframe_handler(std::function<void()> handler) { keyframe_ = std::move(handler); }
 
  private:
   v1::Reply spawn(const google::protobuf::Message& spawn, const std::string& field, const std::string& type,
@@ -28,6 +31,7 @@ class CommandExecutor {
 
   SimRunner& sim_;
   fusion::Box bounds_;
+  std::function<void()> keyframe_;
 };
 
 // The registry of objects as the stream carries it.

@@ -23,6 +23,9 @@
 #include "sim_runner.h"
 #include "stream_session.h"
 #include "synthetic/room.h"
+#ifdef ARSIM_HAVE_VIDEO
+#include "video_output.h"
+#endif
 
 namespace {
 
@@ -58,6 +61,9 @@ int main(int argc, char** argv) {
   std::string depth_units, max_depth, freenect_lib;
   StreamSettings stream;
   std::string encoding = "fixed16";
+  std::string video_file, video_encoder = "auto";
+  bool stream_video = false, render_spheres = false;
+  int video_gop = 30;
   app.add_option("--config", config_file, "JSON configuration file (docs/configuration.md)");
   app.add_option("--source", source,
                  "kinect[:INDEX] | fakenect:DIR | tum:DIR | 7scenes:DIR | synthetic:NAME (default synthetic:room)");
@@ -74,6 +80,12 @@ int main(int argc, char** argv) {
   app.add_option("--record", stream.record_file, "write every published message to this MCAP file (also with --no-stream)");
   app.add_option("--curve-key", stream.curve_key_file, "CURVE: the server's key file (arsim-keys), with --allow");
   app.add_option("--allow", stream.allow_dir, "CURVE: folder of the public keys (.pub) of the clients admitted");
+  app.add_option("--video", video_file, "write the composited camera view as H.264 in a fragmented MP4 (playable even if the server is killed)");
+  app.add_flag("--stream-video", stream_video, "put the composited camera view on the stream's video topic (H.264)");
+  app.add_option("--video-encoder", video_encoder, "auto (h264_nvenc where the driver has it, else libx264), libx264 or h264_nvenc")
+      ->check(CLI::IsMember({"auto", "libx264", "h264_nvenc"}));
+  app.add_option("--video-gop", video_gop, "pictures between keyframes (default 30)")->check(CLI::Range(1, 600));
+  app.add_flag("--render-spheres", render_spheres, "draw every particle as a sphere (debug view) instead of meshes and fluid");
   app.add_option("--trajectory", trajectory_file, "write the camera trajectory (TUM format, camera-to-world)");
   app.add_option("--groundtruth", groundtruth_file, "write the source's true trajectory (TUM format), if it has one");
   app.add_option("--mesh", mesh_file, "write the marching-cubes mesh with colours (PLY)");
@@ -148,6 +160,16 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  if (stream_video && no_stream) {
+    std::cerr << "arsim-server: --stream-video needs the stream (drop --no-stream)\n";
+    return 2;
+  }
+#ifndef ARSIM_HAVE_VIDEO
+  if (!video_file.empty() || stream_video) {
+    std::cerr << "arsim-server: this build has no video (it needs libepoxy, EGL and FFmpeg's libavcodec at build time)\n";
+    return 2;
+  }
+#endif
   if (!dump_dir.empty() && scene_file.empty()) {
     std::cerr << "arsim-server: --dump-particles needs --scene\n";
     return 2;
@@ -180,6 +202,26 @@ int main(int argc, char** argv) {
   }
   spdlog::info("source: {}", src->describe());
   if (session) session->set_source(src.get());
+#ifdef ARSIM_HAVE_VIDEO
+  std::unique_ptr<VideoOutput> video;
+  if (!video_file.empty() || stream_video) {
+    try {
+      VideoSettings vs;
+      vs.file = video_file;
+      vs.stream = stream_video;
+      vs.encoder.encoder = video_encoder;
+      vs.encoder.gop = video_gop;
+      vs.render.particles_as_spheres = render_spheres;
+      const Intrinsics k = src->intrinsics();
+      video = std::make_unique<VideoOutput>(vs, k.width, k.height);
+      spdlog::info("video: {}", video->describe());
+      if (session && stream_video) session->set_keyframe_handler([&video] { video->request_keyframe(); });
+    } catch (const std::exception& e) {
+      std::cerr << "arsim-server: no video: " << e.what() << "\n";
+      return 2;
+    }
+  }
+#endif
 
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -205,13 +247,23 @@ int main(int argc, char** argv) {
     if (sim && gravity_from_camera && sim->frames() == 0) sim->set_gravity_along(rotate(kf.pose(), Vec3{0, 1, 0}));
     if (session) session->serve_commands(kf);
     if (sim) sim->advance(f.timestamp, kf.volume());
-    if (!session) return;
-    try {
-      session->publish_frame(f, kf, rep, kf.times());
-    } catch (const std::exception& e) {
-      // A frame that cannot go out is lost; the pipeline and the stream go on.
-      spdlog::error("frame {} not published: {}", f.index, e.what());
+    if (session) {
+      try {
+        session->publish_frame(f, kf, rep, kf.times());
+      } catch (const std::exception& e) {
+        // A frame that cannot go out is lost; the pipeline and the stream go on.
+        spdlog::error("frame {} not published: {}", f.index, e.what());
+      }
     }
+#ifdef ARSIM_HAVE_VIDEO
+    if (video) {
+      try {
+        video->process(f, kf, sim.get(), session.get());
+      } catch (const std::exception& e) {
+        spdlog::error("frame {} not rendered: {}", f.index, e.what());
+      }
+    }
+#endif
   };
   int last_printed = 0;
   opt.progress = [&](const RunProgress& p) {
@@ -235,6 +287,17 @@ int main(int argc, char** argv) {
   }
   done.store(true);
   watcher.join();
+#ifdef ARSIM_HAVE_VIDEO
+  if (video) {
+    try {
+      video->finish(session.get());
+      if (!video_file.empty()) spdlog::info("video: {} frames -> {}", video->frames_written(), video_file);
+    } catch (const std::exception& e) {
+      std::cerr << "arsim-server: " << e.what() << "\n";
+      rc = 1;
+    }
+  }
+#endif
   if (session) {
     try {
       session->finish(result.fusion ? result.fusion->times() : StageTimes{});
@@ -306,6 +369,9 @@ int main(int argc, char** argv) {
               << st.retired_particles << " retired)" << (dump_dir.empty() ? "" : ", particles in " + dump_dir) << "\n";
     print_timing_table(std::cout, sim->times());
   }
+#ifdef ARSIM_HAVE_VIDEO
+  if (video) print_timing_table(std::cout, video->times());
+#endif
   if (session) {
     const wire::StreamCounters c = session->counters();
     uint64_t published = 0, dropped = 0;

@@ -150,23 +150,33 @@ std::vector<std::array<int, 3>> inline_mesh_triangles(const json& o, const std::
   return out;
 }
 
-std::vector<Vec3> rigid_shape(const json& o, const std::string& where, float spacing, const std::string& base_dir) {
+// The particles of a rigid shape and the surface it is drawn with.
+void rigid_shape(const json& o, const std::string& where, float spacing, const std::string& base_dir,
+                 solver::RigidDesc& d) {
   const std::string shape = get<std::string>(o.at("shape"), where + ".shape");
   try {
     if (shape == "box") {
       if (!o.contains("half_extents")) throw ConfigError(where + ".half_extents: required for a box");
-      return solver::box_points(get_vec3(o["half_extents"], where + ".half_extents"), spacing);
+      d.local_points = solver::box_points(get_vec3(o["half_extents"], where + ".half_extents"), spacing);
+      d.surface = solver::particle_box_surface(d.local_points, 0.5f * spacing);
+      return;
     }
     if (shape == "sphere") {
       if (!o.contains("radius")) throw ConfigError(where + ".radius: required for a sphere");
-      return solver::sphere_points(get<float>(o["radius"], where + ".radius"), spacing);
+      const float radius = get<float>(o["radius"], where + ".radius");
+      d.local_points = solver::sphere_points(radius, spacing);
+      d.surface = solver::sphere_surface(Vec3{0, 0, 0}, radius);
+      return;
     }
     if (shape == "mesh") {
       const float scale = o.contains("scale") ? get<float>(o["scale"], where + ".scale") : 1.0f;
       if (!(scale > 0.0f) || !std::isfinite(scale)) throw ConfigError(where + ".scale: must be > 0");
       if (o.contains("vertices") || o.contains("triangles")) {
         if (o.contains("file")) throw ConfigError(where + ".file: give a file or vertices and triangles, not both");
-        return solver::mesh_points(inline_mesh_vertices(o, where, scale), inline_mesh_triangles(o, where), spacing);
+        d.surface.vertices = inline_mesh_vertices(o, where, scale);
+        d.surface.triangles = inline_mesh_triangles(o, where);
+        d.local_points = solver::mesh_points(d.surface.vertices, d.surface.triangles, spacing);
+        return;
       }
       if (!o.contains("file")) throw ConfigError(where + ".file: required for a mesh (OBJ or PLY), or vertices and triangles");
       if (base_dir.empty()) throw ConfigError(where + ".file: mesh files are not read here; send vertices and triangles");
@@ -183,7 +193,10 @@ std::vector<Vec3> rigid_shape(const json& o, const std::string& where, float spa
         m = io::read_obj(file);
       }
       for (Vec3& v : m.vertices) v = v * scale;
-      return solver::mesh_points(m.vertices, m.triangles, spacing);
+      d.local_points = solver::mesh_points(m.vertices, m.triangles, spacing);
+      d.surface.vertices = std::move(m.vertices);
+      d.surface.triangles = std::move(m.triangles);
+      return;
     }
   } catch (const std::invalid_argument& e) {
     throw ConfigError(where + ": " + e.what());
@@ -212,7 +225,7 @@ TimedObject parse_scene_object(const json& o, const std::string& where, const so
     solver::RigidDesc d;
     d.name = name;
     if (!o.contains("shape")) throw ConfigError(where + ".shape: required (box, sphere or mesh)");
-    d.local_points = rigid_shape(o, where, diameter, base_dir);
+    rigid_shape(o, where, diameter, base_dir, d);
     d.pose.t = o.contains("position") ? get_vec3(o["position"], where + ".position") : Vec3{0, 0, 0};
     if (o.contains("rotation_deg")) d.pose.R = rotation_from_degrees(get_vec3(o["rotation_deg"], where + ".rotation_deg"));
     read_field(o, "velocity", where, d.velocity);

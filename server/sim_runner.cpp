@@ -64,6 +64,7 @@ int SimRunner::spawn(const ObjectDesc& desc) {
       },
       desc);
   if (const auto* c = std::get_if<solver::ClothDesc>(&desc)) cloth_grids_[id] = {c->nu, c->nv};
+  if (const auto* r = std::get_if<solver::RigidDesc>(&desc)) rigid_surfaces_[id] = r->surface;
   ++spawned_;
   return id;
 }
@@ -73,6 +74,11 @@ std::pair<int, int> SimRunner::cloth_grid(int object) const {
   return it == cloth_grids_.end() ? std::pair<int, int>{0, 0} : it->second;
 }
 
+const solver::TriangleSurface* SimRunner::rigid_surface(int object) const {
+  const auto it = rigid_surfaces_.find(object);
+  return it == rigid_surfaces_.end() ? nullptr : &it->second;
+}
+
 void SimRunner::remove(int object) { solver_->remove(object); }
 
 void SimRunner::reset() {
@@ -80,6 +86,8 @@ void SimRunner::reset() {
   solver_ = std::make_unique<solver::ParticleSolver>(params, spec_.capacity);
   next_object_ = spec_.objects.size();
   cloth_grids_.clear();
+  rigid_surfaces_.clear();
+  ++generation_;
 }
 
 void SimRunner::set_params(const solver::SolverParams& params) {

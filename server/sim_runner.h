@@ -35,6 +35,10 @@ class SimRunner {
   const SceneSpec& spec() const { return spec_; }
   // A cloth object's grid (nu, nv), for its mesh on the stream; {0, 0} for others.
   std::pair<int, int> cloth_grid(int object) const;
+  // A rigid object's surface in its body frame (for drawing); null for others.
+  const solver::TriangleSurface* rigid_surface(int object) const;
+  // Counts reset()s: object ids start again from 0 after one.
+  int generation() const { return generation_; }
 
   const solver::ParticleSolver& solver() const { return *solver_; }
   // Per-stage solver times (ms per frame) and the whole step ("solver").
@@ -51,6 +55,8 @@ class SimRunner {
   std::unique_ptr<solver::ParticleSolver> solver_;
   StageTimes times_;
   std::map<int, std::pair<int, int>> cloth_grids_;
+  std::map<int, solver::TriangleSurface> rigid_surfaces_;
+  int generation_ = 0;
   std::size_t next_object_ = 0;
   double start_ = 0, last_ = 0;
   int frames_ = 0, spawned_ = 0, refused_ = 0;

@@ -111,9 +111,30 @@ void StreamSession::publish(Topic topic, std::string payload) {
   if (server_) server_->publish(topic, std::move(payload));
 }
 
+void StreamSession::set_keyframe_handler(std::function<void()> handler) {
+  keyframe_handler_ = std::move(handler);
+  if (commands_) commands_->set_keyframe_handler(keyframe_handler_);
+}
+
+void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, int width,
+                                  int height) {
+  v1::VideoPacket v;
+  v.set_sequence(++video_seq_);
+  v.set_source_time(source_time);
+  v.set_codec("h264");
+  v.set_width(width);
+  v.set_height(height);
+  v.set_keyframe(keyframe);
+  v.set_data(annexb.data(), annexb.size());
+  publish(Topic::Video, v.SerializeAsString());
+}
+
 void StreamSession::serve_commands(const fusion::KinectFusion& fusion) {
   if (!server_) return;
-  if (sim_ && !commands_) commands_ = std::make_unique<CommandExecutor>(*sim_, fusion.volume().bounds());
+  if (sim_ && !commands_) {
+    commands_ = std::make_unique<CommandExecutor>(*sim_, fusion.volume().bounds());
+    if (keyframe_handler_) commands_->set_keyframe_handler(keyframe_handler_);
+  }
   const Rigid3& camera_to_world = fusion.pose();
   for (auto& pc : server_->take_commands()) {
     v1::Reply r;

@@ -5,6 +5,7 @@
 // stats once a second; and the commands it serves between frames. With a
 // recording file, every published message is also written to it.
 #include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -48,6 +49,10 @@ class StreamSession {
   // After it: publishes what the frame changed.
   void publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                      const fusion::FrameReport& report, const StageTimes& times);
+  // One encoded picture on the video topic (H.264, Annex B).
+  void publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, int width, int height);
+  // What a client's request_keyframe does (the video's encoder starts a GOP).
+  void set_keyframe_handler(std::function<void()> handler);
   // Where the stats find the source's dropped frames.
   void set_source(const source::RgbdSource* src) { source_ = src; }
   // Final stats, then the recording is closed.
@@ -76,6 +81,8 @@ class StreamSession {
   std::unique_ptr<wire::StreamRecorder> recorder_;
   std::unique_ptr<CommandExecutor> commands_;
   uint64_t session_id_;
+  std::function<void()> keyframe_handler_;
+  uint64_t video_seq_ = 0;
   uint64_t frame_seq_ = 0, mesh_seq_ = 0, registry_seq_ = 0, stats_seq_ = 0;
   std::string last_registry_;
   std::map<std::tuple<int, int, int>, std::size_t> mesh_hashes_;  // what clients hold

@@ -1,22 +1,15 @@
 #pragma once
-// Draws a SceneState with OpenGL 3.3 core: the fused mesh with its colours and
-// the particles as spheres, seen from the server's camera or an orbit camera.
-// Needs a current context (a GLFW window, or headless_context.h); the shaders
-// are those of shaders/view_*.
-#include <array>
-#include <map>
-#include <tuple>
-#include <vector>
-
+// Draws a SceneState with the compositing renderer (render/compositor.h, the
+// server's own): the fused mesh with its colours and the particles as
+// spheres, seen from the server's camera or an orbit camera. Needs a current
+// OpenGL 3.3 core context (a GLFW window, or render/gl_context.h).
+#include "render/compositor.h"
 #include "view/scene_state.h"
 
 namespace arsim::view {
 
-using Mat4 = std::array<float, 16>;  // column-major, as OpenGL takes it
-
-struct ViewCamera {
-  Mat4 view, projection;
-};
+using Mat4 = render::Mat4;
+using ViewCamera = render::ViewCamera;
 
 // The server's camera (Kinect frame: x right, y down, z forward) at its
 // intrinsics, for an image of width x height.
@@ -27,23 +20,14 @@ ViewCamera orbit_view(const SceneState& s, float yaw, float pitch, float distanc
 
 class Renderer {
  public:
-  Renderer();  // compiles the shaders; throws std::runtime_error with the compiler's log
-  ~Renderer();
-  Renderer(const Renderer&) = delete;
-  Renderer& operator=(const Renderer&) = delete;
   // Draws into the bound framebuffer's viewport of width x height.
   void draw(const SceneState& s, const ViewCamera& cam, int width, int height);
+  // A decoded video picture (RGB, top row first, pw x ph) stretched over the viewport.
+  void draw_picture(const uint8_t* rgb, int pw, int ph, int width, int height);
+  const std::vector<render::PassTime>& pass_times() const { return compositor_.pass_times(); }
 
  private:
-  struct ChunkBuffers {
-    unsigned vao = 0, vbo[2] = {0, 0}, ebo = 0;
-    int count = 0;
-    uint64_t version = 0;
-  };
-  void sync_mesh(const SceneState& s);
-  unsigned mesh_program_ = 0, point_program_ = 0;
-  unsigned points_vao_ = 0, points_vbo_[2] = {0, 0};
-  std::map<std::tuple<int, int, int>, ChunkBuffers> chunks_;
+  render::Compositor compositor_;
 };
 
 }  // namespace arsim::view

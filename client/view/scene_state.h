@@ -10,15 +10,11 @@
 #include <vector>
 
 #include "arsim.pb.h"
+#include "render/compositor.h"
 
 namespace arsim::view {
 
-struct MeshChunkData {
-  std::vector<float> vertices;   // x y z
-  std::vector<uint8_t> colors;   // r g b
-  std::vector<uint32_t> indices;
-  uint64_t version = 0;          // changes whenever the chunk does
-};
+using MeshChunkData = render::MeshChunk;
 
 class SceneState {
  public:
@@ -29,7 +25,7 @@ class SceneState {
   void apply(const v1::StreamHeader& h) { header_ = h; }
 
   const v1::StreamHeader& header() const { return header_; }
-  const std::map<std::tuple<int, int, int>, MeshChunkData>& mesh() const { return mesh_; }
+  const render::ChunkMap& mesh() const { return mesh_; }
   std::size_t mesh_triangles() const;
   // Live particles (retired ones left out): positions and colours.
   const std::vector<float>& particle_positions() const { return positions_; }
@@ -43,7 +39,7 @@ class SceneState {
 
  private:
   v1::StreamHeader header_;
-  std::map<std::tuple<int, int, int>, MeshChunkData> mesh_;
+  render::ChunkMap mesh_;
   std::vector<float> positions_;
   std::vector<uint8_t> colors_;
   v1::Pose camera_;

@@ -224,4 +224,13 @@ FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color) {
   return report;
 }
 
+void KinectFusion::occlusion_depth(std::vector<float>& out) const {
+  out.assign(std::size_t(intrinsics_.width) * std::size_t(intrinsics_.height), 0.0f);
+  if (frames_ == 0) return;
+  occlusion_.resize(intrinsics_.width, intrinsics_.height);
+  backend::copy_device_to_device(occlusion_.buffer().data(), raw_depth_.buffer().data(), raw_depth_.buffer().bytes());
+  if (model_valid_) fill_hint_from_model(occlusion_.view(), levels_[0].model_vertices.view(), inverse(model_pose_));
+  occlusion_.buffer().download(out.data());
+}
+
 }  // namespace arsim::fusion

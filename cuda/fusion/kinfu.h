@@ -5,6 +5,7 @@
 #include <array>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "core/image.h"
 #include "core/math.h"
@@ -84,6 +85,11 @@ class KinectFusion {
   FrameReport process(const float* depth_m, const Rgb8* color);
 
   const Rigid3& pose() const { return pose_; }
+  // The last frame's depth (metres along the camera's z, 0 where neither
+  // knows) as the sensor measured it, with the fused model's surface seen
+  // from the current pose where it measured nothing: what real things hide
+  // virtual ones behind, for the compositing renderer.
+  void occlusion_depth(std::vector<float>& out) const;
   const TsdfVolume& volume() const { return *volume_; }
   TsdfVolume& volume() { return *volume_; }
   const KinfuConfig& config() const { return config_; }
@@ -108,6 +114,7 @@ class KinectFusion {
   DeviceImage<float> raw_depth_;
   DeviceImage<float> raycast_hint_;  // where each ray is known free up to (see clip_depth)
   DeviceImage<Rgb8> color_;
+  mutable DeviceImage<float> occlusion_;  // scratch of occlusion_depth()
   bool has_color_ = false;
   Rigid3 pose_;
   Rigid3 model_pose_;  // pose the model maps were raycast from

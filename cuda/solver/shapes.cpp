@@ -208,4 +208,47 @@ std::vector<SurfacePoint> rigid_surface(const std::vector<Vec3>& points, float s
   return out;
 }
 
+TriangleSurface box_surface(Vec3 lo, Vec3 hi) {
+  TriangleSurface s;
+  for (int i = 0; i < 8; ++i) s.vertices.push_back(Vec3{i & 1 ? hi.x : lo.x, i & 2 ? hi.y : lo.y, i & 4 ? hi.z : lo.z});
+  // Corners by bits (x = 1, y = 2, z = 4); each face wound counter-clockwise seen from outside.
+  s.triangles = {{0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5},   // -x, +x
+                 {0, 1, 5}, {0, 5, 4}, {2, 6, 7}, {2, 7, 3},   // -y, +y
+                 {0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}};  // -z, +z
+  return s;
+}
+
+TriangleSurface sphere_surface(Vec3 center, float radius, int segments) {
+  TriangleSurface s;
+  s.smooth = true;
+  const int around = std::max(segments, 6), bands = std::max(around / 2, 3);
+  const float pi = 3.14159265f;
+  for (int b = 0; b <= bands; ++b) {
+    const float theta = pi * float(b) / float(bands);
+    for (int a = 0; a <= around; ++a) {
+      const float phi = 2.0f * pi * float(a) / float(around);
+      s.vertices.push_back(center + radius * Vec3{std::sin(theta) * std::cos(phi), std::cos(theta),
+                                                  std::sin(theta) * std::sin(phi)});
+    }
+  }
+  const int row = around + 1;
+  for (int b = 0; b < bands; ++b)
+    for (int a = 0; a < around; ++a) {
+      const int i = b * row + a, j = i + row;
+      if (b > 0) s.triangles.push_back({i, i + 1, j});
+      if (b + 1 < bands) s.triangles.push_back({i + 1, j + 1, j});
+    }
+  return s;
+}
+
+TriangleSurface particle_box_surface(const std::vector<Vec3>& points, float particle_radius) {
+  Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
+  for (const Vec3& p : points) {
+    lo = Vec3{std::min(lo.x, p.x), std::min(lo.y, p.y), std::min(lo.z, p.z)};
+    hi = Vec3{std::max(hi.x, p.x), std::max(hi.y, p.y), std::max(hi.z, p.z)};
+  }
+  const Vec3 r{particle_radius, particle_radius, particle_radius};
+  return points.empty() ? TriangleSurface{} : box_surface(lo - r, hi + r);
+}
+
 }  // namespace arsim::solver

@@ -44,4 +44,20 @@ struct SurfacePoint {
 };
 std::vector<SurfacePoint> rigid_surface(const std::vector<Vec3>& points, float spacing);
 
+// A rigid shape's outside as triangles in its body frame, for drawing it
+// (the solver itself only sees the particles). smooth: shade with normals
+// averaged over the triangles at a vertex; otherwise each triangle is flat.
+struct TriangleSurface {
+  std::vector<Vec3> vertices;
+  std::vector<std::array<int, 3>> triangles;
+  bool smooth = false;
+};
+// The box [lo, hi], outward-facing triangles.
+TriangleSurface box_surface(Vec3 lo, Vec3 hi);
+// A sphere of latitude/longitude bands (segments around, segments / 2 from pole to pole).
+TriangleSurface sphere_surface(Vec3 center, float radius, int segments = 24);
+// What a box's particles cover: their lattice's bounds grown by the particle
+// radius, which is where the box meets anything else.
+TriangleSurface particle_box_surface(const std::vector<Vec3>& points, float particle_radius);
+
 }  // namespace arsim::solver

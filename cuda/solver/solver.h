@@ -12,6 +12,7 @@
 #include "core/math.h"
 #include "scene/scene_sdf.h"
 #include "solver/pbd.h"
+#include "solver/shapes.h"
 #include "solver/types.h"
 
 namespace arsim::solver {
@@ -26,6 +27,7 @@ struct RigidDesc {
   Vec3 angular_velocity{0, 0, 0};
   Material material;
   float stiffness = 1.0f;  // shape-matching stiffness in (0, 1]; 1 is rigid
+  TriangleSurface surface;  // its outside in the same body frame, for drawing (may be empty)
 };
 
 // A rectangular cloth sheet of nu x nv particles spanning origin + s*edge_u +

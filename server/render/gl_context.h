@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-namespace arsim::view {
+namespace arsim::render {
 
 class HeadlessContext {
  public:
@@ -14,8 +14,12 @@ class HeadlessContext {
   ~HeadlessContext();
   HeadlessContext(const HeadlessContext&) = delete;
   HeadlessContext& operator=(const HeadlessContext&) = delete;
+  // Makes this context's framebuffer the one drawn into (renderers bind their
+  // own on the way).
+  void bind() const;
   // The framebuffer's pixels, RGB, top row first.
   std::vector<uint8_t> read_rgb() const;
+  void read_rgb(std::vector<uint8_t>& rgb) const;  // into a buffer the caller keeps
   std::string renderer() const;  // GL_RENDERER
   int width() const { return width_; }
   int height() const { return height_; }
@@ -25,9 +29,10 @@ class HeadlessContext {
   void* display_ = nullptr;
   void* context_ = nullptr;
   unsigned fbo_ = 0, color_ = 0, depth_ = 0;
+  mutable std::vector<uint8_t> flipped_;
 };
 
 // Writes RGB pixels (top row first) as an 8-bit PNG; throws naming the path.
 void write_png(const std::string& path, const std::vector<uint8_t>& rgb, int width, int height);
 
-}  // namespace arsim::view
+}  // namespace arsim::render

@@ -1,4 +1,4 @@
-#include "view/headless_context.h"
+#include "render/gl_context.h"
 
 #include <epoxy/egl.h>
 #include <epoxy/gl.h>
@@ -8,7 +8,7 @@
 #include <cstring>
 #include <stdexcept>
 
-namespace arsim::view {
+namespace arsim::render {
 namespace {
 
 [[noreturn]] void fail(const char* step) {
@@ -76,15 +76,26 @@ HeadlessContext::~HeadlessContext() {
   eglTerminate(display_);
 }
 
-std::vector<uint8_t> HeadlessContext::read_rgb() const {
-  std::vector<uint8_t> rgba(std::size_t(width_) * height_ * 4), rgb(std::size_t(width_) * height_ * 3);
+void HeadlessContext::bind() const {
   glBindFramebuffer(GL_FRAMEBUFFER, fbo_);
-  glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  glReadPixels(0, 0, width_, height_, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
-  for (int y = 0; y < height_; ++y)  // OpenGL's rows run bottom up
-    for (int x = 0; x < width_; ++x)
-      std::memcpy(&rgb[(std::size_t(y) * width_ + x) * 3], &rgba[(std::size_t(height_ - 1 - y) * width_ + x) * 4], 3);
+  glViewport(0, 0, width_, height_);
+}
+
+std::vector<uint8_t> HeadlessContext::read_rgb() const {
+  std::vector<uint8_t> rgb;
+  read_rgb(rgb);
   return rgb;
+}
+
+void HeadlessContext::read_rgb(std::vector<uint8_t>& rgb) const {
+  const std::size_t row = std::size_t(width_) * 3;
+  flipped_.resize(row * std::size_t(height_));
+  rgb.resize(row * std::size_t(height_));
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, flipped_.data());
+  for (int y = 0; y < height_; ++y)  // OpenGL's rows run bottom up
+    std::memcpy(&rgb[std::size_t(y) * row], &flipped_[std::size_t(height_ - 1 - y) * row], row);
 }
 
 std::string HeadlessContext::renderer() const { return reinterpret_cast<const char*>(glGetString(GL_RENDERER)); }
@@ -109,4 +120,4 @@ void write_png(const std::string& path, const std::vector<uint8_t>& rgb, int wid
   if (std::fclose(f) != 0) throw std::runtime_error(path + ": write failed (disk full?)");
 }
 
-}  // namespace arsim::view
+}  // namespace arsim::render

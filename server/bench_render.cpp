@@ -1,0 +1,189 @@
+// arsim-bench-render: what the compositing renderer and the H.264 encoder cost
+// per 640x480 frame, over the synthetic room's camera image and depth, for
+// scenes of growing weight up to a 100,000-particle fluid on screen (issue
+// #5's target on the GPU server: render <= 4 ms and encode <= 5 ms). Render
+// is the wall time of one frame drawn and read back; the passes are GPU
+// times (timer queries). Medians over the timed frames.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <sstream>
+
+#include "core/stage_timer.h"
+#include "render/compositor.h"
+#include "render/gl_context.h"
+#include "render/scene_renderer.h"
+#include "solver/shapes.h"
+#include "source/source.h"
+#ifdef ARSIM_HAVE_VIDEO
+#include "video/h264_encoder.h"
+#endif
+
+using namespace arsim;
+
+namespace {
+
+struct Workload {
+  std::string name;
+  int fluid = 0;       // particles in a block in front of the camera
+  bool objects = false;  // four boxes and a 40x40 cloth
+  bool spheres = false;  // the fluid drawn as debug spheres instead
+};
+
+// A block of n fluid particles on a 1 cm lattice centred 1.3 m in front of
+// the camera, rippling with the frame so that every picture differs.
+std::vector<float> fluid_block(int n, int frame) {
+  const int side = int(std::ceil(std::cbrt(double(n))));
+  std::vector<float> p;
+  p.reserve(std::size_t(n) * 3);
+  const float s = 0.01f, half = 0.5f * s * float(side);
+  for (int i = 0; i < n; ++i) {
+    const int x = i % side, y = (i / side) % side, z = i / (side * side);
+    const float wave = 0.01f * std::sin(0.3f * float(x) + 0.2f * float(frame));
+    p.insert(p.end(), {float(x) * s - half, float(y) * s - half + wave, 1.3f + float(z) * s - half});
+  }
+  return p;
+}
+
+std::vector<float> cloth_sheet(int n, int frame) {
+  std::vector<float> p;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      const float u = float(i) / float(n - 1), v = float(j) / float(n - 1);
+      p.insert(p.end(), {-0.6f + 0.4f * u, 0.1f + 0.05f * std::sin(6.0f * u + 0.2f * float(frame)), 1.0f + 0.4f * v});
+    }
+  return p;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"arsim-bench-render: ms per frame of the compositing renderer and the H.264 encoder"};
+  int frames = 60, warmup = 5;
+  std::string json_file, markdown_file, encoder_name = "auto";
+  app.add_option("--frames", frames, "timed frames per workload")->check(CLI::PositiveNumber);
+  app.add_option("--warmup", warmup, "frames drawn before timing");
+  app.add_option("--encoder", encoder_name, "auto, libx264 or h264_nvenc");
+  app.add_option("--json", json_file, "write the results as JSON");
+  app.add_option("--markdown", markdown_file, "write the table as Markdown");
+  CLI11_PARSE(app, argc, argv);
+
+  auto src = source::open_source("synthetic:room");
+  const auto step = src->next();
+  if (step.kind != source::SourceStep::Kind::Frame) {
+    std::cerr << "arsim-bench-render: the synthetic room gave no frame\n";
+    return 1;
+  }
+  const source::RgbdFrame& frame = step.frame;
+  const Intrinsics k = frame.intrinsics;
+  render::HeadlessContext gl(k.width, k.height);
+  render::Compositor compositor;
+  const std::string gl_name = gl.renderer();
+  const int box = compositor.add_shape(shape_mesh(solver::box_surface({-0.05f, -0.05f, -0.05f}, {0.05f, 0.05f, 0.05f})));
+#ifdef ARSIM_HAVE_VIDEO
+  video::EncoderSettings es;
+  es.encoder = encoder_name;
+  video::H264Encoder encoder(k.width, k.height, es);
+  const std::string encoder_label = encoder.name();
+#else
+  const std::string encoder_label = "none (built without FFmpeg)";
+#endif
+  std::cout << "renderer: " << gl_name << "; encoder: " << encoder_label << "; " << k.width << "x" << k.height << "\n";
+
+  const std::vector<Workload> workloads = {{"camera image only", 0, false, false},
+                                           {"4 boxes + cloth 40x40", 0, true, false},
+                                           {"fluid 10,000", 10000, false, false},
+                                           {"fluid 100,000", 100000, false, false},
+                                           {"fluid 100,000 as debug spheres", 100000, false, true}};
+  nlohmann::json results = nlohmann::json::array();
+  std::ostringstream md;
+  md << "| workload | render ms | GPU passes ms | encode ms | kB/frame | passes (GPU ms) |\n|---|---|---|---|---|---|\n";
+  std::vector<uint8_t> rgb;
+  for (const Workload& w : workloads) {
+    StageTimes t;
+    std::map<std::string, std::vector<double>> passes;
+    std::size_t bytes = 0;
+    for (int f = 0; f < warmup + frames; ++f) {
+      render::RenderFrame rf;
+      rf.width = k.width;
+      rf.height = k.height;
+      rf.camera = render::pinhole_camera({1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 0}, k.fx, k.fy, k.cx, k.cy, k.width, k.height);
+      rf.background_rgb = reinterpret_cast<const uint8_t*>(frame.color.data());
+      rf.depth_m = frame.depth.data();
+      const auto fluid = fluid_block(w.fluid, f);
+      const auto sheet = cloth_sheet(40, f);
+      std::vector<uint8_t> colors(fluid.size(), 200);
+      // 1 cm particles on a 1 cm lattice, as the solver's defaults make them.
+      if (w.spheres) rf.spheres = {fluid.data(), colors.data(), int(fluid.size() / 3), 0.01f};
+      else rf.fluid = {fluid.data(), int(fluid.size() / 3), 0.01f, 1e-6f};
+      if (w.objects) {
+        for (int b = 0; b < 4; ++b) {
+          const float a = 0.1f * float(f) + float(b);
+          rf.rigids.push_back({box, render::model_matrix({std::cos(a), 0, std::sin(a), 0, 1, 0, -std::sin(a), 0, std::cos(a)},
+                                                         {0.3f - 0.15f * float(b), 0.2f, 1.2f}),
+                               {0.9f, 0.4f, 0.1f}});
+        }
+        render::ClothDraw c;
+        c.positions = sheet.data();
+        c.nu = c.nv = 40;
+        rf.cloths.push_back(c);
+      }
+      const auto t0 = std::chrono::steady_clock::now();
+      gl.bind();
+      compositor.render(rf);
+      gl.read_rgb(rgb);
+      const double render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+#ifdef ARSIM_HAVE_VIDEO
+      const auto t1 = std::chrono::steady_clock::now();
+      const auto packets = encoder.encode(rgb.data(), double(f) / 30.0);
+      const double encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+#endif
+      if (f < warmup) continue;
+      t.add("render", render_ms);
+      double gpu = 0;
+      for (const auto& p : compositor.pass_times()) {
+        passes[p.name].push_back(p.ms);
+        gpu += p.ms;
+      }
+      t.add("gpu", gpu);
+#ifdef ARSIM_HAVE_VIDEO
+      t.add("encode", encode_ms);
+      for (const auto& p : packets) bytes += p.data.size();
+#endif
+    }
+    nlohmann::json r = {{"workload", w.name}, {"render_ms", t.summary("render").median_ms},
+                        {"gpu_ms", t.summary("gpu").median_ms}, {"frames", frames}, {"renderer", gl_name},
+                        {"encoder", encoder_label}};
+    std::ostringstream pass_text;
+    for (const auto& [name, v] : passes) {
+      std::vector<double> s = v;
+      std::nth_element(s.begin(), s.begin() + std::ptrdiff_t(s.size() / 2), s.end());
+      r["passes"][name] = s[s.size() / 2];
+      pass_text << (pass_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << s[s.size() / 2];
+    }
+    char line[512];
+#ifdef ARSIM_HAVE_VIDEO
+    r["encode_ms"] = t.summary("encode").median_ms;
+    r["kbytes_per_frame"] = double(bytes) / 1000.0 / double(frames);
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.1f | %s |\n", w.name.c_str(), t.summary("render").median_ms,
+                  t.summary("gpu").median_ms, t.summary("encode").median_ms, double(bytes) / 1000.0 / double(frames),
+                  pass_text.str().c_str());
+#else
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | n/a | n/a | %s |\n", w.name.c_str(), t.summary("render").median_ms,
+                  t.summary("gpu").median_ms, pass_text.str().c_str());
+#endif
+    md << line;
+    results.push_back(r);
+  }
+  std::cout << md.str();
+  if (!markdown_file.empty()) std::ofstream(markdown_file) << md.str();
+  if (!json_file.empty()) std::ofstream(json_file) << results.dump(2) << "\n";
+  return 0;
+}

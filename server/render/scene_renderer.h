@@ -1,0 +1,70 @@
+#pragma once
+// What the server shows: each processed frame from the camera's point of
+// view, the colour image with the virtual objects composited into it
+// (occluded by what the sensor measured, or the fused model where it
+// measured nothing), drawn by the compositor in a headless OpenGL context.
+// Gathers from the pipeline what the compositor needs: the camera's pose and
+// images, every rigid body's surface and pose, the cloth sheets, the fluid,
+// and a cube map of the fused room for the fluid to reflect.
+#include <map>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "core/stage_timer.h"
+#include "fusion/kinfu.h"
+#include "render/compositor.h"
+#include "render/gl_context.h"
+#include "sim_runner.h"
+#include "source/source.h"
+
+namespace arsim {
+
+struct SceneRenderSettings {
+  bool particles_as_spheres = false;  // the debug view: every particle a sphere, no meshes or fluid surface
+  int environment_size = 64;          // cube-map face, pixels (0: no reflection of the room)
+  double environment_interval_s = 2.0;  // seconds of source time between cube-map refreshes
+};
+
+class SceneRenderer {
+ public:
+  SceneRenderer(int width, int height, SceneRenderSettings settings = {});
+  // The frame composited; RGB, top row first, width x height (kept until the next call).
+  const std::vector<uint8_t>& render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
+                                     const SimRunner* sim);
+  int width() const { return context_.width(); }
+  int height() const { return context_.height(); }
+  // "render" (the whole frame: gathering, drawing and reading it back, wall
+  // time) and "render.PASS" (each pass's GPU time), ms per frame.
+  const StageTimes& times() const { return times_; }
+  render::Compositor& compositor() { return *compositor_; }
+  std::string gl_renderer() const { return context_.renderer(); }
+
+ private:
+  void gather_objects(const SimRunner& sim, render::RenderFrame& rf);
+  void refresh_environment(const fusion::TsdfVolume& volume, double time_s);
+
+  render::HeadlessContext context_;
+  std::unique_ptr<render::Compositor> compositor_;
+  SceneRenderSettings settings_;
+  StageTimes times_;
+  std::vector<uint8_t> rgb_, background_;
+  std::vector<float> depth_;
+  std::vector<Vec3> positions_;
+  std::vector<uint32_t> phases_;
+  std::vector<float> fluid_, spheres_;
+  std::vector<uint8_t> sphere_colors_;
+  std::vector<std::vector<float>> cloth_positions_;
+  std::map<std::pair<int, int>, int> shapes_;  // (sim generation, object id) -> compositor shape
+  Vec3 fluid_center_{0, 0, 0};
+  double environment_time_ = -1e30;
+};
+
+// The shape's triangles with a normal for each vertex (flat: each triangle
+// its own three vertices), for the compositor.
+render::ShapeMesh shape_mesh(const solver::TriangleSurface& surface);
+// Six cube-map faces of the fused model seen from `center` (raycasts with
+// the model's colours; where a ray meets nothing, a grey sky).
+render::Environment capture_environment(const fusion::TsdfVolume& volume, Vec3 center, int size);
+
+}  // namespace arsim

@@ -1,0 +1,56 @@
+#pragma once
+// The render and encode stages of the pipeline: every processed frame is
+// composited from the camera's point of view (render/scene_renderer.h),
+// encoded as H.264, and the packets go to a fragmented MP4 (--video) and/or
+// onto the stream's video topic (--stream-video).
+#include <memory>
+#include <string>
+
+#include "core/stage_timer.h"
+#include "render/scene_renderer.h"
+#include "stream_session.h"
+#include "video/h264_encoder.h"
+#include "video/mp4_writer.h"
+
+namespace arsim {
+
+struct VideoSettings {
+  std::string file;     // fragmented MP4 to write; "" for none
+  bool stream = false;  // packets on the stream's video topic
+  video::EncoderSettings encoder;
+  SceneRenderSettings render;
+};
+
+class VideoOutput {
+ public:
+  // width x height: the source's images. Throws std::runtime_error when no
+  // OpenGL context or no encoder can be had, naming which.
+  VideoOutput(VideoSettings settings, int width, int height);
+  ~VideoOutput();
+
+  // One processed frame: rendered, encoded, written and published (session may be null).
+  void process(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim,
+               StreamSession* session);
+  // The next picture is a keyframe (a viewer asked: it can start decoding there).
+  void request_keyframe() { keyframe_requested_ = true; }
+  // Flushes the encoder and closes the file.
+  void finish(StreamSession* session);
+
+  // "render", "render.PASS" (GPU time), "encode" and "video.write", ms per frame.
+  StageTimes times() const;
+  int64_t frames_encoded() const { return encoder_.pictures(); }
+  int64_t frames_written() const { return mp4_ ? mp4_->frames() : 0; }
+  std::string describe() const;
+
+ private:
+  void emit(const std::vector<video::EncodedPacket>& packets, StreamSession* session);
+
+  VideoSettings settings_;
+  SceneRenderer renderer_;
+  video::H264Encoder encoder_;
+  std::unique_ptr<video::Mp4Writer> mp4_;
+  StageTimes times_;
+  bool keyframe_requested_ = false;
+};
+
+}  // namespace arsim

@@ -1,0 +1,20 @@
+#version 330 core
+// How much fluid a ray crosses: each sprite adds the chord of its sphere,
+// scaled so that the chords of a block of particles add up to the block's
+// volume (volume_scale = the volume a particle stands for / the sphere's).
+// Additive blending; only what lies in front of the scene counts.
+flat in vec3 eye_center;
+uniform mat4 projection;
+uniform float radius;
+uniform float volume_scale;
+uniform sampler2D scene_depth;
+out float thickness;
+void main() {
+  vec2 d = gl_PointCoord * 2.0 - 1.0;
+  float r2 = dot(d, d);
+  if (r2 > 1.0) discard;
+  float h = sqrt(1.0 - r2);
+  vec4 clip = projection * vec4(eye_center + radius * vec3(d.x, -d.y, h), 1.0);
+  if (0.5 * clip.z / clip.w + 0.5 >= texelFetch(scene_depth, ivec2(gl_FragCoord.xy), 0).r) discard;
+  thickness = 2.0 * radius * h * volume_scale;
+}
