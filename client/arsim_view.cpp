@@ -28,6 +28,7 @@ using namespace arsim;
 struct ViewFlags {
   std::string mode = "camera";
   float yaw = 0.6f, pitch = 0.5f, distance = 3.0f;
+  bool spheres = false;  // every particle a sphere (debug), instead of meshes, sheets and fluid
 };
 
 view::ViewCamera camera_for(const view::SceneState& s, const ViewFlags& v, int w, int h) {
@@ -71,6 +72,12 @@ bool apply(view::SceneState& s, const wire::Received& m, VideoFeed* feed) {
       s.apply(u);
       return false;
     }
+    case wire::Topic::Objects: {
+      v1::ObjectRegistry r;
+      if (!r.ParseFromString(m.payload)) throw std::runtime_error("an objects message does not parse as arsim.v1.ObjectRegistry");
+      s.apply(r);
+      return false;
+    }
     case wire::Topic::Header: {
       v1::StreamHeader h;
       if (h.ParseFromString(m.payload)) s.apply(h);
@@ -101,7 +108,7 @@ void draw(view::Renderer& renderer, const view::SceneState& scene, const VideoFe
 int run_headless(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* feed, const ViewFlags& v, int w,
                  int h, int frames, const std::string& save_dir, int timeout_ms) {
   render::HeadlessContext gl(w, h);
-  view::Renderer renderer;
+  view::Renderer renderer(v.spheres);
   spdlog::info("headless on {}", gl.renderer());
   int saved = 0;
   while (frames <= 0 || saved < frames) {
@@ -175,7 +182,7 @@ int run_window(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* f
   });
   std::cout << "drag: orbit, scroll: zoom, C: server camera / orbit, Esc: quit\n";
   {
-    view::Renderer renderer;
+    view::Renderer renderer(v.spheres);
     int saved = 0;
     while (!glfwWindowShouldClose(window)) {
       bool new_frame = false;
@@ -223,7 +230,8 @@ int main(int argc, char** argv) {
   app.add_option("--yaw", v.yaw, "orbit: radians about the scene's up axis");
   app.add_option("--pitch", v.pitch, "orbit: radians down from level");
   app.add_option("--distance", v.distance, "orbit: metres from the scene's centre");
-  app.add_flag("--video", video, "show the decoded video instead of the state");
+  app.add_flag("--video", video, "show the server's decoded video (arsim-server --stream-video) instead of the state");
+  app.add_flag("--spheres", v.spheres, "draw every particle as a sphere (debug) instead of meshes, sheets and fluid");
   CLI11_PARSE(app, argc, argv);
   int w = 0, h = 0;
   if (std::sscanf(size.c_str(), "%dx%d", &w, &h) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192) {
@@ -246,7 +254,8 @@ int main(int argc, char** argv) {
     const auto options = connect.options();
     wire::CommandClient commands(ctx, options);
     const std::vector<wire::Topic> topics = video ? std::vector<wire::Topic>{wire::Topic::Header, wire::Topic::Video}
-                                                  : std::vector<wire::Topic>{wire::Topic::Header, wire::Topic::State, wire::Topic::Mesh};
+                                                  : std::vector<wire::Topic>{wire::Topic::Header, wire::Topic::State, wire::Topic::Mesh,
+                                                                            wire::Topic::Objects};
     wire::StreamClient stream(ctx, options, topics);
     view::SceneState scene;
     scene.apply(stream.join(commands, connect.timeout_ms));

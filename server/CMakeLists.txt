@@ -36,7 +36,7 @@ foreach(_av avcodec avformat avutil swscale)
   find_library(${_AV}_LIBRARY NAMES ${_av})
 endforeach()
 if(EPOXY_INCLUDE_DIR AND EPOXY_LIBRARY)
-  add_library(arsim_render STATIC render/gl_math.cpp render/gl_context.cpp render/compositor.cpp)
+  add_library(arsim_render STATIC render/gl_math.cpp render/gl_context.cpp render/compositor.cpp render/shape_mesh.cpp)
   target_include_directories(arsim_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${EPOXY_INCLUDE_DIR})
   target_link_libraries(arsim_render PUBLIC ${EPOXY_LIBRARY} PRIVATE arsim_shaders PNG::PNG)
   # EGL only: no X11 headers needed (a GPU machine has none).

@@ -54,10 +54,10 @@ std::string str(Vec3 v) {
 
 }  // namespace
 
-v1::ObjectRegistry object_registry(const solver::ParticleSolver& solver, uint64_t sequence) {
+v1::ObjectRegistry object_registry(const SimRunner& sim, uint64_t sequence, bool with_surfaces) {
   v1::ObjectRegistry reg;
   reg.set_sequence(sequence);
-  const auto& objects = solver.objects();
+  const auto& objects = sim.solver().objects();
   for (std::size_t i = 0; i < objects.size(); ++i) {
     const auto& o = objects[i];
     auto* info = reg.add_objects();
@@ -69,6 +69,17 @@ v1::ObjectRegistry object_registry(const solver::ParticleSolver& solver, uint64_
     info->set_particles(uint32_t(count));
     info->set_asleep(o.asleep);
     info->set_removed(o.removed);
+    const solver::TriangleSurface* surface = with_surfaces ? sim.rigid_surface(int(i)) : nullptr;
+    if (surface && !surface->triangles.empty()) {
+      static_assert(sizeof(Vec3) == 12, "vertices travel as packed float32 triples");
+      std::vector<uint32_t> tri;
+      tri.reserve(surface->triangles.size() * 3);
+      for (const auto& t : surface->triangles) tri.insert(tri.end(), {uint32_t(t[0]), uint32_t(t[1]), uint32_t(t[2])});
+      auto* sf = info->mutable_surface();
+      sf->set_vertices(surface->vertices.data(), surface->vertices.size() * sizeof(Vec3));
+      sf->set_triangles(tri.data(), tri.size() * sizeof(uint32_t));
+      sf->set_smooth(surface->smooth);
+    }
   }
   return reg;
 }
@@ -208,7 +219,7 @@ v1::Reply CommandExecutor::execute(const v1::Command& c, const Rigid3& camera_to
         return refusal(c, "action: not one this server carries out here", "action");
     }
     r.set_request_id(c.request_id());
-    *r.mutable_objects() = object_registry(sim_.solver(), 0).objects();
+    *r.mutable_objects() = object_registry(sim_, 0).objects();
     return r;
   } catch (const ConfigError& e) {
     std::string what = e.what();

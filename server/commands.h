@@ -34,7 +34,8 @@ class CommandExecutor {
   std::function<void()> keyframe_;
 };
 
-// The registry of objects as the stream carries it.
-v1::ObjectRegistry object_registry(const solver::ParticleSolver& solver, uint64_t sequence);
+// The registry of objects as the stream carries it; with_surfaces adds each
+// rigid body's surface (the stream's registry; replies leave them out).
+v1::ObjectRegistry object_registry(const SimRunner& sim, uint64_t sequence, bool with_surfaces = false);
 
 }  // namespace arsim

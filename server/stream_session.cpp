@@ -172,6 +172,7 @@ void StreamSession::publish_header(const source::RgbdFrame& frame, const fusion:
   set_vec3(h.mutable_scene_bounds()->mutable_max(), b.max);
   h.set_source(source_uri_);
   h.set_particle_radius(sim_ ? sim_->solver().params().radius : 0.0f);
+  h.set_fluid_spacing(sim_ ? sim_->solver().fluid_spacing() : 0.0f);
   h.set_session_id(session_id_);
   h.set_world_frame("the fused model's frame: the first camera's (x right, y down, z forward) unless the source's "
                     "ground truth placed it");
@@ -181,7 +182,7 @@ void StreamSession::publish_header(const source::RgbdFrame& frame, const fusion:
 
 void StreamSession::publish_registry_if_changed() {
   if (!sim_) return;
-  v1::ObjectRegistry reg = object_registry(sim_->solver(), 0);
+  v1::ObjectRegistry reg = object_registry(*sim_, 0, true);
   std::string bytes = reg.SerializeAsString();
   if (bytes == last_registry_) return;
   last_registry_ = bytes;

@@ -17,6 +17,7 @@ uniform vec3 absorption;   // Beer-Lambert coefficients per colour channel, 1/m
 uniform vec3 fluid_color;  // scattered colour where the fluid is thick
 uniform float refraction;  // offset of the refracted background, in uv per metre of thickness
 uniform float reflection;  // scale of the Fresnel reflection
+uniform float film;        // thickness (m) below which the surface reflects less: a lone drop's normals are noise
 out vec4 frag_color;
 
 vec3 eye_position(ivec2 p, float d) {
@@ -52,11 +53,12 @@ void main() {
   vec3 transmittance = exp(-absorption * t);
   vec3 transmitted = seen * transmittance + fluid_color * (1.0 - transmittance);
 
-  float fresnel = 0.02 + 0.98 * pow(1.0 - max(dot(n, v), 0.0), 5.0);
+  float body = 1.0 - exp(-t / film);
+  float fresnel = body * (0.02 + 0.98 * pow(1.0 - max(dot(n, v), 0.0), 5.0));
   vec3 reflected = has_environment ? texture(environment, eye_to_world * reflect(-v, n)).rgb : vec3(0.6, 0.65, 0.7);
   vec3 l = normalize(vec3(0.3, 0.8, 0.5));
   float highlight = pow(max(dot(reflect(-l, n), v), 0.0), 60.0);
-  frag_color = vec4(mix(transmitted, reflected, clamp(reflection * fresnel, 0.0, 1.0)) + vec3(0.5 * reflection * highlight), 1.0);
+  frag_color = vec4(mix(transmitted, reflected, clamp(reflection * fresnel, 0.0, 1.0)) + vec3(0.5 * reflection * body * highlight), 1.0);
   vec4 clip = projection * vec4(e, 1.0);
   gl_FragDepth = 0.5 * clip.z / clip.w + 0.5;
 }

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "render/shape_mesh.h"
+
 namespace arsim::view {
 namespace {
 
@@ -51,11 +53,36 @@ void Renderer::draw(const SceneState& s, const ViewCamera& cam, int width, int h
   f.height = height;
   f.camera = cam;
   f.scene_mesh = &s.mesh();
-  const auto& pos = s.particle_positions();
-  f.spheres.positions = pos.data();
-  f.spheres.colors = s.particle_colors().data();
-  f.spheres.count = int(pos.size() / 3);
-  f.spheres.radius = s.header().particle_radius() > 0 ? s.header().particle_radius() : 0.01f;
+  const float radius = s.header().particle_radius() > 0 ? s.header().particle_radius() : 0.01f;
+  if (spheres_only_) {
+    const auto& pos = s.particle_positions();
+    f.spheres = {pos.data(), s.particle_colors().data(), int(pos.size() / 3), radius};
+    compositor_.render(f);
+    return;
+  }
+  for (const auto& r : s.rigids()) {
+    const ObjectSurface& sf = s.surfaces().at(r.object);
+    auto it = shapes_.find(r.object);
+    if (it == shapes_.end() || it->second.first != sf.version) {
+      if (it != shapes_.end()) compositor_.remove_shape(it->second.second);
+      const int shape = compositor_.add_shape(render::shape_mesh(sf.vertices.data(), sf.vertices.size() / 3,
+                                                                 sf.triangles.data(), sf.triangles.size() / 3, sf.smooth));
+      it = shapes_.insert_or_assign(r.object, std::make_pair(sf.version, shape)).first;
+    }
+    const auto c = SceneState::kind_color(v1::OBJECT_KIND_RIGID);
+    f.rigids.push_back({it->second.second, r.model, {c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f}});
+  }
+  for (const auto& c : s.cloths()) {
+    render::ClothDraw d;
+    d.positions = s.frame_positions().data() + 3 * std::size_t(c.first);
+    d.nu = c.nu;
+    d.nv = c.nv;
+    f.cloths.push_back(d);
+  }
+  // Each fluid particle stands for a cube of the lattice's spacing (older servers: about a diameter).
+  const float spacing = s.header().fluid_spacing() > 0 ? s.header().fluid_spacing() : 2 * radius;
+  f.fluid = {s.fluid_positions().data(), int(s.fluid_positions().size() / 3), radius, spacing * spacing * spacing};
+  f.spheres = {s.loose_positions().data(), s.loose_colors().data(), int(s.loose_positions().size() / 3), radius};
   compositor_.render(f);
 }
 

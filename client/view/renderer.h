@@ -3,6 +3,9 @@
 // server's own): the fused mesh with its colours and the particles as
 // spheres, seen from the server's camera or an orbit camera. Needs a current
 // OpenGL 3.3 core context (a GLFW window, or render/gl_context.h).
+#include <map>
+#include <utility>
+
 #include "render/compositor.h"
 #include "view/scene_state.h"
 
@@ -20,6 +23,9 @@ ViewCamera orbit_view(const SceneState& s, float yaw, float pitch, float distanc
 
 class Renderer {
  public:
+  // particles_as_spheres: the debug view, every particle a sphere; otherwise
+  // rigid bodies with surfaces as meshes, cloth as sheets, fluid as fluid.
+  explicit Renderer(bool particles_as_spheres = false) : spheres_only_(particles_as_spheres) {}
   // Draws into the bound framebuffer's viewport of width x height.
   void draw(const SceneState& s, const ViewCamera& cam, int width, int height);
   // A decoded video picture (RGB, top row first, pw x ph) stretched over the viewport.
@@ -28,6 +34,8 @@ class Renderer {
 
  private:
   render::Compositor compositor_;
+  bool spheres_only_;
+  std::map<uint32_t, std::pair<uint64_t, int>> shapes_;  // object -> (surface version, compositor shape)
 };
 
 }  // namespace arsim::view

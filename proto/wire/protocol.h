@@ -10,7 +10,7 @@ namespace arsim::wire {
 
 // A major change is one old clients cannot read; minor changes only add.
 constexpr uint32_t kProtocolMajor = 1;
-constexpr uint32_t kProtocolMinor = 0;
+constexpr uint32_t kProtocolMinor = 1;  // 1: object surfaces in the registry, the fluid spacing in the header
 
 constexpr int kDefaultStreamPort = 7700;
 constexpr int kDefaultCommandPort = 7701;

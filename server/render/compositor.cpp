@@ -304,7 +304,8 @@ Compositor::Compositor() : impl_(std::make_unique<Impl>()) {
 Compositor::~Compositor() {
   Impl& s = *impl_;
   s.release_targets();
-  for (auto& b : s.shapes) b.destroy();
+  for (auto& b : s.shapes)
+    if (b.vao) b.destroy();
   for (auto& [k, b] : s.chunks) b.destroy();
   s.cloth.destroy();
   s.points.destroy();
@@ -332,6 +333,11 @@ int Compositor::add_shape(const ShapeMesh& mesh) {
            mesh.normals.size() * sizeof(float), mesh.indices.data(), mesh.indices.size(), GL_STATIC_DRAW);
   impl_->shapes.push_back(b);
   return int(impl_->shapes.size()) - 1;
+}
+
+void Compositor::remove_shape(int shape) {
+  if (shape < 0 || shape >= int(impl_->shapes.size()) || !impl_->shapes[std::size_t(shape)].vao) return;
+  impl_->shapes[std::size_t(shape)].destroy();
 }
 
 void Compositor::set_environment(const Environment& env) {
@@ -362,8 +368,8 @@ void Compositor::render(const RenderFrame& f) {
   if (f.width <= 0 || f.height <= 0)
     throw std::invalid_argument("renderer: a frame of " + std::to_string(f.width) + " x " + std::to_string(f.height));
   for (const RigidDraw& r : f.rigids)
-    if (r.shape < 0 || r.shape >= int(impl_->shapes.size()))
-      throw std::invalid_argument("renderer: rigid body shape " + std::to_string(r.shape) + " was never added");
+    if (r.shape < 0 || r.shape >= int(impl_->shapes.size()) || !impl_->shapes[std::size_t(r.shape)].vao)
+      throw std::invalid_argument("renderer: rigid body shape " + std::to_string(r.shape) + " was never added or is removed");
   for (const ClothDraw& c : f.cloths)
     if (c.nu < 2 || c.nv < 2 || !c.positions)
       throw std::invalid_argument("renderer: a cloth needs positions of at least 2 x 2 particles");
@@ -539,6 +545,7 @@ void Compositor::render(const RenderFrame& f) {
     glUniform3fv(at(c, "fluid_color"), 1, look_.color.data());
     glUniform1f(at(c, "refraction"), look_.refraction);
     glUniform1f(at(c, "reflection"), look_.reflection);
+    glUniform1f(at(c, "film"), look_.film_radii * f.fluid.radius);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   } else {
     Pass p(s.timer, "present");

@@ -71,6 +71,9 @@ struct FluidLook {
   Vec3f color{0.05f, 0.2f, 0.35f};  // what the lost light is replaced by
   float refraction = 0.3f;           // uv offset per metre of thickness along the normal
   float reflection = 1.0f;           // 0: no reflection or highlight
+  // Fluid thinner than this many particle radii reflects less (1 - exp(-t / film)): spray and lone drops,
+  // whose screen-space normals are noise, do not glitter.
+  float film_radii = 4.0f;
   int smoothing_iterations = 2;      // of the separable bilateral filter
   // Thickness sprites are this many particle radii across: overlapping
   // neighbours add up to an even thickness instead of one bump per particle.
@@ -117,6 +120,8 @@ class Compositor {
 
   // A rigid shape's mesh, uploaded once; the id goes in RigidDraw::shape.
   int add_shape(const ShapeMesh& mesh);
+  // Frees a shape's buffers (its id is not reused; drawing it is refused).
+  void remove_shape(int shape);
   // What the fluid reflects (a cube map of the fused scene); none: a grey sky.
   void set_environment(const Environment& env);
   FluidLook& fluid_look() { return look_; }

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "core/image.h"
+#include "render/shape_mesh.h"
 
 namespace arsim {
 namespace {
@@ -35,33 +36,10 @@ std::array<uint8_t, 3> kind_color(uint32_t phase) {
 }  // namespace
 
 render::ShapeMesh shape_mesh(const solver::TriangleSurface& s) {
-  render::ShapeMesh m;
-  if (s.smooth) {
-    std::vector<Vec3> normals(s.vertices.size(), Vec3{0, 0, 0});
-    for (const auto& t : s.triangles) {
-      const Vec3 n = cross(s.vertices[std::size_t(t[1])] - s.vertices[std::size_t(t[0])],
-                           s.vertices[std::size_t(t[2])] - s.vertices[std::size_t(t[0])]);
-      for (int k : t) normals[std::size_t(k)] += n;
-    }
-    for (std::size_t i = 0; i < s.vertices.size(); ++i) {
-      const Vec3 n = normalized(normals[i]);
-      m.positions.insert(m.positions.end(), {s.vertices[i].x, s.vertices[i].y, s.vertices[i].z});
-      m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
-    }
-    for (const auto& t : s.triangles)
-      for (int k : t) m.indices.push_back(uint32_t(k));
-    return m;
-  }
-  for (const auto& t : s.triangles) {
-    const Vec3 a = s.vertices[std::size_t(t[0])], b = s.vertices[std::size_t(t[1])], c = s.vertices[std::size_t(t[2])];
-    const Vec3 n = normalized(cross(b - a, c - a));
-    for (const Vec3& v : {a, b, c}) {
-      m.indices.push_back(uint32_t(m.positions.size() / 3));
-      m.positions.insert(m.positions.end(), {v.x, v.y, v.z});
-      m.normals.insert(m.normals.end(), {n.x, n.y, n.z});
-    }
-  }
-  return m;
+  static_assert(sizeof(Vec3) == 3 * sizeof(float) && sizeof(std::array<int, 3>) == 3 * sizeof(uint32_t),
+                "vertices and triangles are packed triples");
+  return render::shape_mesh(&s.vertices.data()->x, s.vertices.size(),
+                            reinterpret_cast<const uint32_t*>(s.triangles.data()), s.triangles.size(), s.smooth);
 }
 
 render::Environment capture_environment(const fusion::TsdfVolume& volume, Vec3 center, int size) {

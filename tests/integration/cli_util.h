@@ -56,10 +56,11 @@ class Background {
 
 inline const char* kSmallRoom = "--source synthetic:room --volume-dims 128 --voxel-size 0.03 --volume-center 0,0,1.6 --quiet";
 
-// A block of fluid and a box in the first camera's frame (y down), inside the room.
-inline std::string write_scene(const test::TempDir& tmp) {
-  test::write_text(tmp.file("scene.json"), R"({
-    "solver": {"gravity": [0, 9.81, 0], "capacity": 20000, "radius": 0.02},
+// A block of fluid and a box in the first camera's frame (y down), inside the
+// room; weightless, they stay where they are (for pictures of them).
+inline std::string write_scene(const test::TempDir& tmp, bool weightless = false) {
+  test::write_text(tmp.file("scene.json"), std::string(R"({
+    "solver": {"gravity": [0, )") + (weightless ? "0" : "9.81") + R"(, 0], "capacity": 20000, "radius": 0.02},
     "objects": [
       {"type": "fluid_block", "min": [-0.1, -0.2, 1.2], "max": [0.1, 0.0, 1.4]},
       {"type": "rigid", "shape": "box", "half_extents": [0.05, 0.05, 0.05], "position": [0.2, -0.3, 1.3]}

@@ -54,9 +54,10 @@ int free_port_pair() {
 }
 
 // arsim-server --no-stream --record tmp/rec.mcap of the scene above for `frames` frames.
-int record_scene(const test::TempDir& tmp, int frames, const std::string& extra, std::string& out) {
+int record_scene(const test::TempDir& tmp, int frames, const std::string& extra, std::string& out,
+                 bool weightless = false) {
   return test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --no-stream --frames " +
-                               std::to_string(frames) + " --scene " + write_scene(tmp) + " " + extra + " --record " +
+                               std::to_string(frames) + " --scene " + write_scene(tmp, weightless) + " " + extra + " --record " +
                                tmp.file("rec.mcap"),
                            out);
 }
@@ -236,7 +237,7 @@ TEST(StreamCli, ARecordingCutByKillMinusNineStillPlays) {
 TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   test::TempDir tmp;
   std::string out;
-  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out), 0) << out;
+  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out, true), 0) << out;
   const int port = free_port_pair();
   Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
                       std::to_string(port) + " --command-port " + std::to_string(port + 1),
@@ -245,7 +246,7 @@ TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
   std::this_thread::sleep_for(1s);  // the mesh has been published
   ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
-                                  " --headless --frames 3 --size 320x240 --save " + tmp.file("view"),
+                                  " --headless --spheres --frames 3 --size 320x240 --save " + tmp.file("view"),
                               out),
             0)
       << out;
@@ -264,6 +265,23 @@ TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   EXPECT_GT(fluid, 1000) << "the fluid block (20 cm, 1.3 m ahead) is in view";
   EXPECT_GT(box, 50) << "and the 10 cm box beside it";
   EXPECT_TRUE(contains(out, "drew 3 frames")) << out;
+
+  // The objects as objects: the box as its mesh (its surface from the registry), the fluid as a blue-tinted
+  // surface the room shows through.
+  ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
+                                  " --headless --frames 3 --size 320x240 --save " + tmp.file("objects"),
+                              out),
+            0)
+      << out;
+  const io::Image obj = io::read_png(tmp.file("objects/frame_000002.png"));
+  int tinted = 0, box_mesh = 0;
+  for (std::size_t i = 0; i + 2 < obj.data8.size(); i += 3) {
+    const int r = obj.data8[i], g = obj.data8[i + 1], b = obj.data8[i + 2];
+    if (b > r + 20 && b >= g) ++tinted;
+    if (r > 100 && r > g + 30 && g > b + 30) ++box_mesh;
+  }
+  EXPECT_GT(tinted, 1000) << "the fluid block";
+  EXPECT_GT(box_mesh, 50) << "the box";
   EXPECT_EQ(play.stop(SIGINT), 0) << play.output();
 }
 #endif
