@@ -216,6 +216,10 @@ int main(int argc, char** argv) {
       video = std::make_unique<VideoOutput>(vs, k.width, k.height);
       spdlog::info("video: {}", video->describe());
       if (session && stream_video) session->set_keyframe_handler([&video] { video->request_keyframe(); });
+      if (session) {
+        session->add_stage_times(&video->render_times());
+        session->add_stage_times(&video->encode_times());
+      }
     } catch (const std::exception& e) {
       std::cerr << "arsim-server: no video: " << e.what() << "\n";
       return 2;

@@ -231,6 +231,8 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
   };
   for (const auto& stage : times.stages()) add(stage, times, stage);
   for (const auto& stage : times_.stages()) add(stage, times_, stage);
+  for (const StageTimes* extra : extra_times_)
+    for (const auto& stage : extra->stages()) add(stage, *extra, stage);
   if (sim_) {
     const auto& solver_stats = sim_->solver().last_stats();
     for (const auto& stage : sim_->times().stages()) {

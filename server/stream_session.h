@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 #include <tuple>
+#include <vector>
 
 #include "arsim.pb.h"
 #include "commands.h"
@@ -53,6 +54,9 @@ class StreamSession {
   void publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, int width, int height);
   // What a client's request_keyframe does (the video's encoder starts a GOP).
   void set_keyframe_handler(std::function<void()> handler);
+  // More stage timings for the stats (the video's render and encode stages);
+  // they must outlive the session.
+  void add_stage_times(const StageTimes* times) { extra_times_.push_back(times); }
   // Where the stats find the source's dropped frames.
   void set_source(const source::RgbdSource* src) { source_ = src; }
   // Final stats, then the recording is closed.
@@ -82,6 +86,7 @@ class StreamSession {
   std::unique_ptr<CommandExecutor> commands_;
   uint64_t session_id_;
   std::function<void()> keyframe_handler_;
+  std::vector<const StageTimes*> extra_times_;
   uint64_t video_seq_ = 0;
   uint64_t frame_seq_ = 0, mesh_seq_ = 0, registry_seq_ = 0, stats_seq_ = 0;
   std::string last_registry_;

@@ -38,6 +38,9 @@ class VideoOutput {
 
   // "render", "render.PASS" (GPU time), "encode" and "video.write", ms per frame.
   StageTimes times() const;
+  // The same in their two parts, kept as they grow (for the stream's stats).
+  const StageTimes& render_times() const { return renderer_.times(); }
+  const StageTimes& encode_times() const { return times_; }
   int64_t frames_encoded() const { return encoder_.pictures(); }
   int64_t frames_written() const { return mp4_ ? mp4_->frames() : 0; }
   std::string describe() const;

@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <set>
 #include <thread>
 
 #include "cli_util.h"
@@ -135,6 +136,18 @@ TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
   const std::vector<uint8_t> data(k.data().begin(), k.data().end());
   EXPECT_TRUE(video::has_nal_unit(data, 7) && video::has_nal_unit(data, 5)) << "the keyframe is not an IDR with its SPS";
   EXPECT_GT(k.sequence(), first.sequence());
+  // The stats (once a second) carry the render passes and the encoder.
+  std::set<std::string> stages;
+  const auto stats_end = std::chrono::steady_clock::now() + 10s;
+  while (!stages.count("encode") && std::chrono::steady_clock::now() < stats_end) {
+    auto m = viewer.receive(200);
+    if (!m || m->topic != wire::Topic::Stats) continue;
+    v1::Stats st;
+    ASSERT_TRUE(st.ParseFromString(m->payload));
+    for (const auto& x : st.stages()) stages.insert(x.name());
+  }
+  EXPECT_TRUE(stages.count("render") && stages.count("encode") && stages.count("render.fluid_composite"))
+      << "stats without the video's stages";
 #ifdef ARSIM_CLIENT_DIR
   // arsim-view --video asks for a keyframe itself and shows the decoded pictures: the room's camera image.
   std::string out;
