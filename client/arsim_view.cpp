@@ -139,7 +139,7 @@ struct WindowInput {
 };
 
 int run_window(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* feed, ViewFlags& v, int w, int h,
-               const std::string& save_dir) {
+               int frames, const std::string& save_dir) {
   if (!glfwInit()) throw std::runtime_error("GLFW could not start (no display? use --headless)");
   glfwWindowHint(GLFW_CONTEXT_VERSION_MAJOR, 3);
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
@@ -183,14 +183,15 @@ int run_window(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* f
   std::cout << "drag: orbit, scroll: zoom, C: server camera / orbit, Esc: quit\n";
   {
     view::Renderer renderer(v.spheres);
-    int saved = 0;
-    while (!glfwWindowShouldClose(window)) {
+    int saved = 0, shown = 0;
+    while (!glfwWindowShouldClose(window) && (frames <= 0 || shown < frames)) {
       bool new_frame = false;
-      for (int i = 0; i < 64; ++i) {  // everything that has arrived, without waiting
-        auto m = stream.receive(0);
+      for (int i = 0; i < 64; ++i) {  // everything that has arrived; a short wait when nothing has
+        auto m = stream.receive(i == 0 ? 5 : 0);
         if (!m) break;
         new_frame = apply(scene, *m, feed) || new_frame;
       }
+      shown += new_frame;
       int fw, fh;
       glfwGetFramebufferSize(window, &fw, &fh);
       glBindFramebuffer(GL_FRAMEBUFFER, 0);
@@ -223,7 +224,7 @@ int main(int argc, char** argv) {
   std::string save_dir, size = "640x480";
   ViewFlags v;
   app.add_flag("--headless", headless, "no window: draw offscreen (EGL) and exit after --frames");
-  app.add_option("--frames", frames, "state frames to draw, then exit (0 = until closed)");
+  app.add_option("--frames", frames, "frames (state, or pictures with --video) to draw, then exit (0 = until closed)");
   app.add_option("--save", save_dir, "write each drawn frame as DIR/frame_NNNNNN.png");
   app.add_option("--view", v.mode, "camera (the server's camera) or orbit")->check(CLI::IsMember({"camera", "orbit"}));
   app.add_option("--size", size, "image size WIDTHxHEIGHT (default 640x480)");
@@ -276,7 +277,7 @@ int main(int argc, char** argv) {
       if (dx > 0) v.distance = 0.9f * std::sqrt(dx * dx + dy * dy + dz * dz);
     }
     return headless ? run_headless(stream, scene, feed.get(), v, w, h, frames, save_dir, connect.timeout_ms)
-                    : run_window(stream, scene, feed.get(), v, w, h, save_dir);
+                    : run_window(stream, scene, feed.get(), v, w, h, frames, save_dir);
   } catch (const std::exception& e) {
     std::cerr << "arsim-view: " << e.what() << "\n";
     return 1;

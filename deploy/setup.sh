@@ -13,6 +13,7 @@ packages=(
   python3-venv python3-pip
   libglfw3-dev libepoxy-dev libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
+  xvfb xauth
 )
 
 missing=()

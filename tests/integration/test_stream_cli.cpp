@@ -284,6 +284,40 @@ TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   EXPECT_GT(box_mesh, 50) << "the box";
   EXPECT_EQ(play.stop(SIGINT), 0) << play.output();
 }
+
+// The viewer's own window (GLFW on an X server: Xvfb here, with Mesa's GLX)
+// draws what the headless one does.
+TEST(StreamCli, TheViewerWindowDrawsTheSceneOnAnXServer) {
+  std::string out;
+  if (test::run_command("command -v xvfb-run", out) != 0)
+    GTEST_SKIP() << "xvfb-run is not installed (deploy/setup.sh installs xvfb)";
+  test::TempDir tmp;
+  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out, true), 0) << out;
+  const int port = free_port_pair();
+  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
+                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
+                  tmp.file("play.log"));
+  zmq::context_t ctx(1);
+  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
+  std::this_thread::sleep_for(1s);
+  ASSERT_EQ(test::run_command("xvfb-run -a -s '-screen 0 800x600x24' " + kClients + "/arsim-view --connect 127.0.0.1:" +
+                                  std::to_string(port) + " --spheres --frames 3 --size 320x240 --save " + tmp.file("win"),
+                              out),
+            0)
+      << out;
+  const io::Image img = io::read_png(tmp.file("win/frame_000002.png"));
+  ASSERT_EQ(img.width, 320);
+  ASSERT_EQ(img.height, 240);
+  int fluid = 0, lit = 0;
+  for (std::size_t i = 0; i + 2 < img.data8.size(); i += 3) {
+    const int r = img.data8[i], g = img.data8[i + 1], b = img.data8[i + 2];
+    if (b > 80 && b > r + 60 && b > g + 30) ++fluid;
+    if (r + g + b > 200) ++lit;
+  }
+  EXPECT_GT(fluid, 1000) << "the fluid block";
+  EXPECT_GT(lit, 5000) << "the room";
+  EXPECT_EQ(play.stop(SIGINT), 0) << play.output();
+}
 #endif
 
 // A relay forwards the stream and the commands: viewers behind it join (the
