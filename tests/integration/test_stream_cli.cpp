@@ -11,6 +11,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <memory>
 #include <thread>
 
 #include "io/image_io.h"
@@ -98,6 +99,36 @@ int spawn_cli(const std::string& args, std::string& out) {
 }
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
+
+#ifdef ARSIM_HAVE_VIEWER
+// 20 recorded frames of the weightless scene (the fluid block and the box stay
+// put, for pictures of them) served by arsim-play in a loop, its mesh already
+// published; play is null when any step failed (reported).
+struct Playback {
+  int port = 0;
+  std::unique_ptr<Background> play;
+};
+Playback serve_weightless_recording(const test::TempDir& tmp) {
+  Playback p;
+  std::string out;
+  if (record_scene(tmp, 20, "--mesh-interval 0.01", out, true) != 0) {
+    ADD_FAILURE() << out;
+    return p;
+  }
+  p.port = free_port_pair();
+  p.play = std::make_unique<Background>(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
+                                            std::to_string(p.port) + " --command-port " + std::to_string(p.port + 1),
+                                        tmp.file("play.log"));
+  zmq::context_t ctx(1);
+  if (!wait_for_server(ctx, p.port, 10s)) {
+    ADD_FAILURE() << p.play->output();
+    p.play.reset();
+    return p;
+  }
+  std::this_thread::sleep_for(1s);  // the mesh has been published
+  return p;
+}
+#endif
 
 }  // namespace
 
@@ -237,14 +268,10 @@ TEST(StreamCli, ARecordingCutByKillMinusNineStillPlays) {
 TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   test::TempDir tmp;
   std::string out;
-  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out, true), 0) << out;
-  const int port = free_port_pair();
-  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
-                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
-                  tmp.file("play.log"));
-  zmq::context_t ctx(1);
-  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
-  std::this_thread::sleep_for(1s);  // the mesh has been published
+  const auto playback = serve_weightless_recording(tmp);
+  ASSERT_TRUE(playback.play) << "no playback to view";
+  Background& play = *playback.play;
+  const int port = playback.port;
   ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
                                   " --headless --spheres --frames 3 --size 320x240 --save " + tmp.file("view"),
                               out),
@@ -292,14 +319,10 @@ TEST(StreamCli, TheViewerWindowDrawsTheSceneOnAnXServer) {
   if (test::run_command("command -v xvfb-run", out) != 0)
     GTEST_SKIP() << "xvfb-run is not installed (deploy/setup.sh installs xvfb)";
   test::TempDir tmp;
-  ASSERT_EQ(record_scene(tmp, 20, "--mesh-interval 0.01", out, true), 0) << out;
-  const int port = free_port_pair();
-  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
-                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
-                  tmp.file("play.log"));
-  zmq::context_t ctx(1);
-  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
-  std::this_thread::sleep_for(1s);
+  const auto playback = serve_weightless_recording(tmp);
+  ASSERT_TRUE(playback.play) << "no playback to view";
+  Background& play = *playback.play;
+  const int port = playback.port;
   ASSERT_EQ(test::run_command("xvfb-run -a -s '-screen 0 800x600x24' " + kClients + "/arsim-view --connect 127.0.0.1:" +
                                   std::to_string(port) + " --spheres --frames 3 --size 320x240 --save " + tmp.file("win"),
                               out),
