@@ -6,6 +6,8 @@ extern "C" {
 #include <libavformat/avformat.h>
 }
 
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -18,7 +20,12 @@ struct Mp4Writer::Impl {
 };
 
 Mp4Writer::Mp4Writer(std::string path, int width, int height)
-    : impl_(std::make_unique<Impl>()), path_(std::move(path)), width_(width), height_(height) {}
+    : impl_(std::make_unique<Impl>()), path_(std::move(path)), width_(width), height_(height) {
+  // A path that cannot be written is said at once, not at the first keyframe.
+  FILE* f = std::fopen(path_.c_str(), "wb");
+  if (!f) throw std::runtime_error(path_ + ": cannot write: " + std::strerror(errno));
+  std::fclose(f);
+}
 
 Mp4Writer::~Mp4Writer() {
   try {

@@ -13,8 +13,9 @@ namespace arsim::video {
 
 class Mp4Writer {
  public:
-  // Creates nothing until the first keyframe (its parameter sets describe
-  // the stream in the header).
+  // Throws std::runtime_error naming the path when it cannot be created; the
+  // header waits for the first keyframe (its parameter sets describe the
+  // stream).
   Mp4Writer(std::string path, int width, int height);
   ~Mp4Writer();  // closes (writes the last fragment)
   Mp4Writer(const Mp4Writer&) = delete;

@@ -67,6 +67,17 @@ TEST(VideoCli, TheSevenScenesKitchenBecomesA640x480Video) {
   EXPECT_EQ(ffprobe(tmp.file("kitchen.mp4")), "h264,640,480,15") << out;
 }
 
+TEST(VideoCli, AVideoFileThatCannotBeWrittenIsRefusedAtStart) {
+  std::string out;
+  EXPECT_EQ(test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom +
+                                  " --no-stream --frames 2 --video /nonexistent-dir/out.mp4",
+                              out),
+            2);
+  EXPECT_TRUE(contains(out, "/nonexistent-dir/out.mp4: cannot write")) << out;
+  EXPECT_EQ(test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --no-stream --stream-video", out), 2);
+  EXPECT_TRUE(contains(out, "--stream-video needs the stream")) << out;
+}
+
 TEST(VideoCli, AServerKilledMidRunLeavesAPlayableVideo) {
   test::TempDir tmp;
   const std::string file = tmp.file("killed.mp4");

@@ -238,8 +238,6 @@ TEST(Video, BadSettingsAreRefusedWithWhatIsWrong) {
   video::EncoderSettings s;
   s.encoder = "mpeg1";
   EXPECT_NE(message([&] { video::H264Encoder(W, H, s); }).find("'mpeg1'"), std::string::npos);
-  video::H264Encoder enc(W, H, x264(10));
-  video::Mp4Writer mp4("/nonexistent-dir/out.mp4", W, H);
-  const auto p = enc.encode(picture(0).data(), 0.0);
-  EXPECT_NE(message([&] { mp4.write(p[0]); }).find("/nonexistent-dir/out.mp4"), std::string::npos);
+  EXPECT_NE(message([] { video::Mp4Writer("/nonexistent-dir/out.mp4", W, H); }).find("/nonexistent-dir/out.mp4: cannot write"),
+            std::string::npos);
 }
