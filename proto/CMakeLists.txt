@@ -25,8 +25,8 @@ add_library(arsim_wire STATIC
   wire/stream_client.cpp
   wire/recording.cpp)
 target_include_directories(arsim_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}
-  ${ZMQ_INCLUDE_DIR} ${CPPZMQ_INCLUDE_DIR} ${Protobuf_INCLUDE_DIRS})
-target_link_libraries(arsim_wire PUBLIC ${Protobuf_LIBRARIES} ${ZMQ_LIBRARY} arsim_mcap PRIVATE spdlog::spdlog fmt::fmt Threads::Threads)
+  ${ZMQ_INCLUDE_DIR} ${CPPZMQ_INCLUDE_DIR} ${Protobuf_INCLUDE_DIRS} ${ZSTD_INCLUDE_DIR})
+target_link_libraries(arsim_wire PUBLIC ${Protobuf_LIBRARIES} ${ZMQ_LIBRARY} arsim_mcap PRIVATE spdlog::spdlog fmt::fmt Threads::Threads ${ZSTD_LIBRARY})
 
 # libFuzzer target for the MCAP reader (needs clang: configure with -DCMAKE_CXX_COMPILER=clang++ -DARSIM_FUZZ=ON).
 # It compiles the reader's sources itself so that they carry the fuzzer's coverage instrumentation and the

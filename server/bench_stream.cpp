@@ -1,8 +1,8 @@
 // arsim-bench-stream: what the stream costs per frame, measured over real
 // ZeroMQ sockets on loopback: bytes a frame (and a particle) and the
 // serialisation + transport latency from a frame's particles being ready on
-// the server to a client holding them decoded, for float32 and fixed16
-// positions. Writes a Markdown table and JSON.
+// the server to a client holding them decoded, for float32, fixed16 and
+// fixed16-zstd positions. Writes a Markdown table and JSON.
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -38,13 +38,22 @@ struct Result {
 
 Result run(int n, v1::ParticleEncoding encoding, int frames, double hz) {
   // A 4 m room with the particles in objects of 1000 (a fluid is one object;
-  // many objects is the harder case for the runs).
+  // many objects is the harder case for the runs). Each object is a block of
+  // 10 x 10 x 10 particles 1 cm apart, shaken by up to 2 mm, placed anywhere
+  // in the room: particles of an object lie together, as a solver keeps them,
+  // which is what fixed16-zstd's differences use.
   wire::Box room;
   for (int a = 0; a < 3; ++a) room.min[a] = -2.0f, room.max[a] = 2.0f;
   std::mt19937 rng(1);
-  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::uniform_real_distribution<float> anywhere(-1.9f, 1.9f), shake(-0.002f, 0.002f);
   std::vector<float> xyz(3 * std::size_t(n));
-  for (float& v : xyz) v = u(rng);
+  float origin[3] = {0, 0, 0};
+  for (int k = 0; k < n; ++k) {
+    if (k % 1000 == 0)
+      for (float& o : origin) o = anywhere(rng);
+    const int j = k % 1000, cell[3] = {j % 10, (j / 10) % 10, j / 100};
+    for (int a = 0; a < 3; ++a) xyz[3 * std::size_t(k) + std::size_t(a)] = origin[a] + 0.01f * float(cell[a]) + shake(rng);
+  }
 
   wire::StreamServerOptions so;
   so.stream_endpoint = so.command_endpoint = "tcp://127.0.0.1:*";
@@ -97,7 +106,9 @@ Result run(int n, v1::ParticleEncoding encoding, int frames, double hz) {
   receiver.join();
   Result r;
   r.particles = n;
-  r.encoding = encoding == v1::PARTICLE_ENCODING_FIXED16 ? "fixed16" : "float32";
+  r.encoding = encoding == v1::PARTICLE_ENCODING_FIXED16        ? "fixed16"
+               : encoding == v1::PARTICLE_ENCODING_FIXED16_ZSTD ? "fixed16-zstd"
+                                                                : "float32";
   r.bytes_per_frame = double(bytes);
   r.bytes_per_particle = double(bytes) / n;
   r.encode_ms = percentile(encode, 0.5);
@@ -125,7 +136,8 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
   std::vector<Result> results;
   for (int n : sizes)
-    for (auto e : {v1::PARTICLE_ENCODING_FLOAT32, v1::PARTICLE_ENCODING_FIXED16}) results.push_back(run(n, e, frames, hz));
+    for (auto e : {v1::PARTICLE_ENCODING_FLOAT32, v1::PARTICLE_ENCODING_FIXED16, v1::PARTICLE_ENCODING_FIXED16_ZSTD})
+      results.push_back(run(n, e, frames, hz));
   std::ostringstream md;
   md << "| particles | encoding | bytes/frame | bytes/particle | encode ms | decode ms | latency median ms | p95 ms | received |\n"
         "|---|---|---|---|---|---|---|---|---|\n";

@@ -73,8 +73,10 @@ int main(int argc, char** argv) {
   app.add_option("--bind", stream.bind_address, "address the stream and command sockets bind (default 127.0.0.1; 0.0.0.0 = every interface)");
   app.add_option("--stream-port", stream.stream_port, "PUB port of the stream (default 7700)")->check(CLI::Range(0, 65535));
   app.add_option("--command-port", stream.command_port, "ROUTER port for commands (default 7701)")->check(CLI::Range(0, 65535));
-  app.add_option("--encoding", encoding, "particle positions on the stream: fixed16 (6 bytes a particle) or float32")
-      ->check(CLI::IsMember({"fixed16", "float32"}));
+  app.add_option("--encoding", encoding,
+                 "particle positions on the stream: fixed16 (6 bytes a particle), fixed16-zstd (the same values, "
+                 "compressed) or float32")
+      ->check(CLI::IsMember({"fixed16", "fixed16-zstd", "float32"}));
   app.add_option("--mesh-interval", stream.mesh_interval_s, "seconds between updates of the fused mesh on the stream (0 = none)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--record", stream.record_file, "write every published message to this MCAP file (also with --no-stream)");
@@ -153,7 +155,9 @@ int main(int argc, char** argv) {
     std::cout << effective.dump(2) << "\n";
     return 0;
   }
-  stream.encoding = encoding == "float32" ? v1::PARTICLE_ENCODING_FLOAT32 : v1::PARTICLE_ENCODING_FIXED16;
+  stream.encoding = encoding == "float32"        ? v1::PARTICLE_ENCODING_FLOAT32
+                    : encoding == "fixed16-zstd" ? v1::PARTICLE_ENCODING_FIXED16_ZSTD
+                                                 : v1::PARTICLE_ENCODING_FIXED16;
   stream.serve = !no_stream;
   if (stream.curve_key_file.empty() != stream.allow_dir.empty()) {
     std::cerr << "arsim-server: --curve-key and --allow go together (CURVE without an allowlist admits anyone)\n";

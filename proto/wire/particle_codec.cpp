@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <string>
+
+#include <zstd.h>
 
 namespace arsim::wire {
 namespace {
@@ -37,6 +40,35 @@ Box grown_to_hold(Box b, const float* xyz, std::size_t n, const uint8_t* retired
   return b;
 }
 
+// FIXED16_ZSTD's layout: differences from the previous particle, in byte planes.
+std::string delta_planes(const uint16_t* q, std::size_t n) {
+  std::string planes(n * 6, '\0');
+  for (int a = 0; a < 3; ++a) {
+    char* lo = &planes[std::size_t(2 * a) * n];
+    char* hi = lo + n;
+    uint16_t prev = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const uint16_t d = uint16_t(q[3 * i + std::size_t(a)] - prev);
+      prev = q[3 * i + std::size_t(a)];
+      lo[i] = char(d & 0xff);
+      hi[i] = char(d >> 8);
+    }
+  }
+  return planes;
+}
+
+void undo_delta_planes(const std::string& planes, std::size_t n, uint16_t* q) {
+  for (int a = 0; a < 3; ++a) {
+    const auto* lo = reinterpret_cast<const uint8_t*>(&planes[std::size_t(2 * a) * n]);
+    const auto* hi = lo + n;
+    uint16_t v = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      v = uint16_t(v + uint16_t(lo[i] | (hi[i] << 8)));
+      q[3 * i + std::size_t(a)] = v;
+    }
+  }
+}
+
 void check_vec3(const v1::Vec3& v, const char* field) {
   if (!std::isfinite(v.x()) || !std::isfinite(v.y()) || !std::isfinite(v.z()))
     throw std::invalid_argument(std::string("particles.quantisation_bounds.") + field + ": not finite");
@@ -55,7 +87,8 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
     std::memcpy(bytes->data(), xyz, n * 12);
     return;
   }
-  if (encoding != v1::PARTICLE_ENCODING_FIXED16) throw std::invalid_argument("particle encoding: unspecified");
+  if (encoding != v1::PARTICLE_ENCODING_FIXED16 && encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
+    throw std::invalid_argument("particle encoding: unspecified");
   const Box b = grown_to_hold(bounds, xyz, n, retired);
   auto* qb = out.mutable_quantisation_bounds();
   qb->mutable_min()->set_x(b.min[0]);
@@ -80,6 +113,14 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
     q[3 * i + 1] = quantise((xyz[3 * i + 1] - lo1) * s1 + 0.5f);
     q[3 * i + 2] = quantise((xyz[3 * i + 2] - lo2) * s2 + 0.5f);
   }
+  if (encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD) return;
+  const std::string planes = delta_planes(q, n);
+  bytes->resize(ZSTD_compressBound(planes.size()));
+  // Level 1: the fastest; the planes do the work.
+  thread_local std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
+  const std::size_t z = ZSTD_compressCCtx(cctx.get(), bytes->data(), bytes->size(), planes.data(), planes.size(), 1);
+  if (ZSTD_isError(z)) throw std::runtime_error(std::string("particle positions: zstd: ") + ZSTD_getErrorName(z));
+  bytes->resize(z);
 }
 
 std::vector<float> decode_positions(const v1::Particles& p) {
@@ -99,11 +140,30 @@ std::vector<float> decode_positions(const v1::Particles& p) {
     std::memcpy(xyz.data(), bytes.data(), bytes.size());
     return xyz;
   }
-  if (p.encoding() != v1::PARTICLE_ENCODING_FIXED16)
+  if (p.encoding() != v1::PARTICLE_ENCODING_FIXED16 && p.encoding() != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
     throw std::invalid_argument("particles.encoding: " + std::to_string(int(p.encoding())) + " is not one this client knows");
-  if (bytes.size() != n * 6)
+  const bool zstd = p.encoding() == v1::PARTICLE_ENCODING_FIXED16_ZSTD;
+  std::string unpacked;
+  if (zstd) {
+    // The frame says what it holds before anything is allocated for it.
+    const unsigned long long size = ZSTD_getFrameContentSize(bytes.data(), bytes.size());
+    if (size != n * 6)
+      throw std::invalid_argument("particles.positions: a zstd frame of " +
+                                  (size == ZSTD_CONTENTSIZE_ERROR || size == ZSTD_CONTENTSIZE_UNKNOWN
+                                       ? std::string("no known size")
+                                       : std::to_string(size) + " bytes") +
+                                  " for " + std::to_string(n) + " fixed16 particles (expected " + std::to_string(n * 6) + ")");
+    std::string planes(n * 6, '\0');
+    const std::size_t got = ZSTD_decompress(planes.data(), planes.size(), bytes.data(), bytes.size());
+    if (ZSTD_isError(got) || got != planes.size())
+      throw std::invalid_argument("particles.positions: the zstd frame does not decompress" +
+                                  (ZSTD_isError(got) ? std::string(" (") + ZSTD_getErrorName(got) + ")" : std::string()));
+    unpacked.resize(n * 6);
+    undo_delta_planes(planes, n, reinterpret_cast<uint16_t*>(unpacked.data()));
+  } else if (bytes.size() != n * 6) {
     throw std::invalid_argument("particles.positions: " + std::to_string(bytes.size()) + " bytes for " +
                                 std::to_string(n) + " fixed16 particles (expected " + std::to_string(n * 6) + ")");
+  }
   if (!p.has_quantisation_bounds()) throw std::invalid_argument("particles.quantisation_bounds: required for FIXED16");
   const auto& qb = p.quantisation_bounds();
   check_vec3(qb.min(), "min");
@@ -116,7 +176,7 @@ std::vector<float> decode_positions(const v1::Particles& p) {
     step[a] = (hi[a] - lo[a]) / kSteps;
   }
   std::vector<float> xyz(3 * n);
-  const char* src = bytes.data();  // not necessarily aligned for uint16_t: memcpy, which compiles to loads
+  const char* src = zstd ? unpacked.data() : bytes.data();  // not necessarily aligned for uint16_t: memcpy, which compiles to loads
   for (std::size_t i = 0; i < n; ++i) {
     uint16_t q[3];
     std::memcpy(q, src + 6 * i, 6);

@@ -1,7 +1,9 @@
 #pragma once
-// Particle positions on the wire: float32 (12 bytes a particle) or 16-bit
+// Particle positions on the wire: float32 (12 bytes a particle), 16-bit
 // fixed point over a box (6 bytes a particle, steps of box size / 65535:
-// 0.06 mm over a 4 m room), and the runs that give each particle its object.
+// 0.06 mm over a 4 m room), or the same fixed point delta-coded and zstd
+// compressed (the same values in fewer bytes); and the runs that give each
+// particle its object.
 #include <cstddef>
 #include <cstdint>
 #include <vector>

@@ -74,6 +74,65 @@ TEST(ParticleCodec, Fixed16GrowsItsBoxForParticlesOutsideTheSceneButClampsRetire
   EXPECT_NEAR(back[6], 3.5f, 1e-4f);  // the retired particle is clamped to the box
 }
 
+namespace {
+
+// Blocks of 1000 particles on a 1 cm lattice, shaken by up to 2 mm, placed
+// anywhere in the room: how a solver's objects lie.
+std::vector<float> fluid_blocks(std::size_t n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> anywhere(-1.9f, 1.9f), shake(-0.002f, 0.002f);
+  std::vector<float> xyz(3 * n);
+  float origin[3] = {0, 0, 0};
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k % 1000 == 0)
+      for (float& o : origin) o = anywhere(rng);
+    const std::size_t j = k % 1000, cell[3] = {j % 10, (j / 10) % 10, j / 100};
+    for (int a = 0; a < 3; ++a) xyz[3 * k + std::size_t(a)] = origin[a] + 0.01f * float(cell[a]) + shake(rng);
+  }
+  return xyz;
+}
+
+}  // namespace
+
+TEST(ParticleCodec, Fixed16ZstdCarriesTheSameValuesInFewerBytes) {
+  const auto xyz = fluid_blocks(100000, 5);
+  v1::Particles plain, packed;
+  wire::encode_positions(xyz.data(), 100000, nullptr, v1::PARTICLE_ENCODING_FIXED16, room(), plain);
+  wire::encode_positions(xyz.data(), 100000, nullptr, v1::PARTICLE_ENCODING_FIXED16_ZSTD, room(), packed);
+  EXPECT_EQ(wire::decode_positions(packed), wire::decode_positions(plain));  // lossless over fixed16
+  const double per_particle = double(packed.positions().size()) / 100000.0;
+  EXPECT_LT(per_particle, 5.0) << "bytes a particle";
+  // Positions with no order at all do not compress, but cost no more than a few bytes a frame.
+  const auto noise = random_positions(10000, 6);
+  wire::encode_positions(noise.data(), 10000, nullptr, v1::PARTICLE_ENCODING_FIXED16_ZSTD, room(), packed);
+  EXPECT_LT(packed.positions().size(), 10000u * 6 + 200);
+  wire::encode_positions(noise.data(), 10000, nullptr, v1::PARTICLE_ENCODING_FIXED16, room(), plain);
+  EXPECT_EQ(wire::decode_positions(packed), wire::decode_positions(plain));
+  // No particles at all.
+  wire::encode_positions(nullptr, 0, nullptr, v1::PARTICLE_ENCODING_FIXED16_ZSTD, room(), packed);
+  EXPECT_TRUE(wire::decode_positions(packed).empty());
+}
+
+TEST(ParticleCodec, RefusesZstdFramesThatDoNotHoldTheirCount) {
+  const auto xyz = fluid_blocks(2000, 7);
+  v1::Particles p;
+  wire::encode_positions(xyz.data(), 2000, nullptr, v1::PARTICLE_ENCODING_FIXED16_ZSTD, room(), p);
+  p.set_count(4000000000u);  // a hostile count: refused from the frame's own size, nothing allocated
+  try {
+    wire::decode_positions(p);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("a zstd frame of 12000 bytes"), std::string::npos) << e.what();
+  }
+  p.set_count(2000);
+  std::string cut = p.positions();
+  cut.resize(cut.size() / 2);
+  p.set_positions(cut);
+  EXPECT_THROW(wire::decode_positions(p), std::invalid_argument);  // truncated
+  p.set_positions(std::string(64, 'x'));
+  EXPECT_THROW(wire::decode_positions(p), std::invalid_argument);  // not zstd
+}
+
 TEST(ParticleCodec, RefusesMessagesWhoseSizesDisagreeBeforeAllocating) {
   v1::Particles p;
   p.set_count(4000000000u);  // a hostile count: must not allocate 48 GB
