@@ -182,11 +182,12 @@ void StreamSession::publish_header(const source::RgbdFrame& frame, const fusion:
 
 void StreamSession::publish_registry_if_changed() {
   if (!sim_) return;
-  v1::ObjectRegistry reg = object_registry(*sim_, 0, true);
-  std::string bytes = reg.SerializeAsString();
+  // Compared without the surfaces, which come only with a new object (and
+  // would be serialised every frame otherwise); they go out with the change.
+  std::string bytes = object_registry(*sim_, 0).SerializeAsString();
   if (bytes == last_registry_) return;
-  last_registry_ = bytes;
-  reg.set_sequence(++registry_seq_);
+  last_registry_ = std::move(bytes);
+  v1::ObjectRegistry reg = object_registry(*sim_, ++registry_seq_, true);
   publish(Topic::Objects, reg.SerializeAsString());
 }
 

@@ -103,6 +103,10 @@ struct MeshBuffers {
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ebo);
     glBindVertexArray(0);
   }
+  void draw() const {
+    glBindVertexArray(vao);
+    glDrawElements(GL_TRIANGLES, count, GL_UNSIGNED_INT, nullptr);
+  }
   void destroy() {
     glDeleteVertexArrays(1, &vao);
     glDeleteBuffers(2, vbo);
@@ -409,10 +413,7 @@ void Compositor::render(const RenderFrame& f) {
     s.sync_chunks(*f.scene_mesh);
     glUseProgram(s.scene_mesh);
     set_camera(s.scene_mesh, f.camera);
-    for (const auto& [key, b] : s.chunks) {
-      glBindVertexArray(b.vao);
-      glDrawElements(GL_TRIANGLES, b.count, GL_UNSIGNED_INT, nullptr);
-    }
+    for (const auto& [key, b] : s.chunks) b.draw();
   }
   if (!f.rigids.empty()) {
     Pass p(s.timer, "rigid");
@@ -422,9 +423,7 @@ void Compositor::render(const RenderFrame& f) {
     for (const RigidDraw& r : f.rigids) {
       glUniformMatrix4fv(at(s.object, "model"), 1, GL_FALSE, r.model.data());
       glUniform3fv(at(s.object, "front_color"), 1, r.color.data());
-      const MeshBuffers& b = s.shapes[std::size_t(r.shape)];
-      glBindVertexArray(b.vao);
-      glDrawElements(GL_TRIANGLES, b.count, GL_UNSIGNED_INT, nullptr);
+      s.shapes[std::size_t(r.shape)].draw();
     }
   }
   if (!f.cloths.empty()) {
@@ -442,8 +441,7 @@ void Compositor::render(const RenderFrame& f) {
       s.cloth.upload(c.positions, bytes, s.normals_scratch.data(), bytes, idx.data(), idx.size(), GL_STREAM_DRAW);
       glUniform3fv(at(s.object, "front_color"), 1, c.front.data());
       glUniform3fv(at(s.object, "back_color"), 1, c.back.data());
-      glBindVertexArray(s.cloth.vao);
-      glDrawElements(GL_TRIANGLES, s.cloth.count, GL_UNSIGNED_INT, nullptr);
+      s.cloth.draw();
     }
   }
   if (f.spheres.count > 0) {

@@ -35,6 +35,8 @@ std::array<uint8_t, 3> kind_color(uint32_t phase) {
 
 }  // namespace
 
+static_assert(sizeof(Vec3) == 3 * sizeof(float), "positions are packed x y z triples");
+
 render::ShapeMesh shape_mesh(const solver::TriangleSurface& s) {
   static_assert(sizeof(Vec3) == 3 * sizeof(float) && sizeof(std::array<int, 3>) == 3 * sizeof(uint32_t),
                 "vertices and triangles are packed triples");
@@ -101,9 +103,13 @@ void SceneRenderer::gather_objects(const SimRunner& sim, render::RenderFrame& rf
     for (std::size_t i = 0; i < positions_.size(); ++i)
       if (!(phases_[i] & solver::kPhaseRetired)) add_sphere(i);
   } else {
+    // After a reset object ids start again: the shapes of the bodies before it go.
+    for (auto it = shapes_.begin(); it != shapes_.end() && it->first.first != sim.generation();) {
+      compositor_->remove_shape(it->second);
+      it = shapes_.erase(it);
+    }
     std::map<int, Rigid3> poses;
     for (const auto& [id, pose] : solver.rigid_poses()) poses[id] = pose;
-    std::size_t cloths = 0;
     for (int id = 0; id < int(objects.size()); ++id) {
       const solver::ObjectInfo& o = objects[std::size_t(id)];
       if (o.removed) continue;
@@ -121,17 +127,8 @@ void SceneRenderer::gather_objects(const SimRunner& sim, render::RenderFrame& rf
       } else if (o.kind == solver::ObjectKind::Cloth) {
         const auto [nu, nv] = sim.cloth_grid(id);
         if (nu < 2 || nv < 2 || nu * nv != o.count) continue;
-        if (cloth_positions_.size() <= cloths) cloth_positions_.resize(cloths + 1);
-        auto& p = cloth_positions_[cloths++];
-        p.resize(std::size_t(o.count) * 3);
-        for (int i = 0; i < o.count; ++i) {
-          const Vec3 x = positions_[std::size_t(o.first + i)];
-          p[3 * std::size_t(i)] = x.x;
-          p[3 * std::size_t(i) + 1] = x.y;
-          p[3 * std::size_t(i) + 2] = x.z;
-        }
         render::ClothDraw c;
-        c.positions = p.data();
+        c.positions = &positions_[std::size_t(o.first)].x;  // packed x y z, as the compositor reads them
         c.nu = nu;
         c.nv = nv;
         c.front = palette(id);

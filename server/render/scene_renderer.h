@@ -54,7 +54,6 @@ class SceneRenderer {
   std::vector<uint32_t> phases_;
   std::vector<float> fluid_, spheres_;
   std::vector<uint8_t> sphere_colors_;
-  std::vector<std::vector<float>> cloth_positions_;
   std::map<std::pair<int, int>, int> shapes_;  // (sim generation, object id) -> compositor shape
   Vec3 fluid_center_{0, 0, 0};
   double environment_time_ = -1e30;

@@ -9,6 +9,7 @@ extern "C" {
 }
 
 #include <cmath>
+#include <deque>
 #include <stdexcept>
 
 namespace arsim::video {
@@ -55,7 +56,7 @@ struct H264Encoder::Impl {
   double first_time = 0;
   int64_t last_pts = -1;
   std::vector<uint8_t> parameter_sets;  // the encoder's SPS/PPS, put in front of keyframes that lack them
-  std::vector<double> pending_times;    // source times of pictures in the encoder, oldest first
+  std::deque<double> pending_times;     // source times of pictures in the encoder, oldest first
   ~Impl() {
     sws_freeContext(sws);
     av_packet_free(&packet);
@@ -184,7 +185,7 @@ std::vector<EncodedPacket> H264Encoder::drain() {
     p.keyframe = (s.packet->flags & AV_PKT_FLAG_KEY) != 0;
     p.pts = s.packet->pts;
     p.time_s = s.pending_times.empty() ? 0.0 : s.pending_times.front();
-    if (!s.pending_times.empty()) s.pending_times.erase(s.pending_times.begin());
+    if (!s.pending_times.empty()) s.pending_times.pop_front();
     if (p.keyframe) {
       // Every keyframe carries its parameter sets: remember them, or put them back.
       if (has_nal_unit(p.data, 7)) s.parameter_sets = parameter_sets(p.data);
