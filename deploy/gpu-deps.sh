@@ -21,6 +21,8 @@ packages=(
   # dispatch to the NVIDIA driver's EGL there (headless, no X server).
   libepoxy0 libepoxy-dev libegl1 libegl-dev libglvnd0 libopengl0 libgl1 libglx0 libgl-dev
   libx11-6 libxcb1 libxau6 libxdmcp6 libbsd0 libmd0
+  # The H.264 encoder under the FFmpeg that deploy/gpu-ffmpeg.sh builds.
+  libx264-164
 )
 
 mkdir -p .deps/debs

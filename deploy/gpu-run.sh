@@ -20,6 +20,8 @@ if [ ! -d .deps/debs ]; then
 fi
 mkdir -p "$prefix"
 for f in .deps/debs/*.deb; do dpkg -x "$f" "$prefix"; done
+# FFmpeg built by deploy/gpu-ffmpeg.sh (Debian's binary packages are too big to carry).
+[ -d .deps/ffmpeg/usr ] && cp -a .deps/ffmpeg/usr/. "$prefix/usr/"
 lib="$prefix/usr/lib/x86_64-linux-gnu"
 export CMAKE_PREFIX_PATH="$prefix/usr${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export CPATH="$prefix/usr/include${CPATH:+:$CPATH}"
