@@ -14,6 +14,7 @@
 #include <memory>
 
 #include "common.h"
+#include "io/image_io.h"
 #include "render/gl_context.h"
 #include "view/renderer.h"
 #include "view/scene_state.h"
@@ -120,7 +121,7 @@ int run_headless(wire::StreamClient& stream, view::SceneState& scene, VideoFeed*
     if (!apply(scene, *m, feed)) continue;
     gl.bind();
     draw(renderer, scene, feed, v, w, h);
-    if (!save_dir.empty()) render::write_png(frame_file(save_dir, saved), gl.read_rgb(), w, h);
+    if (!save_dir.empty()) io::write_png_rgb8(frame_file(save_dir, saved), w, h, gl.read_rgb().data());
     ++saved;
   }
   if (feed)
@@ -202,7 +203,7 @@ int run_window(wire::StreamClient& stream, view::SceneState& scene, VideoFeed* f
         glReadPixels(0, 0, fw, fh, GL_RGB, GL_UNSIGNED_BYTE, rgb.data());
         for (int y = 0; y < fh; ++y)
           std::copy_n(&rgb[std::size_t(fh - 1 - y) * fw * 3], std::size_t(fw) * 3, &flipped[std::size_t(y) * fw * 3]);
-        render::write_png(frame_file(save_dir, saved++), flipped, fw, fh);
+        io::write_png_rgb8(frame_file(save_dir, saved++), fw, fh, flipped.data());
       }
       glfwSwapBuffers(window);
       glfwPollEvents();

@@ -1,7 +1,12 @@
 # Host-side libraries: file formats, RGB-D sources, evaluation, configuration.
-add_library(arsim_io STATIC io/image_io.cpp io/trajectory.cpp io/ply.cpp io/obj.cpp)
+# Image files alone, without the kernels, so that the viewer can save frames.
+add_library(arsim_image STATIC io/image_io.cpp)
+target_include_directories(arsim_image PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(arsim_image PRIVATE PNG::PNG arsim_turbojpeg)
+
+add_library(arsim_io STATIC io/trajectory.cpp io/ply.cpp io/obj.cpp)
 target_include_directories(arsim_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(arsim_io PUBLIC arsim_kernels Eigen3::Eigen PRIVATE PNG::PNG arsim_turbojpeg)
+target_link_libraries(arsim_io PUBLIC arsim_image arsim_kernels Eigen3::Eigen)
 
 add_library(arsim_sources STATIC
   source/source.cpp
@@ -41,7 +46,7 @@ endif()
 if(EPOXY_INCLUDE_DIR AND EPOXY_LIBRARY)
   add_library(arsim_render STATIC render/gl_math.cpp render/gl_context.cpp render/compositor.cpp render/shape_mesh.cpp)
   target_include_directories(arsim_render PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${EPOXY_INCLUDE_DIR})
-  target_link_libraries(arsim_render PUBLIC ${EPOXY_LIBRARY} PRIVATE arsim_shaders PNG::PNG)
+  target_link_libraries(arsim_render PUBLIC ${EPOXY_LIBRARY} PRIVATE arsim_shaders)
   # EGL only: no X11 headers needed (a GPU machine has none).
   target_compile_definitions(arsim_render PRIVATE EGL_NO_X11 MESA_EGL_NO_X11_HEADERS)
   set(ARSIM_HAVE_RENDER ON PARENT_SCOPE)

@@ -145,6 +145,7 @@ void write_png(const std::string& path, int width, int height, int color_type, i
   for (int y = 0; y < height; ++y) png_write_row(png, const_cast<png_bytep>(data + std::size_t(y) * row_bytes));
   png_write_end(png, nullptr);
   png_destroy_write_struct(&png, &info);
+  if (std::fclose(fp.release()) != 0) throw ImageError(path + ": write failed (" + std::strerror(errno) + ")");
 }
 
 }  // namespace

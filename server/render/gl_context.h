@@ -32,7 +32,4 @@ class HeadlessContext {
   mutable std::vector<uint8_t> flipped_;
 };
 
-// Writes RGB pixels (top row first) as an 8-bit PNG; throws naming the path.
-void write_png(const std::string& path, const std::vector<uint8_t>& rgb, int width, int height);
-
 }  // namespace arsim::render

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <numeric>
 
+#include "io/image_io.h"
 #include "render/compositor.h"
 #include "render/gl_context.h"
 #include "render/scene_renderer.h"
@@ -49,7 +50,7 @@ struct Fixture {
     auto rgb = gl.read_rgb();
     const std::string dir = ::testing::TempDir() + "/arsim_render";
     std::filesystem::create_directories(dir);
-    render::write_png(dir + "/" + name + ".png", rgb, W, H);
+    io::write_png_rgb8(dir + "/" + name + ".png", W, H, rgb.data());
     return rgb;
   }
 };
