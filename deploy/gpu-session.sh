@@ -11,7 +11,8 @@
 #   arsim-validate case, the neighbour-loop kernels' memory bandwidth at 1M
 #   (deploy/gpu-bandwidth.sh), the stream's bytes and latency, the accuracy sweep, then the unit, validation
 #   and stability tests of everything and the kernel benchmarks.
-# Run there with .deps and .gpu-data carried (deploy/gpu-deps.sh, deploy/gpu-data.sh tum_fr2_desk_50).
+# Run there with .deps and .gpu-data carried (deploy/gpu-deps.sh, deploy/gpu-ffmpeg.sh,
+# deploy/gpu-data.sh tum_fr2_desk_50).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out=${OUT:-$PWD/build-gpu/out}
@@ -78,8 +79,11 @@ if [ -x build-gpu/server/arsim-bench-render ]; then
   step test_render 60 build-gpu/tests/test_render
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]|renderer" "$logs/test_render.log"
 fi
-# What FFmpeg there is for the encoder (none of it travels yet).
-ls /usr/lib/x86_64-linux-gnu 2>/dev/null | grep -E "^lib(avcodec|avformat|swscale|x264)\.so|nvidia-encode" | head
+# The encoder and MP4 writer on the FFmpeg that deploy/gpu-ffmpeg.sh built (carried in .deps/ffmpeg).
+if [ -x build-gpu/tests/test_video ]; then
+  step test_video 60 build-gpu/tests/test_video
+  grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$logs/test_video.log"
+fi
 step validate 120 build-gpu/server/arsim-validate
 grep -E "^(ok|FAIL)|<--" "$logs/validate.log"
 step bandwidth 220 env OUT="$logs" deploy/gpu-bandwidth.sh 1000000
