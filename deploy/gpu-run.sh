@@ -6,7 +6,8 @@
 # carry .deps (and .gpu-data, if deploy/gpu-data.sh made it) to the machine.
 # Usage there:  deploy/gpu-run.sh [tests|bench|all|quick] [extra ctest arguments]
 #               (quick: unit tests, kernel benchmarks and one 512^3 run, for a short lease)
-#               deploy/gpu-run.sh exec COMMAND...   (build, then run COMMAND in the same environment)
+#               deploy/gpu-run.sh exec COMMAND...   (build, then run COMMAND in the same environment;
+#               with binaries from deploy/gpu-prebuild.sh for this commit, no build)
 # Results go to $OUT (the device tool's output folder) or build-gpu/out.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -30,9 +31,31 @@ export LD_LIBRARY_PATH="$lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 out=${OUT:-$PWD/build-gpu/out}
 mkdir -p "$out"
 
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$out/gpu.txt"
+# Binaries that deploy/gpu-prebuild.sh built here for this commit: exec runs
+# them as they are when every library they need is found, so the lease does
+# not spend its minutes compiling.
+prebuilt=0
+if [ "$what" = exec ] && [ -f .gpu-bin/bin.tgz ] && [ "$(cat .gpu-bin/COMMIT 2>/dev/null)" = "$(cat COMMIT 2>/dev/null)" ]; then
+  nvcc_bin=$(command -v nvcc || echo /usr/local/cuda/bin/nvcc)
+  export LD_LIBRARY_PATH="$LD_LIBRARY_PATH:$(dirname "$nvcc_bin")/../lib64"
+  mkdir -p build-gpu
+  tar -xzf .gpu-bin/bin.tgz -C build-gpu
+  missing=$(for f in $(tar -tzf .gpu-bin/bin.tgz); do ldd "build-gpu/$f" | grep "not found"; done | sort -u)
+  if [ -z "$missing" ]; then
+    prebuilt=1
+    echo "gpu-run: running the binaries prebuilt for $(cat COMMIT)"
+  else
+    echo "gpu-run: the prebuilt binaries lack libraries here, building instead:" "$missing"
+    (cd build-gpu && rm -f $(tar -tzf ../.gpu-bin/bin.tgz))
+  fi
+fi
+if [ "$prebuilt" = 1 ]; then
+  exec "$@"
+fi
+
 data_args=()
 [ -d .gpu-data ] && data_args=(-DARSIM_DATA_DIR="$PWD/.gpu-data")
-nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$out/gpu.txt"
 cmake -S . -B build-gpu -G Ninja -DCMAKE_BUILD_TYPE=Release -DARSIM_CUDA=ON \
   -DCMAKE_CUDA_ARCHITECTURES=90-real "${data_args[@]}" >"$out/configure.log" 2>&1 || {
   tail -40 "$out/configure.log"
