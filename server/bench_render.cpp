@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -35,7 +36,30 @@ struct Workload {
   int fluid = 0;       // particles in a block in front of the camera
   bool objects = false;  // four boxes and a 40x40 cloth
   bool spheres = false;  // the fluid drawn as debug spheres instead
+  int thickness_downsample = render::FluidLook{}.thickness_downsample;
 };
+
+// How far a picture is from a reference, in 8-bit levels: the mean over
+// every channel of every pixel, and the share of pixels off by more than 8.
+struct Difference {
+  double mean_levels = 0, share_over_8 = 0;
+};
+Difference difference(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {
+  Difference d;
+  std::size_t over = 0;
+  for (std::size_t i = 0; i + 2 < a.size(); i += 3) {
+    int worst = 0;
+    for (int c = 0; c < 3; ++c) {
+      const int e = std::abs(int(a[i + c]) - int(b[i + c]));
+      d.mean_levels += e;
+      worst = std::max(worst, e);
+    }
+    over += worst > 8;
+  }
+  d.mean_levels /= double(a.size());
+  d.share_over_8 = double(over) / double(a.size() / 3);
+  return d;
+}
 
 // A block of n fluid particles on a 1 cm lattice centred 1.3 m in front of
 // the camera, rippling with the frame so that every picture differs.
@@ -101,12 +125,17 @@ int main(int argc, char** argv) {
                                            {"4 boxes + cloth 40x40", 0, true, false},
                                            {"fluid 10,000", 10000, false, false},
                                            {"fluid 100,000", 100000, false, false},
+                                           {"fluid 100,000, thickness at full resolution", 100000, false, false, 1},
                                            {"fluid 100,000 as debug spheres", 100000, false, true}};
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
-  md << "| workload | render ms | GPU passes ms | encode ms | kB/frame | passes (GPU ms) |\n|---|---|---|---|---|---|\n";
-  std::vector<uint8_t> rgb;
+  md << "| workload | render ms | GPU passes ms | encode ms | kB/frame | vs full-resolution thickness | passes (GPU ms) |\n"
+        "|---|---|---|---|---|---|---|\n";
+  std::vector<uint8_t> rgb, reference;
   for (const Workload& w : workloads) {
+    compositor.fluid_look().thickness_downsample = w.thickness_downsample;
+    const bool sprites_fluid = w.fluid > 0 && !w.spheres;
+    std::string versus = !sprites_fluid ? "n/a" : w.thickness_downsample == 1 ? "reference" : "";
     StageTimes t;
     std::map<std::string, std::vector<double>> passes;
     std::size_t bytes = 0;
@@ -153,6 +182,17 @@ int main(int argc, char** argv) {
         gpu += p.ms;
       }
       t.add("gpu", gpu);
+      if (f == warmup && sprites_fluid && w.thickness_downsample != 1) {
+        // What drawing the thickness smaller costs in the picture: the same frame with it at full resolution.
+        compositor.fluid_look().thickness_downsample = 1;
+        compositor.render(rf);
+        gl.read_rgb(reference);
+        compositor.fluid_look().thickness_downsample = w.thickness_downsample;
+        const Difference d = difference(rgb, reference);
+        char text[96];
+        std::snprintf(text, sizeof text, "%.2f levels mean, %.2f%% of pixels > 8", d.mean_levels, 100.0 * d.share_over_8);
+        versus = text;
+      }
 #ifdef ARSIM_HAVE_VIDEO
       t.add("encode", encode_ms);
       for (const auto& p : packets) bytes += p.data.size();
@@ -160,7 +200,8 @@ int main(int argc, char** argv) {
     }
     nlohmann::json r = {{"workload", w.name}, {"render_ms", t.summary("render").median_ms},
                         {"gpu_ms", t.summary("gpu").median_ms}, {"frames", frames}, {"renderer", gl_name},
-                        {"encoder", encoder_label}};
+                        {"encoder", encoder_label}, {"thickness_downsample", w.thickness_downsample},
+                        {"versus_full_resolution_thickness", versus}};
     std::ostringstream pass_text;
     for (const auto& [name, v] : passes) {
       std::vector<double> s = v;
@@ -172,12 +213,12 @@ int main(int argc, char** argv) {
 #ifdef ARSIM_HAVE_VIDEO
     r["encode_ms"] = t.summary("encode").median_ms;
     r["kbytes_per_frame"] = double(bytes) / 1000.0 / double(frames);
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.1f | %s |\n", w.name.c_str(), t.summary("render").median_ms,
-                  t.summary("gpu").median_ms, t.summary("encode").median_ms, double(bytes) / 1000.0 / double(frames),
-                  pass_text.str().c_str());
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.1f | %s | %s |\n", w.name.c_str(),
+                  t.summary("render").median_ms, t.summary("gpu").median_ms, t.summary("encode").median_ms,
+                  double(bytes) / 1000.0 / double(frames), versus.c_str(), pass_text.str().c_str());
 #else
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | n/a | n/a | %s |\n", w.name.c_str(), t.summary("render").median_ms,
-                  t.summary("gpu").median_ms, pass_text.str().c_str());
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | n/a | n/a | %s | %s |\n", w.name.c_str(),
+                  t.summary("render").median_ms, t.summary("gpu").median_ms, versus.c_str(), pass_text.str().c_str());
 #endif
     md << line;
     results.push_back(r);

@@ -8,7 +8,7 @@ in vec2 uv;
 uniform sampler2D scene_color;
 uniform sampler2D scene_depth;
 uniform sampler2D fluid_depth;  // smoothed linear eye depth, 0 = no fluid
-uniform sampler2D thickness;    // metres of fluid along the ray
+uniform sampler2D thickness;    // metres of fluid along the ray (possibly at a lower resolution)
 uniform samplerCube environment;
 uniform bool has_environment;
 uniform mat4 projection;
@@ -47,8 +47,9 @@ void main() {
   if (n.z < 0.0) n = -n;
   vec3 v = normalize(-e);
 
-  float t = texelFetch(thickness, p, 0).r;
-  vec2 refracted_uv = (vec2(p) + 0.5) / vec2(textureSize(scene_color, 0)) + n.xy * refraction * t;
+  vec2 here = (vec2(p) + 0.5) / vec2(textureSize(scene_color, 0));
+  float t = texture(thickness, here).r;  // filtered: it may be drawn smaller than the frame
+  vec2 refracted_uv = here + n.xy * refraction * t;
   vec3 seen = texture(scene_color, clamp(refracted_uv, 0.0, 1.0)).rgb;
   vec3 transmittance = exp(-absorption * t);
   vec3 transmitted = seen * transmittance + fluid_color * (1.0 - transmittance);

@@ -7,6 +7,7 @@ flat in vec3 eye_center;
 uniform mat4 projection;
 uniform float radius;
 uniform float volume_scale;
+uniform float to_frame;  // frame pixels per thickness pixel (it may be drawn smaller)
 uniform sampler2D scene_depth;
 out float thickness;
 void main() {
@@ -15,6 +16,6 @@ void main() {
   if (r2 > 1.0) discard;
   float h = sqrt(1.0 - r2);
   vec4 clip = projection * vec4(eye_center + radius * vec3(d.x, -d.y, h), 1.0);
-  if (0.5 * clip.z / clip.w + 0.5 >= texelFetch(scene_depth, ivec2(gl_FragCoord.xy), 0).r) discard;
+  if (0.5 * clip.z / clip.w + 0.5 >= texelFetch(scene_depth, ivec2(gl_FragCoord.xy * to_frame), 0).r) discard;
   thickness = 2.0 * radius * h * volume_scale;
 }

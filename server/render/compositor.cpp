@@ -203,6 +203,7 @@ struct Compositor::Impl {
   GLuint scene_color = 0, scene_depth = 0, scene_fbo = 0;
   GLuint fluid_tex[2] = {0, 0}, fluid_depth_rb = 0, fluid_fbo[2] = {0, 0};
   GLuint thickness_tex = 0, thickness_fbo = 0;
+  int thickness_width = 0, thickness_height = 0;
   // The camera's images.
   GLuint bg_color = 0, bg_depth = 0;
   int bg_width = 0, bg_height = 0;
@@ -214,33 +215,48 @@ struct Compositor::Impl {
   std::vector<float> normals_scratch;
   PassTimer timer;
 
-  void resize(int w, int h) {
-    if (w == width && h == height) return;
-    release_targets();
-    width = w;
-    height = h;
-    scene_color = make_texture(GL_RGBA8, GL_RGBA, GL_UNSIGNED_BYTE, w, h, GL_LINEAR);
-    scene_depth = make_texture(GL_DEPTH_COMPONENT32F, GL_DEPTH_COMPONENT, GL_FLOAT, w, h, GL_NEAREST);
-    scene_fbo = make_framebuffer(scene_color, scene_depth, 0);
-    glGenRenderbuffers(1, &fluid_depth_rb);
-    glBindRenderbuffer(GL_RENDERBUFFER, fluid_depth_rb);
-    glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
-    for (int i = 0; i < 2; ++i) {
-      fluid_tex[i] = make_texture(GL_R32F, GL_RED, GL_FLOAT, w, h, GL_NEAREST);
-      fluid_fbo[i] = make_framebuffer(fluid_tex[i], 0, i == 0 ? fluid_depth_rb : 0);
+  void resize(int w, int h, int thickness_downsample) {
+    if (w != width || h != height) {
+      release_targets();
+      width = w;
+      height = h;
+      scene_color = make_texture(GL_RGBA8, GL_RGBA, GL_UNSIGNED_BYTE, w, h, GL_LINEAR);
+      scene_depth = make_texture(GL_DEPTH_COMPONENT32F, GL_DEPTH_COMPONENT, GL_FLOAT, w, h, GL_NEAREST);
+      scene_fbo = make_framebuffer(scene_color, scene_depth, 0);
+      glGenRenderbuffers(1, &fluid_depth_rb);
+      glBindRenderbuffer(GL_RENDERBUFFER, fluid_depth_rb);
+      glRenderbufferStorage(GL_RENDERBUFFER, GL_DEPTH_COMPONENT24, w, h);
+      for (int i = 0; i < 2; ++i) {
+        fluid_tex[i] = make_texture(GL_R32F, GL_RED, GL_FLOAT, w, h, GL_NEAREST);
+        fluid_fbo[i] = make_framebuffer(fluid_tex[i], 0, i == 0 ? fluid_depth_rb : 0);
+      }
     }
-    thickness_tex = make_texture(GL_R32F, GL_RED, GL_FLOAT, w, h, GL_NEAREST);
+    const int tw = (w + thickness_downsample - 1) / thickness_downsample;
+    const int th = (h + thickness_downsample - 1) / thickness_downsample;
+    if (tw == thickness_width && th == thickness_height) return;
+    release_thickness();
+    thickness_tex = make_texture(GL_R32F, GL_RED, GL_FLOAT, tw, th, GL_LINEAR);
     thickness_fbo = make_framebuffer(thickness_tex, 0, 0);
+    thickness_width = tw;
+    thickness_height = th;
   }
 
   void release_targets() {
+    release_thickness();
     if (!width) return;
-    GLuint tex[] = {scene_color, scene_depth, fluid_tex[0], fluid_tex[1], thickness_tex};
-    glDeleteTextures(5, tex);
-    GLuint fbos[] = {scene_fbo, fluid_fbo[0], fluid_fbo[1], thickness_fbo};
-    glDeleteFramebuffers(4, fbos);
+    GLuint tex[] = {scene_color, scene_depth, fluid_tex[0], fluid_tex[1]};
+    glDeleteTextures(4, tex);
+    GLuint fbos[] = {scene_fbo, fluid_fbo[0], fluid_fbo[1]};
+    glDeleteFramebuffers(3, fbos);
     glDeleteRenderbuffers(1, &fluid_depth_rb);
     width = height = 0;
+  }
+
+  void release_thickness() {
+    if (!thickness_width) return;
+    glDeleteTextures(1, &thickness_tex);
+    glDeleteFramebuffers(1, &thickness_fbo);
+    thickness_width = thickness_height = 0;
   }
 
   void sync_chunks(const ChunkMap& mesh) {
@@ -380,7 +396,8 @@ void Compositor::render(const RenderFrame& f) {
   Impl& s = *impl_;
   GLint target = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target);
-  s.resize(f.width, f.height);
+  const int downsample = std::clamp(look_.thickness_downsample, 1, 4);
+  s.resize(f.width, f.height, downsample);
   const float proj_a = f.camera.projection[10], proj_b = f.camera.projection[14];
 
   // The picture without the fluid, into the scene target.
@@ -486,14 +503,19 @@ void Compositor::render(const RenderFrame& f) {
     {
       Pass p(s.timer, "fluid_thickness");
       glBindFramebuffer(GL_FRAMEBUFFER, s.thickness_fbo);
+      glViewport(0, 0, s.thickness_width, s.thickness_height);
       glClear(GL_COLOR_BUFFER_BIT);
       glDisable(GL_DEPTH_TEST);
       glEnable(GL_BLEND);
       glBlendFunc(GL_ONE, GL_ONE);
       sprites(s.fluid_thickness, rt);
+      const float to_frame = float(f.width) / float(s.thickness_width);
+      glUniform1f(at(s.fluid_thickness, "point_scale"), Impl::point_scale(f) / to_frame);
+      glUniform1f(at(s.fluid_thickness, "to_frame"), to_frame);
       glUniform1f(at(s.fluid_thickness, "volume_scale"), volume_scale);
       glDrawArrays(GL_POINTS, 0, GLsizei(n));
       glDisable(GL_BLEND);
+      glViewport(0, 0, f.width, f.height);
     }
     glEnableVertexAttribArray(1);
     glUseProgram(s.fluid_smooth);

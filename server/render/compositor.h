@@ -78,6 +78,10 @@ struct FluidLook {
   // Thickness sprites are this many particle radii across: overlapping
   // neighbours add up to an even thickness instead of one bump per particle.
   float thickness_radius_scale = 2.0f;
+  // Thickness is drawn at 1/N of the frame's width and height (1 to 4) and
+  // filtered up: it varies slowly across the fluid, and its large additive
+  // sprites are most of the fluid's cost (arsim-bench-render measures both).
+  int thickness_downsample = 2;
   float depth_sigma_radii = 2.0f;    // its depth range, in particle radii
 };
 

@@ -166,28 +166,34 @@ TEST(Render, FluidThicknessDarkensTheBackgroundByBeerLambert) {
         for (int i = -15; i <= 15; ++i) p.insert(p.end(), {float(i) * s, float(j) * s, 1.0f + float(k) * s});
     return p;
   };
-  std::vector<double> measured;
-  for (int layers : {4, 8}) {
-    const auto p = slab(layers);
-    auto f = fx.frame();
-    std::fill(fx.depth.begin(), fx.depth.end(), 0.0f);
-    f.fluid = {p.data(), int(p.size() / 3), r, s * s * s};
-    const auto rgb = fx.draw(f, "fluid_slab_" + std::to_string(layers));
-    // The thickness each channel implies over the middle of the slab.
-    for (int c = 0; c < 3; ++c) {
-      std::vector<double> t;
-      for (int v = H / 2 - 20; v < H / 2 + 20; ++v)
-        for (int u = W / 2 - 20; u < W / 2 + 20; ++u) {
-          const double kept = std::max(1.0, double(rgb[(std::size_t(v) * W + std::size_t(u)) * 3 + std::size_t(c)])) / 200.0;
-          t.push_back(-std::log(kept) / double(look.absorption[std::size_t(c)]));
-        }
-      std::nth_element(t.begin(), t.begin() + std::ptrdiff_t(t.size() / 2), t.end());
-      const double expected = double(layers) * s;
-      EXPECT_NEAR(t[t.size() / 2], expected, 0.15 * expected) << layers << " layers, channel " << c;
-      if (c == 1) measured.push_back(t[t.size() / 2]);
+  // Drawn at the frame's resolution and at half of it (the default), the thickness is the same.
+  for (int downsample : {1, 2}) {
+    SCOPED_TRACE("thickness drawn at 1/" + std::to_string(downsample));
+    look.thickness_downsample = downsample;
+    std::vector<double> measured;
+    for (int layers : {4, 8}) {
+      const auto p = slab(layers);
+      auto f = fx.frame();
+      std::fill(fx.depth.begin(), fx.depth.end(), 0.0f);
+      f.fluid = {p.data(), int(p.size() / 3), r, s * s * s};
+      const auto rgb = fx.draw(f, "fluid_slab_" + std::to_string(layers));
+      // The thickness each channel implies over the middle of the slab.
+      for (int c = 0; c < 3; ++c) {
+        std::vector<double> t;
+        for (int v = H / 2 - 20; v < H / 2 + 20; ++v)
+          for (int u = W / 2 - 20; u < W / 2 + 20; ++u) {
+            const uint8_t level = rgb[(std::size_t(v) * W + std::size_t(u)) * 3 + std::size_t(c)];
+            const double kept = std::max(1.0, double(level)) / 200.0;
+            t.push_back(-std::log(kept) / double(look.absorption[std::size_t(c)]));
+          }
+        std::nth_element(t.begin(), t.begin() + std::ptrdiff_t(t.size() / 2), t.end());
+        const double expected = double(layers) * s;
+        EXPECT_NEAR(t[t.size() / 2], expected, 0.15 * expected) << layers << " layers, channel " << c;
+        if (c == 1) measured.push_back(t[t.size() / 2]);
+      }
     }
+    EXPECT_NEAR(measured[1] / measured[0], 2.0, 0.25);
   }
-  EXPECT_NEAR(measured[1] / measured[0], 2.0, 0.25);
 }
 
 TEST(Render, ARigidBoxIsDrawnAtItsSimulatedPose) {
