@@ -13,8 +13,13 @@
 #   and stability tests of everything and the kernel benchmarks.
 # Run there with .deps and .gpu-data carried (deploy/gpu-deps.sh, deploy/gpu-ffmpeg.sh,
 # deploy/gpu-data.sh tum_fr2_desk_50).
+render]   render: only the stream, the|render]   render: only the stream, the
+#   renderer, the video and the server with video on the synthetic room (what
+#   deploy/gpu-prebuild.sh's binaries cover, so nothing compiles there).
 set -uo pipefail
 cd "$(dirname "$0")/.."
+only=${1:-all}
+want() { [ "$only" = all ] || [ "$only" = "$1" ]; }
 out=${OUT:-$PWD/build-gpu/out}
 logs=$PWD/build-gpu/session-logs  # each step's log, kept on the machine
 mkdir -p "$out" "$logs"
@@ -39,6 +44,7 @@ step() {
   echo "gpu-session: $name rc $? in $((SECONDS - t0)) s (at $((SECONDS - start)) s)"
 }
 
+if want fusion; then
 step fusion_synthetic_512 60 build-gpu/server/arsim-bench-fusion --source synthetic:room --frames 100 \
   --volume-size 4.096 --voxel-sizes 0.008,0.004 --icp-iterations "10,5,4" \
   --json "$logs/synthetic_512.json" --markdown "$logs/synthetic_512.md"
@@ -53,6 +59,8 @@ if [ -d .gpu-data/tum_fr2_desk_50 ]; then
     --icp-iterations "10,5,4" --markdown "$logs/tum_512_no_brick_skip.md"
 fi
 cat "$logs"/synthetic_512.md "$logs"/tum_512.md "$logs"/tum_512_no_brick_skip.md 2>/dev/null
+fi
+if want solver; then
 step bench_solver 120 build-gpu/server/arsim-bench-solver --workloads --scaling --max-particles 1000000 \
   --json "$logs/bench_solver.json"
 cat "$logs/bench_solver.log"
@@ -69,13 +77,17 @@ for t in test_solver_unit test_solver_validation test_solver_stability; do
   step "$t" 150 build-gpu/tests/$t
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$logs/$t.log"
 done
+fi
+if want render; then
 # The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).
 step bench_stream 60 build-gpu/server/arsim-bench-stream --frames 60 --json "$logs/bench_stream.json"
 cat "$logs/bench_stream.log"
 # The compositing renderer on the NVIDIA driver's OpenGL (issue #5: render <= 4 ms a 640x480 frame with a 100k fluid).
 if [ -x build-gpu/server/arsim-bench-render ]; then
-  step bench_render 60 build-gpu/server/arsim-bench-render --frames 60 --json "$logs/bench_render.json"
+  step bench_render 90 build-gpu/server/arsim-bench-render --frames 100 --json "$logs/bench_render.json"
   cat "$logs/bench_render.log"
+  step bench_render_nvenc 30 build-gpu/server/arsim-bench-render --frames 20 --encoder h264_nvenc
+  tail -4 "$logs/bench_render_nvenc.log"
   step test_render 60 build-gpu/tests/test_render
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]|renderer" "$logs/test_render.log"
 fi
@@ -84,6 +96,15 @@ if [ -x build-gpu/tests/test_video ]; then
   step test_video 60 build-gpu/tests/test_video
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$logs/test_video.log"
 fi
+# The whole server with video on the synthetic room: a fluid poured, then solids and cloth dropped.
+for scene in desk_pour desk_drop; do
+  step "server_$scene" 90 build-gpu/server/arsim-server --source synthetic:room --initial-pose groundtruth \
+    --scene "deploy/scenes/$scene.json" --no-stream --frames 200 --video "$logs/$scene.mp4"
+  grep -E "^(render|encode|video|solver |solver:|track|integrate|raycast)" "$logs/server_$scene.log"
+done
+cp "$logs/desk_pour.mp4" "$out/" 2>/dev/null
+fi
+if want solver; then
 step validate 120 build-gpu/server/arsim-validate
 grep -E "^(ok|FAIL)|<--" "$logs/validate.log"
 step bandwidth 220 env OUT="$logs" deploy/gpu-bandwidth.sh 1000000
@@ -96,6 +117,7 @@ tail -15 "$logs/ctest.log"
 step bench_kernels 60 build-gpu/tests/bench_kernels --benchmark_min_time=0.2 --benchmark_out="$logs/kernels.json" \
   --benchmark_out_format=json
 tail -12 "$logs/bench_kernels.log"
+fi
 # Few files come back from the device tool: the session's output (every
 # table above) and the benchmarks' JSON.
 cp "$logs"/bench_render.json "$logs"/bench_solver.json "$logs"/bench_sweep.json "$logs"/bench_stream.json "$logs"/tum_512.json "$logs"/synthetic_512.json "$out"/ 2>/dev/null
