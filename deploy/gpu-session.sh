@@ -13,7 +13,7 @@
 #   and stability tests of everything and the kernel benchmarks.
 # Run there with .deps and .gpu-data carried (deploy/gpu-deps.sh, deploy/gpu-ffmpeg.sh,
 # deploy/gpu-data.sh tum_fr2_desk_50).
-render]   render: only the stream, the|render]   render: only the stream, the
+# Usage: deploy/gpu-session.sh [all|fusion|solver|render]   render: only the stream, the
 #   renderer, the video and the server with video on the synthetic room (what
 #   deploy/gpu-prebuild.sh's binaries cover, so nothing compiles there).
 set -uo pipefail
