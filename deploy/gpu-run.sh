@@ -41,7 +41,7 @@ if [ "$what" = exec ] && [ -f .gpu-bin/bin.tgz ] && [ "$(cat .gpu-bin/COMMIT 2>/
   export LD_LIBRARY_PATH="$LD_LIBRARY_PATH:$(dirname "$nvcc_bin")/../lib64"
   mkdir -p build-gpu
   tar -xzf .gpu-bin/bin.tgz -C build-gpu
-  missing=$(for f in $(tar -tzf .gpu-bin/bin.tgz); do ldd "build-gpu/$f" | grep "not found"; done | sort -u)
+  missing=$(for f in $(tar -tzf .gpu-bin/bin.tgz); do ldd "build-gpu/$f" | grep "not found" || true; done | sort -u)
   if [ -z "$missing" ]; then
     prebuilt=1
     echo "gpu-run: running the binaries prebuilt for $(cat COMMIT)"

@@ -79,9 +79,6 @@ for t in test_solver_unit test_solver_validation test_solver_stability; do
 done
 fi
 if want render; then
-# The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).
-step bench_stream 60 build-gpu/server/arsim-bench-stream --frames 60 --json "$logs/bench_stream.json"
-cat "$logs/bench_stream.log"
 # The compositing renderer on the NVIDIA driver's OpenGL (issue #5: render <= 4 ms a 640x480 frame with a 100k fluid).
 if [ -x build-gpu/server/arsim-bench-render ]; then
   step bench_render 90 build-gpu/server/arsim-bench-render --frames 100 --json "$logs/bench_render.json"
@@ -103,6 +100,9 @@ for scene in desk_pour desk_drop; do
   grep -E "^(render|encode|video|solver |solver:|track|integrate|raycast)" "$logs/server_$scene.log"
 done
 cp "$logs/desk_pour.mp4" "$out/" 2>/dev/null
+# The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).
+step bench_stream 60 build-gpu/server/arsim-bench-stream --frames 60 --json "$logs/bench_stream.json"
+cat "$logs/bench_stream.log"
 fi
 if want solver; then
 step validate 120 build-gpu/server/arsim-validate
