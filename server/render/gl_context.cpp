@@ -4,6 +4,7 @@
 #include <epoxy/gl.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -16,21 +17,54 @@ namespace {
   throw std::runtime_error(std::string("headless OpenGL: ") + step + " failed (EGL error " + code + ")");
 }
 
+// (Extension entry points are called through their own pointers: libepoxy
+// dispatches on the display's EGL version, and before there is a display it
+// knows none.)
+EGLDisplay initialised(EGLDisplay d) {
+  if (d != EGL_NO_DISPLAY && eglInitialize(d, nullptr, nullptr)) return d;
+  return EGL_NO_DISPLAY;
+}
+
+EGLDisplay platform_display(EGLenum platform, void* native) {
+  auto get = reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
+  return get ? initialised(get(platform, native, nullptr)) : EGL_NO_DISPLAY;
+}
+
+// Mesa without a display server (no GPU needed).
+EGLDisplay surfaceless_display() {
+  if (!epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_MESA_platform_surfaceless")) return EGL_NO_DISPLAY;
+  return platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY);
+}
+
+// The first device that initialises: the way NVIDIA's driver documents for a
+// server without an X server.
+EGLDisplay device_display() {
+  if (!epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_EXT_platform_device")) return EGL_NO_DISPLAY;
+  auto query = reinterpret_cast<PFNEGLQUERYDEVICESEXTPROC>(eglGetProcAddress("eglQueryDevicesEXT"));
+  EGLDeviceEXT devices[16];
+  EGLint n = 0;
+  if (!query || !query(16, devices, &n)) return EGL_NO_DISPLAY;
+  for (EGLint i = 0; i < n; ++i)
+    if (EGLDisplay d = platform_display(EGL_PLATFORM_DEVICE_EXT, devices[i]); d != EGL_NO_DISPLAY) return d;
+  return EGL_NO_DISPLAY;
+}
+
+// ARSIM_EGL_PLATFORM (surfaceless, device or default) picks one way to reach
+// the driver; without it they are tried in that order.
 EGLDisplay open_display() {
-  // Surfaceless first (no X server, no GPU needed); then the default display.
-  // (Called through its own pointer: libepoxy dispatches on the display's EGL
-  // version, and before there is a display it knows none.)
-  if (epoxy_has_egl_extension(EGL_NO_DISPLAY, "EGL_MESA_platform_surfaceless")) {
-    auto get_platform_display =
-        reinterpret_cast<PFNEGLGETPLATFORMDISPLAYEXTPROC>(eglGetProcAddress("eglGetPlatformDisplayEXT"));
-    EGLDisplay d = get_platform_display
-                       ? get_platform_display(EGL_PLATFORM_SURFACELESS_MESA, EGL_DEFAULT_DISPLAY, nullptr)
-                       : EGL_NO_DISPLAY;
-    if (d != EGL_NO_DISPLAY && eglInitialize(d, nullptr, nullptr)) return d;
-  }
-  EGLDisplay d = eglGetDisplay(EGL_DEFAULT_DISPLAY);
-  if (d == EGL_NO_DISPLAY || !eglInitialize(d, nullptr, nullptr)) fail("eglInitialize");
-  return d;
+  const char* env = std::getenv("ARSIM_EGL_PLATFORM");
+  const std::string only = env ? env : "";
+  if (!only.empty() && only != "surfaceless" && only != "device" && only != "default")
+    throw std::runtime_error("headless OpenGL: ARSIM_EGL_PLATFORM is '" + only +
+                             "'; it takes surfaceless, device or default");
+  if (only.empty() || only == "surfaceless")
+    if (EGLDisplay d = surfaceless_display(); d != EGL_NO_DISPLAY) return d;
+  if (only.empty() || only == "device")
+    if (EGLDisplay d = device_display(); d != EGL_NO_DISPLAY) return d;
+  if (only.empty() || only == "default")
+    if (EGLDisplay d = initialised(eglGetDisplay(EGL_DEFAULT_DISPLAY)); d != EGL_NO_DISPLAY) return d;
+  fail(only.empty() ? "eglInitialize (surfaceless, device and default displays)"
+                    : ("eglInitialize (" + only + " display)").c_str());
 }
 
 }  // namespace

@@ -6,8 +6,11 @@
 // folder to look at.
 #include <gtest/gtest.h>
 
+#include <epoxy/gl.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <numeric>
 
@@ -326,4 +329,32 @@ TEST(Render, BadInputIsRefusedWithWhatIsWrong) {
   render::Environment env;
   env.size = 4;
   EXPECT_THROW(fx.compositor.set_environment(env), std::invalid_argument);  // faces missing
+}
+
+// The EGL device platform is how a GPU server without an X server reaches
+// NVIDIA's driver; Mesa offers it too, so it is checked here with a picture.
+TEST(Render, TheEglDevicePlatformGivesAContextAndABadChoiceIsNamed) {
+  struct Platform {
+    explicit Platform(const char* value) { setenv("ARSIM_EGL_PLATFORM", value, 1); }
+    ~Platform() { unsetenv("ARSIM_EGL_PLATFORM"); }
+  };
+  {
+    Platform device("device");
+    render::HeadlessContext gl{8, 8};
+    gl.bind();
+    glClearColor(1.0f, 0.5f, 0.0f, 1.0f);
+    glClear(GL_COLOR_BUFFER_BIT);
+    const auto rgb = gl.read_rgb();
+    ASSERT_EQ(rgb.size(), 8u * 8u * 3u);
+    EXPECT_EQ(rgb[0], 255);
+    EXPECT_NEAR(rgb[1], 128, 1);
+    EXPECT_EQ(rgb[2], 0);
+  }
+  Platform bogus("wayland");
+  try {
+    render::HeadlessContext gl{8, 8};
+    FAIL() << "an unknown EGL platform was accepted";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("ARSIM_EGL_PLATFORM is 'wayland'"), std::string::npos) << e.what();
+  }
 }
