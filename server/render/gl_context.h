@@ -1,7 +1,8 @@
 #pragma once
-// An OpenGL 3.3 core context without a window (EGL, surfaceless: Mesa's
-// llvmpipe on a machine without a display, the NVIDIA driver on a GPU
-// server) and a framebuffer of a fixed size to draw into and read back.
+// An OpenGL 3.3 core context without a window (EGL: Mesa's llvmpipe through
+// its surfaceless platform on a machine without a display, the NVIDIA driver
+// through the EGL device platform on a GPU server) and a framebuffer of a
+// fixed size to draw into and read back. ARSIM_EGL_PLATFORM picks the way in.
 #include <cstdint>
 #include <string>
 #include <vector>
