@@ -8,7 +8,7 @@
 # travels as Debian's .deb (deploy/gpu-deps.sh), and deploy/gpu-run.sh copies
 # .deps/ffmpeg into its prefix. The build takes under 2 minutes on 2 cores and
 # is skipped when .deps/ffmpeg already holds this version.
-# It is for the GPU machine only: arsim-server and the video tests run on it
+# It is for the GPU machine only: arsim-server and test_video run on it
 # here too (checked), but Debian's own ffmpeg/ffprobe do not (they need the
 # codecs it leaves out), so never put it on this machine's library path.
 set -euo pipefail
