@@ -35,9 +35,8 @@ std::array<uint8_t, 3> kind_color(uint32_t phase) {
 
 }  // namespace
 
-static_assert(sizeof(Vec3) == 3 * sizeof(float), "positions are packed x y z triples");
-
 render::ShapeMesh shape_mesh(const solver::TriangleSurface& s) {
+  // Also what lets a cloth's positions be handed to the compositor as they are.
   static_assert(sizeof(Vec3) == 3 * sizeof(float) && sizeof(std::array<int, 3>) == 3 * sizeof(uint32_t),
                 "vertices and triangles are packed triples");
   return render::shape_mesh(&s.vertices.data()->x, s.vertices.size(),

@@ -25,6 +25,16 @@ std::vector<float> random_positions(std::size_t n, uint32_t seed, float lo = -2.
   return xyz;
 }
 
+// What decode_positions says when it refuses a message ("" if it accepts it).
+std::string decode_refusal(const v1::Particles& p) {
+  try {
+    wire::decode_positions(p);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
 wire::Box room() {
   wire::Box b;
   for (int a = 0; a < 3; ++a) b.min[a] = -2.0f, b.max[a] = 2.0f;
@@ -118,12 +128,8 @@ TEST(ParticleCodec, RefusesZstdFramesThatDoNotHoldTheirCount) {
   v1::Particles p;
   wire::encode_positions(xyz.data(), 2000, nullptr, v1::PARTICLE_ENCODING_FIXED16_ZSTD, room(), p);
   p.set_count(4000000000u);  // a hostile count: refused from the frame's own size, nothing allocated
-  try {
-    wire::decode_positions(p);
-    FAIL() << "accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("a zstd frame of 12000 bytes"), std::string::npos) << e.what();
-  }
+  const std::string refusal = decode_refusal(p);
+  EXPECT_NE(refusal.find("a zstd frame of 12000 bytes"), std::string::npos) << "refusal: '" << refusal << "'";
   p.set_count(2000);
   std::string cut = p.positions();
   cut.resize(cut.size() / 2);
@@ -138,12 +144,8 @@ TEST(ParticleCodec, RefusesMessagesWhoseSizesDisagreeBeforeAllocating) {
   p.set_count(4000000000u);  // a hostile count: must not allocate 48 GB
   p.set_encoding(v1::PARTICLE_ENCODING_FIXED16);
   p.set_positions(std::string(60, '\0'));
-  try {
-    wire::decode_positions(p);
-    FAIL() << "accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("particles.positions: 60 bytes"), std::string::npos) << e.what();
-  }
+  const std::string refusal = decode_refusal(p);
+  EXPECT_NE(refusal.find("particles.positions: 60 bytes"), std::string::npos) << "refusal: '" << refusal << "'";
   p.set_count(10);
   EXPECT_THROW(wire::decode_positions(p), std::invalid_argument);  // 60 bytes but no bounds
   p.set_encoding(v1::ParticleEncoding(7));
