@@ -5,6 +5,7 @@
 // is the wall time of one frame drawn and read back; the passes are GPU
 // times (timer queries). Medians over the timed frames.
 #include <CLI/CLI.hpp>
+#include <epoxy/gl.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -37,6 +38,7 @@ struct Workload {
   bool objects = false;  // four boxes and a 40x40 cloth
   bool spheres = false;  // the fluid drawn as debug spheres instead
   int thickness_downsample = render::FluidLook{}.thickness_downsample;
+  bool other_color_upload = false;  // the colour image the way the compositor did not choose for this driver
 };
 
 // How far a picture is from a reference, in 8-bit levels: the mean over
@@ -86,6 +88,75 @@ std::vector<float> cloth_sheet(int n, int frame) {
   return p;
 }
 
+// What moving a frame's images between the CPU and the GPU costs, by the
+// ways OpenGL offers (drivers differ in which they do without converting on
+// the CPU): each the median wall time of a transfer and a glFinish, from an
+// idle GPU.
+nlohmann::json transfer_table(render::HeadlessContext& gl, const source::RgbdFrame& frame, int repeats,
+                              std::ostringstream& md) {
+  const int w = gl.width(), h = gl.height();
+  const auto* rgb = reinterpret_cast<const uint8_t*>(frame.color.data());
+  std::vector<uint8_t> rgba(std::size_t(w) * h * 4, 255);
+  for (std::size_t i = 0; i < std::size_t(w) * h; ++i)
+    for (int c = 0; c < 3; ++c) rgba[4 * i + c] = rgb[3 * i + c];
+  const auto positions = fluid_block(100000, 0);
+  auto median_ms = [&](auto&& transfer) {
+    std::vector<double> ms;
+    for (int i = 0; i < repeats; ++i) {
+      glFinish();
+      const auto t0 = std::chrono::steady_clock::now();
+      transfer();
+      glFinish();
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::nth_element(ms.begin(), ms.begin() + std::ptrdiff_t(ms.size() / 2), ms.end());
+    return ms[ms.size() / 2];
+  };
+  auto texture = [](GLenum internal, GLenum format, GLenum type, int tw, int th) {
+    GLuint t = 0;
+    glGenTextures(1, &t);
+    glBindTexture(GL_TEXTURE_2D, t);
+    glTexImage2D(GL_TEXTURE_2D, 0, GLint(internal), tw, th, 0, format, type, nullptr);
+    return t;
+  };
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  nlohmann::json out;
+  md << "\n| transfer (" << w << "x" << h << ") | ms |\n|---|---|\n";
+  auto row = [&](const std::string& name, double ms) {
+    out[name] = ms;
+    char line[160];
+    std::snprintf(line, sizeof line, "| %s | %.3f |\n", name.c_str(), ms);
+    md << line;
+  };
+  const GLuint t_rgb = texture(GL_RGB8, GL_RGB, GL_UNSIGNED_BYTE, w, h);
+  row("upload colour: RGB into an RGB8 texture", median_ms([&] {
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, rgb);
+      }));
+  const GLuint t_r8 = texture(GL_R8, GL_RED, GL_UNSIGNED_BYTE, 3 * w, h);
+  row("upload colour: RGB bytes into an R8 texture 3x as wide", median_ms([&] {
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, 3 * w, h, GL_RED, GL_UNSIGNED_BYTE, rgb);
+      }));
+  const GLuint t_rgba = texture(GL_RGBA8, GL_RGBA, GL_UNSIGNED_BYTE, w, h);
+  row("upload colour: RGBA into an RGBA8 texture", median_ms([&] {
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+      }));
+  const GLuint t_depth = texture(GL_R32F, GL_RED, GL_FLOAT, w, h);
+  row("upload depth: float into an R32F texture", median_ms([&] {
+        glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RED, GL_FLOAT, frame.depth.data());
+      }));
+  GLuint buffer = 0;
+  glGenBuffers(1, &buffer);
+  glBindBuffer(GL_ARRAY_BUFFER, buffer);
+  row("upload 100,000 fluid positions (glBufferData)", median_ms([&] {
+        glBufferData(GL_ARRAY_BUFFER, GLsizeiptr(positions.size() * sizeof(float)), positions.data(), GL_STREAM_DRAW);
+      }));
+  glDeleteBuffers(1, &buffer);
+  for (GLuint t : {t_rgb, t_r8, t_rgba, t_depth}) glDeleteTextures(1, &t);
+  std::vector<uint8_t> picture;
+  row("read back: glReadPixels RGB, rows flipped on the CPU", median_ms([&] { gl.read_rgb(picture); }));
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -121,12 +192,22 @@ int main(int argc, char** argv) {
 #endif
   std::cout << "renderer: " << gl_name << "; encoder: " << encoder_label << "; " << k.width << "x" << k.height << "\n";
 
-  const std::vector<Workload> workloads = {{"camera image only", 0, false, false},
-                                           {"4 boxes + cloth 40x40", 0, true, false},
-                                           {"fluid 10,000", 10000, false, false},
-                                           {"fluid 100,000", 100000, false, false},
-                                           {"fluid 100,000, thickness at full resolution", 100000, false, false, 1},
-                                           {"fluid 100,000 as debug spheres", 100000, false, true}};
+  const render::ColorUpload chosen_upload = compositor.color_upload();
+  const render::ColorUpload other_upload = chosen_upload == render::ColorUpload::packed_bytes
+                                               ? render::ColorUpload::rgb_texture
+                                               : render::ColorUpload::packed_bytes;
+  const int thickness = render::FluidLook{}.thickness_downsample;
+  const std::vector<Workload> workloads = {
+      {"camera image only", 0, false, false},
+      {std::string("camera image only, colour uploaded ") +
+           (other_upload == render::ColorUpload::rgb_texture ? "as an RGB texture" : "as packed bytes"),
+       0, false, false, thickness, true},
+      {"4 boxes + cloth 40x40", 0, true, false},
+      {"fluid 10,000", 10000, false, false},
+      {"fluid 100,000", 100000, false, false},
+      {"fluid 100,000, thickness at half resolution", 100000, false, false, 2},
+      {"fluid 100,000, thickness at full resolution", 100000, false, false, 1},
+      {"fluid 100,000 as debug spheres", 100000, false, true}};
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
   md << "| workload | render ms | GPU passes ms | encode ms | kB/frame | vs full-resolution thickness | passes (GPU ms) |\n"
@@ -134,6 +215,7 @@ int main(int argc, char** argv) {
   std::vector<uint8_t> rgb, reference;
   for (const Workload& w : workloads) {
     compositor.fluid_look().thickness_downsample = w.thickness_downsample;
+    compositor.set_color_upload(w.other_color_upload ? other_upload : chosen_upload);
     const bool sprites_fluid = w.fluid > 0 && !w.spheres;
     std::string versus = !sprites_fluid ? "n/a" : w.thickness_downsample == 1 ? "reference" : "";
     StageTimes t;
@@ -223,8 +305,9 @@ int main(int argc, char** argv) {
     md << line;
     results.push_back(r);
   }
+  const nlohmann::json transfers = transfer_table(gl, frame, std::max(frames, 20), md);
   std::cout << md.str();
   if (!markdown_file.empty()) std::ofstream(markdown_file) << md.str();
-  if (!json_file.empty()) std::ofstream(json_file) << results.dump(2) << "\n";
+  if (!json_file.empty()) std::ofstream(json_file) << nlohmann::json{{"renderer", gl_name}, {"workloads", results}, {"transfers", transfers}}.dump(2) << "\n";
   return 0;
 }

@@ -15,7 +15,8 @@ void main() {
   float r2 = dot(d, d);
   if (r2 > 1.0) discard;
   float h = sqrt(1.0 - r2);
-  vec4 clip = projection * vec4(eye_center + radius * vec3(d.x, -d.y, h), 1.0);
-  if (0.5 * clip.z / clip.w + 0.5 >= texelFetch(scene_depth, ivec2(gl_FragCoord.xy * to_frame), 0).r) discard;
+  float z = eye_center.z + radius * h;
+  if (0.5 * (projection[2][2] * z + projection[3][2]) / -z + 0.5 >=
+      texelFetch(scene_depth, ivec2(gl_FragCoord.xy * to_frame), 0).r) discard;
   thickness = 2.0 * radius * h * volume_scale;
 }

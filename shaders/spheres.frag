@@ -1,6 +1,10 @@
 #version 330 core
+#extension GL_ARB_conservative_depth : enable
 // A sphere lit from the eye, at the depth of its surface so that it meets
 // other geometry where the sphere would.
+#ifdef GL_ARB_conservative_depth
+layout(depth_greater) out float gl_FragDepth;  // never nearer than the sprite (spheres.vert)
+#endif
 in vec3 particle_color;
 flat in vec3 eye_center;
 uniform mat4 projection;
@@ -11,7 +15,7 @@ void main() {
   float r2 = dot(d, d);
   if (r2 > 1.0) discard;
   float nz = sqrt(1.0 - r2);
-  vec4 clip = projection * vec4(eye_center + radius * vec3(d.x, -d.y, nz), 1.0);
-  gl_FragDepth = 0.5 * clip.z / clip.w + 0.5;
+  float z = eye_center.z + radius * nz;
+  gl_FragDepth = 0.5 * (projection[2][2] * z + projection[3][2]) / -z + 0.5;
   frag_color = vec4(particle_color * (0.4 + 0.6 * nz), 1.0);
 }

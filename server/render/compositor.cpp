@@ -207,6 +207,8 @@ struct Compositor::Impl {
   // The camera's images.
   GLuint bg_color = 0, bg_depth = 0;
   int bg_width = 0, bg_height = 0;
+  ColorUpload bg_upload = ColorUpload::packed_bytes;
+  bool times_pending = false;  // the last frame's timer queries, not read yet
   GLuint environment = 0;
   std::vector<MeshBuffers> shapes;
   std::map<ChunkKey, MeshBuffers> chunks;
@@ -278,22 +280,27 @@ struct Compositor::Impl {
     }
   }
 
-  void upload_background(const RenderFrame& f) {
+  void upload_background(const RenderFrame& f, ColorUpload upload) {
     const int w = f.background_width > 0 ? f.background_width : f.width;
     const int h = f.background_height > 0 ? f.background_height : f.height;
-    if (!bg_color || bg_width != w || bg_height != h) {
+    if (!bg_color || bg_width != w || bg_height != h || bg_upload != upload) {
       if (bg_color) {
         glDeleteTextures(1, &bg_color);
         glDeleteTextures(1, &bg_depth);
       }
-      bg_color = make_texture(GL_RGB8, GL_RGB, GL_UNSIGNED_BYTE, w, h, GL_LINEAR);
+      bg_color = upload == ColorUpload::packed_bytes ? make_texture(GL_R8, GL_RED, GL_UNSIGNED_BYTE, 3 * w, h, GL_NEAREST)
+                                                     : make_texture(GL_RGB8, GL_RGB, GL_UNSIGNED_BYTE, w, h, GL_LINEAR);
       bg_depth = make_texture(GL_R32F, GL_RED, GL_FLOAT, w, h, GL_NEAREST);
       bg_width = w;
       bg_height = h;
+      bg_upload = upload;
     }
     glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
     glBindTexture(GL_TEXTURE_2D, bg_color);
-    glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, f.background_rgb);
+    if (upload == ColorUpload::packed_bytes)
+      glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, 3 * w, h, GL_RED, GL_UNSIGNED_BYTE, f.background_rgb);
+    else
+      glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RGB, GL_UNSIGNED_BYTE, f.background_rgb);
     if (f.depth_m) {
       glBindTexture(GL_TEXTURE_2D, bg_depth);
       glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, w, h, GL_RED, GL_FLOAT, f.depth_m);
@@ -317,6 +324,9 @@ Compositor::Compositor() : impl_(std::make_unique<Impl>()) {
   s.fluid_composite = compile(kFullscreenVert, kFluidCompositeFrag, "fluid_composite");
   s.present = compile(kFullscreenVert, kPresentFrag, "present");
   glGenVertexArrays(1, &s.empty_vao);
+  const std::string renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
+  if (renderer.find("llvmpipe") != std::string::npos || renderer.find("softpipe") != std::string::npos)
+    color_upload_ = ColorUpload::rgb_texture;
   s.cloth.create(false);
   s.points.create(true);
 }
@@ -394,6 +404,7 @@ void Compositor::render(const RenderFrame& f) {
     if (c.nu < 2 || c.nv < 2 || !c.positions)
       throw std::invalid_argument("renderer: a cloth needs positions of at least 2 x 2 particles");
   Impl& s = *impl_;
+  pass_times();  // the frame before's, if nobody read them: its queries are reused
   GLint target = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target);
   const int downsample = std::clamp(look_.thickness_downsample, 1, 4);
@@ -411,13 +422,17 @@ void Compositor::render(const RenderFrame& f) {
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   if (f.background_rgb) {
     Pass p(s.timer, "background");
-    s.upload_background(f);
+    s.upload_background(f, color_upload_);
     glUseProgram(s.background);
+    const bool packed = color_upload_ == ColorUpload::packed_bytes;
     bind_texture(0, GL_TEXTURE_2D, s.bg_color);
     bind_texture(1, GL_TEXTURE_2D, s.bg_depth);
-    glUniform1i(at(s.background, "color_image"), 0);
+    glUniform1i(at(s.background, "packed_color"), packed);
+    glUniform1i(at(s.background, "color_image"), 0);  // the one of the two that the shader reads
+    glUniform1i(at(s.background, "color_bytes"), 0);
     glUniform1i(at(s.background, "depth_image"), 1);
     glUniform1i(at(s.background, "has_depth"), f.depth_m != nullptr);
+    glUniform2i(at(s.background, "frame_size"), f.width, f.height);
     glUniform1f(at(s.background, "proj_a"), proj_a);
     glUniform1f(at(s.background, "proj_b"), proj_b);
     glDepthFunc(GL_ALWAYS);
@@ -494,6 +509,9 @@ void Compositor::render(const RenderFrame& f) {
     };
     {
       Pass p(s.timer, "fluid_depth");
+      // Cleared, with the scene's depth tested in the shader: starting the
+      // depth buffer as a copy of the scene's (glBlitFramebuffer) made this
+      // pass 15% slower on an H200 (1.21 against 1.05 ms at 100k particles).
       glBindFramebuffer(GL_FRAMEBUFFER, s.fluid_fbo[0]);
       glClearColor(0, 0, 0, 0);
       glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
@@ -579,7 +597,15 @@ void Compositor::render(const RenderFrame& f) {
   glDepthFunc(GL_LESS);
   glBindVertexArray(0);
   glActiveTexture(GL_TEXTURE0);
-  s.timer.collect(pass_times_);
+  s.times_pending = true;
+}
+
+const std::vector<PassTime>& Compositor::pass_times() const {
+  if (impl_->times_pending) {
+    impl_->timer.collect(pass_times_);
+    impl_->times_pending = false;
+  }
+  return pass_times_;
 }
 
 }  // namespace arsim::render

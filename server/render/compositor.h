@@ -80,8 +80,9 @@ struct FluidLook {
   float thickness_radius_scale = 2.0f;
   // Thickness is drawn at 1/N of the frame's width and height (1 to 4) and
   // filtered up: it varies slowly across the fluid, and its large additive
-  // sprites are most of the fluid's cost (arsim-bench-render measures both).
-  int thickness_downsample = 2;
+  // sprites are most of the fluid's cost. arsim-bench-render measures each
+  // resolution and how far its picture is from full resolution's.
+  int thickness_downsample = 4;
   float depth_sigma_radii = 2.0f;    // its depth range, in particle radii
 };
 
@@ -115,6 +116,17 @@ struct Environment {
   std::array<std::vector<uint8_t>, 6> faces;
 };
 
+// How the camera's colour image goes to the GPU. Drivers differ in which is
+// cheaper (measured at 640x480, docs/benchmarks.md): NVIDIA's converts packed
+// RGB into its RGBA texture layout on the CPU (0.24 ms on an H200, against
+// 0.03 ms for the same bytes as a one-channel texture that the shader
+// unpacks); Mesa's llvmpipe runs shaders on the CPU, where unpacking costs
+// 5 ms a frame against 0.3 ms for its conversion.
+enum class ColorUpload {
+  rgb_texture,   // an RGB8 texture, filtered by the texture unit
+  packed_bytes,  // an R8 texture three bytes a pixel, unpacked and filtered by the shader
+};
+
 class Compositor {
  public:
   Compositor();  // compiles the shaders; throws std::runtime_error with the compiler's log
@@ -129,19 +141,25 @@ class Compositor {
   // What the fluid reflects (a cube map of the fused scene); none: a grey sky.
   void set_environment(const Environment& env);
   FluidLook& fluid_look() { return look_; }
+  // packed_bytes unless the OpenGL renderer is a software one (llvmpipe, softpipe).
+  ColorUpload color_upload() const { return color_upload_; }
+  void set_color_upload(ColorUpload c) { color_upload_ = c; }
 
   // Draws the frame into the framebuffer bound when called (its viewport of
   // width x height). Throws std::invalid_argument for a frame that names an
   // unknown shape or has a size of zero.
   void render(const RenderFrame& frame);
-  // The last frame's passes, in the order they ran.
-  const std::vector<PassTime>& pass_times() const { return pass_times_; }
+  // The last frame's passes, in the order they ran. Read once the frame is
+  // on the CPU (glReadPixels): render() does not wait for the GPU to finish
+  // only to time it, so asked for sooner, this waits.
+  const std::vector<PassTime>& pass_times() const;
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   FluidLook look_;
-  std::vector<PassTime> pass_times_;
+  ColorUpload color_upload_ = ColorUpload::packed_bytes;
+  mutable std::vector<PassTime> pass_times_;
 };
 
 }  // namespace arsim::render

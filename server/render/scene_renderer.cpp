@@ -188,11 +188,19 @@ const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame
     gather_objects(*sim, rf);
     if (rf.fluid.count > 0) refresh_environment(fusion.volume(), frame.timestamp);
   }
+  auto since = [](std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+  };
+  times_.add("render.gather", since(t0));
+  const auto t_draw = std::chrono::steady_clock::now();
   context_.bind();
   compositor_->render(rf);
+  times_.add("render.draw", since(t_draw));
+  const auto t_read = std::chrono::steady_clock::now();
   context_.read_rgb(rgb_);
+  times_.add("render.read", since(t_read));
   for (const auto& p : compositor_->pass_times()) times_.add("render." + p.name, p.ms);
-  times_.add("render", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  times_.add("render", since(t0));
   return rgb_;
 }
 

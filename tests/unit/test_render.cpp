@@ -169,8 +169,8 @@ TEST(Render, FluidThicknessDarkensTheBackgroundByBeerLambert) {
         for (int i = -15; i <= 15; ++i) p.insert(p.end(), {float(i) * s, float(j) * s, 1.0f + float(k) * s});
     return p;
   };
-  // Drawn at the frame's resolution and at half of it (the default), the thickness is the same.
-  for (int downsample : {1, 2}) {
+  // Drawn at the frame's resolution, at half and at a quarter of it (the default), the thickness is the same.
+  for (int downsample : {1, 2, 4}) {
     SCOPED_TRACE("thickness drawn at 1/" + std::to_string(downsample));
     look.thickness_downsample = downsample;
     std::vector<double> measured;
@@ -357,4 +357,71 @@ TEST(Render, TheEglDevicePlatformGivesAContextAndABadChoiceIsNamed) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("ARSIM_EGL_PLATFORM is 'wayland'"), std::string::npos) << e.what();
   }
+}
+
+// Either way of uploading the colour image gives the same picture: the
+// background comes through exactly, each pixel in its place (top row first,
+// R G B), where each pixel differs from its neighbours.
+TEST(Render, EitherColourUploadGivesTheSamePicture) {
+  Fixture fx;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      uint8_t* p = &fx.background[3 * (std::size_t(y) * W + std::size_t(x))];
+      p[0] = uint8_t(x);
+      p[1] = uint8_t(y);
+      p[2] = uint8_t(x * 7 + y * 3);
+    }
+  for (render::ColorUpload c : {render::ColorUpload::rgb_texture, render::ColorUpload::packed_bytes}) {
+    fx.compositor.set_color_upload(c);
+    EXPECT_EQ(fx.draw(fx.frame(), "upload_" + std::to_string(int(c))), fx.background) << "upload " << int(c);
+  }
+}
+
+// A camera image of another size than the frame is stretched over it with
+// bilinear filtering (the viewer draws decoded video of any size).
+TEST(Render, ABackgroundOfAnotherSizeIsStretchedBilinearly) {
+  Fixture fx;
+  // 2 x 1: black on the left, white on the right.
+  const std::vector<uint8_t> image = {0, 0, 0, 255, 255, 255};
+  render::RenderFrame f = fx.frame();
+  f.background_rgb = image.data();
+  f.background_width = 2;
+  f.background_height = 1;
+  f.depth_m = nullptr;
+  for (render::ColorUpload c : {render::ColorUpload::rgb_texture, render::ColorUpload::packed_bytes}) {
+    SCOPED_TRACE("upload " + std::to_string(int(c)));
+    fx.compositor.set_color_upload(c);
+    const auto rgb = fx.draw(f, "stretched_background_" + std::to_string(int(c)));
+    auto level = [&](int x, int y) { return int(rgb[3 * (std::size_t(y) * W + std::size_t(x))]); };
+    // Texel centres at a quarter and three quarters of the width; linear between them.
+    EXPECT_EQ(level(0, H / 2), 0);
+    EXPECT_EQ(level(W / 4 - 1, H / 2), 0);
+    EXPECT_EQ(level(W - 1, H / 2), 255);
+    EXPECT_NEAR(level(W / 2, H / 2), 128, 2);
+    EXPECT_NEAR(level(3 * W / 8, H / 2), 64, 2);
+    for (int x = 1; x < W; ++x) EXPECT_GE(level(x, 0), level(x - 1, 0)) << "x " << x;
+  }
+}
+
+// Fluid behind the real wall is hidden where the wall stands and seen where
+// the sensor measured nothing: the fluid's depth test starts from the scene's.
+TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
+  Fixture fx;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W / 2; ++u) fx.depth[std::size_t(v) * W + std::size_t(u)] = 1.5f;
+  std::vector<float> p;
+  const float s = 0.02f;
+  for (int k = 0; k < 4; ++k)
+    for (int j = -10; j <= 10; ++j)
+      for (int i = -10; i <= 10; ++i) p.insert(p.end(), {float(i) * s, float(j) * s, 2.0f + float(k) * s});
+  auto f = fx.frame();
+  f.fluid = {p.data(), int(p.size() / 3), 0.01f, s * s * s};
+  const auto seen = changed(fx.draw(f, "fluid_half_hidden"), 128);
+  // The block spans u = 160 -+ 28 px at 2 m; the wall covers u < 160.
+  std::size_t left = 0, right = 0;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u)
+      if (seen[std::size_t(v) * W + std::size_t(u)]) (u < W / 2 ? left : right)++;
+  EXPECT_EQ(left, 0u) << "fluid shows through the wall";
+  EXPECT_GT(right, 1000u) << "the fluid beside the wall is not drawn";
 }
