@@ -2,8 +2,9 @@
 // per 640x480 frame, over the synthetic room's camera image and depth, for
 // scenes of growing weight up to a 100,000-particle fluid on screen (issue
 // #5's target on the GPU server: render <= 4 ms and encode <= 5 ms). Render
-// is the wall time of one frame drawn and read back; the passes are GPU
-// times (timer queries). Medians over the timed frames.
+// is the wall time of one frame drawn and read back, "issued in" its part
+// before the CPU waits for the GPU (uploads and GL calls); the passes are
+// GPU times (timer queries). Medians over the timed frames.
 #include <CLI/CLI.hpp>
 #include <epoxy/gl.h>
 #include <nlohmann/json.hpp>
@@ -210,8 +211,8 @@ int main(int argc, char** argv) {
       {"fluid 100,000 as debug spheres", 100000, false, true}};
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
-  md << "| workload | render ms | GPU passes ms | encode ms | kB/frame | vs full-resolution thickness | passes (GPU ms) |\n"
-        "|---|---|---|---|---|---|---|\n";
+  md << "| workload | render ms | issued in ms | GPU passes ms | encode ms | kB/frame | vs full-resolution thickness | "
+        "passes (GPU ms) |\n|---|---|---|---|---|---|---|---|\n";
   std::vector<uint8_t> rgb, reference;
   for (const Workload& w : workloads) {
     compositor.fluid_look().thickness_downsample = w.thickness_downsample;
@@ -249,8 +250,11 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       gl.bind();
       compositor.render(rf);
+      const auto t_issued = std::chrono::steady_clock::now();
       gl.read_rgb(rgb);
-      const double render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      const auto t_read = std::chrono::steady_clock::now();
+      const double render_ms = std::chrono::duration<double, std::milli>(t_read - t0).count();
+      const double issue_ms = std::chrono::duration<double, std::milli>(t_issued - t0).count();
 #ifdef ARSIM_HAVE_VIDEO
       const auto t1 = std::chrono::steady_clock::now();
       const auto packets = encoder.encode(rgb.data(), double(f) / 30.0);
@@ -258,6 +262,7 @@ int main(int argc, char** argv) {
 #endif
       if (f < warmup) continue;
       t.add("render", render_ms);
+      t.add("issue", issue_ms);  // the CPU's part: uploads and GL calls, before waiting for the GPU
       double gpu = 0;
       for (const auto& p : compositor.pass_times()) {
         passes[p.name].push_back(p.ms);
@@ -281,7 +286,8 @@ int main(int argc, char** argv) {
 #endif
     }
     nlohmann::json r = {{"workload", w.name}, {"render_ms", t.summary("render").median_ms},
-                        {"gpu_ms", t.summary("gpu").median_ms}, {"frames", frames}, {"renderer", gl_name},
+                        {"issue_ms", t.summary("issue").median_ms}, {"gpu_ms", t.summary("gpu").median_ms},
+                        {"frames", frames}, {"renderer", gl_name},
                         {"encoder", encoder_label}, {"thickness_downsample", w.thickness_downsample},
                         {"versus_full_resolution_thickness", versus}};
     std::ostringstream pass_text;
@@ -295,12 +301,14 @@ int main(int argc, char** argv) {
 #ifdef ARSIM_HAVE_VIDEO
     r["encode_ms"] = t.summary("encode").median_ms;
     r["kbytes_per_frame"] = double(bytes) / 1000.0 / double(frames);
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.1f | %s | %s |\n", w.name.c_str(),
-                  t.summary("render").median_ms, t.summary("gpu").median_ms, t.summary("encode").median_ms,
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.2f | %.1f | %s | %s |\n", w.name.c_str(),
+                  t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
+                  t.summary("encode").median_ms,
                   double(bytes) / 1000.0 / double(frames), versus.c_str(), pass_text.str().c_str());
 #else
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | n/a | n/a | %s | %s |\n", w.name.c_str(),
-                  t.summary("render").median_ms, t.summary("gpu").median_ms, versus.c_str(), pass_text.str().c_str());
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | n/a | n/a | %s | %s |\n", w.name.c_str(),
+                  t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
+                  versus.c_str(), pass_text.str().c_str());
 #endif
     md << line;
     results.push_back(r);
