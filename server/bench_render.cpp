@@ -40,6 +40,10 @@ struct Workload {
   bool spheres = false;  // the fluid drawn as debug spheres instead
   int thickness_downsample = render::FluidLook{}.thickness_downsample;
   bool other_color_upload = false;  // the colour image the way the compositor did not choose for this driver
+  // Read back through a pixel buffer while the CPU encodes the frame before
+  // (the picture leaves a frame later); render is then the time issuing the
+  // frame and waiting for its pixels cost the CPU.
+  bool read_behind = false;
 };
 
 // How far a picture is from a reference, in 8-bit levels: the mean over
@@ -208,6 +212,8 @@ int main(int argc, char** argv) {
       {"fluid 100,000", 100000, false, false},
       {"fluid 100,000, thickness at half resolution", 100000, false, false, 2},
       {"fluid 100,000, thickness at full resolution", 100000, false, false, 1},
+      {"fluid 100,000, read back a frame behind (during the encoding of the one before)", 100000, false, false,
+       thickness, false, true},
       {"fluid 100,000 as debug spheres", 100000, false, true}};
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
@@ -247,18 +253,33 @@ int main(int argc, char** argv) {
         c.nu = c.nv = 40;
         rf.cloths.push_back(c);
       }
+      auto ms_since = [](std::chrono::steady_clock::time_point t) {
+        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+      };
+#ifdef ARSIM_HAVE_VIDEO
+      std::vector<video::EncodedPacket> packets;
+      double encode_ms = 0;
+      auto encode = [&](int frame_index) {
+        const auto t1 = std::chrono::steady_clock::now();
+        packets = encoder.encode(rgb.data(), double(frame_index) / 30.0);
+        encode_ms = ms_since(t1);
+      };
+#endif
       const auto t0 = std::chrono::steady_clock::now();
       gl.bind();
       compositor.render(rf);
-      const auto t_issued = std::chrono::steady_clock::now();
-      gl.read_rgb(rgb);
-      const auto t_read = std::chrono::steady_clock::now();
-      const double render_ms = std::chrono::duration<double, std::milli>(t_read - t0).count();
-      const double issue_ms = std::chrono::duration<double, std::milli>(t_issued - t0).count();
+      if (w.read_behind) gl.start_read();
+      const double issue_ms = ms_since(t0);
 #ifdef ARSIM_HAVE_VIDEO
-      const auto t1 = std::chrono::steady_clock::now();
-      const auto packets = encoder.encode(rgb.data(), double(f) / 30.0);
-      const double encode_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+      // Reading behind: while the GPU draws and copies this frame, the CPU encodes the one before.
+      if (w.read_behind && f > 0) encode(f - 1);
+#endif
+      const auto t_wait = std::chrono::steady_clock::now();
+      if (w.read_behind) gl.finish_read(rgb);
+      else gl.read_rgb(rgb);
+      const double render_ms = issue_ms + ms_since(t_wait);
+#ifdef ARSIM_HAVE_VIDEO
+      if (!w.read_behind) encode(f);
 #endif
       if (f < warmup) continue;
       t.add("render", render_ms);

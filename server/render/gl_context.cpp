@@ -101,6 +101,9 @@ HeadlessContext::HeadlessContext(int width, int height) : width_(width), height_
 }
 
 HeadlessContext::~HeadlessContext() {
+  for (void*& f : fences_)
+    if (f) glDeleteSync(static_cast<GLsync>(f));
+  if (pixel_buffers_[0]) glDeleteBuffers(2, pixel_buffers_);
   glDeleteFramebuffers(1, &fbo_);
   glDeleteRenderbuffers(1, &color_);
   glDeleteRenderbuffers(1, &depth_);
@@ -129,6 +132,53 @@ void HeadlessContext::read_rgb(std::vector<uint8_t>& rgb) const {
   glReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, flipped_.data());
   for (int y = 0; y < height_; ++y)  // OpenGL's rows run bottom up
     std::memcpy(&rgb[std::size_t(y) * row], &flipped_[std::size_t(height_ - 1 - y) * row], row);
+}
+
+void HeadlessContext::start_read() {
+  if (in_flight_ == 2) throw std::logic_error("headless OpenGL: a third read started before the first finished");
+  const std::size_t bytes = std::size_t(width_) * std::size_t(height_) * 3;
+  if (!pixel_buffers_[0]) {
+    glGenBuffers(2, pixel_buffers_);
+    for (unsigned b : pixel_buffers_) {
+      glBindBuffer(GL_PIXEL_PACK_BUFFER, b);
+      glBufferData(GL_PIXEL_PACK_BUFFER, GLsizeiptr(bytes), nullptr, GL_STREAM_READ);
+    }
+  }
+  const int slot = (first_ + in_flight_) % 2;
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, pixel_buffers_[slot]);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, nullptr);
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+  fences_[slot] = glFenceSync(GL_SYNC_GPU_COMMANDS_COMPLETE, 0);
+  glFlush();  // the GPU starts on the frame now, not when the CPU next waits
+  ++in_flight_;
+}
+
+void HeadlessContext::finish_read(std::vector<uint8_t>& rgb) {
+  if (in_flight_ == 0) throw std::logic_error("headless OpenGL: a read finished that was never started");
+  const int slot = first_;
+  auto fence = static_cast<GLsync>(fences_[slot]);
+  GLenum waited = GL_TIMEOUT_EXPIRED;
+  while (waited == GL_TIMEOUT_EXPIRED) waited = glClientWaitSync(fence, GL_SYNC_FLUSH_COMMANDS_BIT, 100'000'000);
+  glDeleteSync(fence);
+  fences_[slot] = nullptr;
+  first_ = (first_ + 1) % 2;
+  --in_flight_;
+  if (waited == GL_WAIT_FAILED) throw std::runtime_error("headless OpenGL: waiting for a read-back failed");
+  const std::size_t row = std::size_t(width_) * 3, h = std::size_t(height_);
+  rgb.resize(row * h);
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, pixel_buffers_[slot]);
+  const auto* pixels =
+      static_cast<const uint8_t*>(glMapBufferRange(GL_PIXEL_PACK_BUFFER, 0, GLsizeiptr(row * h), GL_MAP_READ_BIT));
+  if (!pixels) {
+    glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
+    throw std::runtime_error("headless OpenGL: the read-back buffer could not be mapped");
+  }
+  for (std::size_t y = 0; y < h; ++y)  // OpenGL's rows run bottom up
+    std::memcpy(&rgb[y * row], &pixels[(h - 1 - y) * row], row);
+  glUnmapBuffer(GL_PIXEL_PACK_BUFFER);
+  glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
 }
 
 std::string HeadlessContext::renderer() const { return reinterpret_cast<const char*>(glGetString(GL_RENDERER)); }

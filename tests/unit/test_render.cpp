@@ -425,3 +425,42 @@ TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
   EXPECT_EQ(left, 0u) << "fluid shows through the wall";
   EXPECT_GT(right, 1000u) << "the fluid beside the wall is not drawn";
 }
+
+// Reading back without waiting gives the pictures that read_rgb() does, in
+// the order they were drawn, with two in flight; out of turn it is refused.
+TEST(Render, ReadsInFlightGiveTheFramesInTheOrderDrawn) {
+  Fixture fx;
+  auto f = fx.frame();
+  f.depth_m = nullptr;
+  std::vector<std::vector<uint8_t>> expected;
+  for (uint8_t level : {40, 90, 200}) {
+    std::fill(fx.background.begin(), fx.background.end(), level);
+    fx.background[0] = 255;  // the top-left pixel, to see the rows' order
+    expected.push_back(fx.draw(f, "in_flight_" + std::to_string(level)));
+  }
+  std::vector<uint8_t> got;
+  EXPECT_THROW(fx.gl.finish_read(got), std::logic_error);
+  int drawn = 0;
+  auto draw_and_start = [&] {
+    const uint8_t levels[] = {40, 90, 200};
+    std::fill(fx.background.begin(), fx.background.end(), levels[drawn++]);
+    fx.background[0] = 255;
+    fx.gl.bind();
+    fx.compositor.render(f);
+    fx.gl.start_read();
+  };
+  draw_and_start();
+  draw_and_start();
+  EXPECT_EQ(fx.gl.reads_in_flight(), 2);
+  EXPECT_THROW(fx.gl.start_read(), std::logic_error);
+  fx.gl.finish_read(got);
+  EXPECT_EQ(got, expected[0]);
+  draw_and_start();
+  fx.gl.finish_read(got);
+  EXPECT_EQ(got, expected[1]);
+  fx.gl.finish_read(got);
+  EXPECT_EQ(got, expected[2]);
+  EXPECT_EQ(fx.gl.reads_in_flight(), 0);
+  EXPECT_EQ(got[0], 255);
+  EXPECT_EQ(got[3], 200);
+}
