@@ -112,10 +112,9 @@ nlohmann::json transfer_table(render::HeadlessContext& gl, const source::RgbdFra
       const auto t0 = std::chrono::steady_clock::now();
       transfer();
       glFinish();
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ms.push_back(ms_since(t0));
     }
-    std::nth_element(ms.begin(), ms.begin() + std::ptrdiff_t(ms.size() / 2), ms.end());
-    return ms[ms.size() / 2];
+    return median(ms);
   };
   auto texture = [](GLenum internal, GLenum format, GLenum type, int tw, int th) {
     GLuint t = 0;
@@ -253,9 +252,6 @@ int main(int argc, char** argv) {
         c.nu = c.nv = 40;
         rf.cloths.push_back(c);
       }
-      auto ms_since = [](std::chrono::steady_clock::time_point t) {
-        return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-      };
 #ifdef ARSIM_HAVE_VIDEO
       std::vector<video::EncodedPacket> packets;
       double encode_ms = 0;

@@ -5,13 +5,6 @@
 #include <chrono>
 
 namespace arsim {
-namespace {
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-}  // namespace
 
 VideoOutput::VideoOutput(VideoSettings settings, int width, int height)
     : settings_(std::move(settings)), renderer_(width, height, settings_.render), encoder_(width, height, settings_.encoder) {

@@ -33,6 +33,12 @@ inline double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// Milliseconds since t0 on the steady clock (no synchronisation: for stages
+// that wait for their own work, as the renderer's read-back does).
+inline double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
 class StageTimes {
  public:
   void add(const std::string& stage, double ms) {
@@ -79,8 +85,7 @@ class ScopedStage {
       // A failed kernel reports itself at the next launch or copy; a timer
       // must not terminate the program from a destructor.
     }
-    const auto end = std::chrono::steady_clock::now();
-    times_.add(stage_, std::chrono::duration<double, std::milli>(end - start_).count());
+    times_.add(stage_, ms_since(start_));
   }
   ScopedStage(const ScopedStage&) = delete;
   ScopedStage& operator=(const ScopedStage&) = delete;

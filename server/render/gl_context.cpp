@@ -67,6 +67,12 @@ EGLDisplay open_display() {
                     : ("eglInitialize (" + only + " display)").c_str());
 }
 
+// OpenGL's rows run bottom up; the picture's, top down.
+void copy_rows_flipped(const uint8_t* bottom_up, std::size_t row_bytes, std::size_t rows, uint8_t* top_down) {
+  for (std::size_t y = 0; y < rows; ++y)
+    std::memcpy(top_down + y * row_bytes, bottom_up + (rows - 1 - y) * row_bytes, row_bytes);
+}
+
 }  // namespace
 
 HeadlessContext::HeadlessContext(int width, int height) : width_(width), height_(height) {
@@ -130,8 +136,7 @@ void HeadlessContext::read_rgb(std::vector<uint8_t>& rgb) const {
   glBindFramebuffer(GL_READ_FRAMEBUFFER, fbo_);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   glReadPixels(0, 0, width_, height_, GL_RGB, GL_UNSIGNED_BYTE, flipped_.data());
-  for (int y = 0; y < height_; ++y)  // OpenGL's rows run bottom up
-    std::memcpy(&rgb[std::size_t(y) * row], &flipped_[std::size_t(height_ - 1 - y) * row], row);
+  copy_rows_flipped(flipped_.data(), row, std::size_t(height_), rgb.data());
 }
 
 void HeadlessContext::start_read() {
@@ -175,8 +180,7 @@ void HeadlessContext::finish_read(std::vector<uint8_t>& rgb) {
     glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
     throw std::runtime_error("headless OpenGL: the read-back buffer could not be mapped");
   }
-  for (std::size_t y = 0; y < h; ++y)  // OpenGL's rows run bottom up
-    std::memcpy(&rgb[y * row], &pixels[(h - 1 - y) * row], row);
+  copy_rows_flipped(pixels, row, h, rgb.data());
   glUnmapBuffer(GL_PIXEL_PACK_BUFFER);
   glBindBuffer(GL_PIXEL_PACK_BUFFER, 0);
 }

@@ -152,7 +152,7 @@ void SceneRenderer::refresh_environment(const fusion::TsdfVolume& volume, double
   const auto t0 = std::chrono::steady_clock::now();
   compositor_->set_environment(capture_environment(volume, fluid_center_, settings_.environment_size));
   environment_time_ = time_s;
-  times_.add("render.environment", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  times_.add("render.environment", ms_since(t0));
 }
 
 const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
@@ -188,19 +188,16 @@ const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame
     gather_objects(*sim, rf);
     if (rf.fluid.count > 0) refresh_environment(fusion.volume(), frame.timestamp);
   }
-  auto since = [](std::chrono::steady_clock::time_point t) {
-    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
-  };
-  times_.add("render.gather", since(t0));
+  times_.add("render.gather", ms_since(t0));
   const auto t_draw = std::chrono::steady_clock::now();
   context_.bind();
   compositor_->render(rf);
-  times_.add("render.draw", since(t_draw));
+  times_.add("render.draw", ms_since(t_draw));
   const auto t_read = std::chrono::steady_clock::now();
   context_.read_rgb(rgb_);
-  times_.add("render.read", since(t_read));
+  times_.add("render.read", ms_since(t_read));
   for (const auto& p : compositor_->pass_times()) times_.add("render." + p.name, p.ms);
-  times_.add("render", since(t0));
+  times_.add("render", ms_since(t0));
   return rgb_;
 }
 

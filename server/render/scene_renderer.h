@@ -35,9 +35,9 @@ class SceneRenderer {
   int width() const { return context_.width(); }
   int height() const { return context_.height(); }
   // "render" (the whole frame, wall time) and its parts "render.gather" (the
-  // occlusion depth and the objects, from the pipeline), "render.draw" (until
-  // the GPU is done) and "render.read" (the picture to the CPU), and
-  // "render.PASS" (each pass's GPU time), ms per frame.
+  // occlusion depth and the objects, from the pipeline), "render.draw" (the
+  // passes issued) and "render.read" (waiting for the GPU, and the picture to
+  // the CPU), and "render.PASS" (each pass's GPU time), ms per frame.
   const StageTimes& times() const { return times_; }
   render::Compositor& compositor() { return *compositor_; }
   std::string gl_renderer() const { return context_.renderer(); }
