@@ -121,7 +121,7 @@ struct Environment {
 // to upload packed RGB into an RGB texture on an H200 (the layout has to be
 // converted), against 0.03 ms for the same bytes as a one-channel texture
 // that the shader unpacks; Mesa's llvmpipe runs shaders on the CPU, where
-// unpacking costs 3.4 ms more a frame than its conversion saves.
+// unpacking costs 3.5 ms or so more a frame than its conversion saves.
 enum class ColorUpload {
   rgb_texture,   // an RGB8 texture, filtered by the texture unit
   packed_bytes,  // an R8 texture three bytes a pixel, unpacked and filtered by the shader
