@@ -44,6 +44,7 @@ struct Workload {
   // (the picture leaves a frame later); render is then the time issuing the
   // frame and waiting for its pixels cost the CPU.
   bool read_behind = false;
+  bool other_flush = false;  // passes submitted the other way than the compositor's default (flush_passes)
 };
 
 // How far a picture is from a reference, in 8-bit levels: the mean over
@@ -81,6 +82,18 @@ std::vector<float> fluid_block(int n, int frame) {
     p.insert(p.end(), {float(x) * s - half, float(y) * s - half + wave, 1.3f + float(z) * s - half});
   }
   return p;
+}
+
+// The frame's camera image and depth from the camera's point of view, nothing virtual in it yet.
+render::RenderFrame camera_view(const source::RgbdFrame& frame) {
+  const Intrinsics& k = frame.intrinsics;
+  render::RenderFrame rf;
+  rf.width = k.width;
+  rf.height = k.height;
+  rf.camera = render::pinhole_camera({1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 0}, k.fx, k.fy, k.cx, k.cy, k.width, k.height);
+  rf.background_rgb = reinterpret_cast<const uint8_t*>(frame.color.data());
+  rf.depth_m = frame.depth.data();
+  return rf;
 }
 
 std::vector<float> cloth_sheet(int n, int frame) {
@@ -166,9 +179,11 @@ nlohmann::json transfer_table(render::HeadlessContext& gl, const source::RgbdFra
 int main(int argc, char** argv) {
   CLI::App app{"arsim-bench-render: ms per frame of the compositing renderer and the H.264 encoder"};
   int frames = 60, warmup = 5;
+  double warmup_s = 1.0;
   std::string json_file, markdown_file, encoder_name = "auto";
   app.add_option("--frames", frames, "timed frames per workload")->check(CLI::PositiveNumber);
-  app.add_option("--warmup", warmup, "frames drawn before timing");
+  app.add_option("--warmup", warmup, "frames drawn before timing each workload");
+  app.add_option("--warmup-s", warmup_s, "seconds of 100k-fluid frames drawn before the first workload");
   app.add_option("--encoder", encoder_name, "auto, libx264 or h264_nvenc");
   app.add_option("--json", json_file, "write the results as JSON");
   app.add_option("--markdown", markdown_file, "write the table as Markdown");
@@ -201,6 +216,7 @@ int main(int argc, char** argv) {
                                                ? render::ColorUpload::rgb_texture
                                                : render::ColorUpload::packed_bytes;
   const int thickness = render::FluidLook{}.thickness_downsample;
+  const bool default_flush = compositor.flush_passes();
   const std::vector<Workload> workloads = {
       {"camera image only", 0, false, false},
       {std::string("camera image only, colour uploaded ") +
@@ -213,27 +229,38 @@ int main(int argc, char** argv) {
       {"fluid 100,000, thickness at full resolution", 100000, false, false, 1},
       {"fluid 100,000, read back a frame behind (during the encoding of the one before)", 100000, false, false,
        thickness, false, true},
+      {std::string("fluid 100,000, ") + (default_flush ? "passes left to the driver to submit" : "each pass flushed to the GPU as issued"),
+       100000, false, false, thickness, false, false, true},
       {"fluid 100,000 as debug spheres", 100000, false, true}};
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
   md << "| workload | render ms | issued in ms | GPU passes ms | encode ms | kB/frame | vs full-resolution thickness | "
-        "passes (GPU ms) |\n|---|---|---|---|---|---|---|---|\n";
+        "passes (GPU ms) | issued in, by pass (CPU ms) |\n|---|---|---|---|---|---|---|---|---|\n";
   std::vector<uint8_t> rgb, reference;
+  {
+    // An idle GPU (and CPU) runs at low clocks for a while: the first rows
+    // measured were up to twice as slow on an H100 without this.
+    render::RenderFrame rf = camera_view(frame);
+    const auto fluid = fluid_block(100000, 0);
+    rf.fluid = {fluid.data(), 100000, 0.01f, 1e-6f};
+    const auto t0 = std::chrono::steady_clock::now();
+    while (ms_since(t0) < 1000.0 * warmup_s) {
+      gl.bind();
+      compositor.render(rf);
+      gl.read_rgb(rgb);
+    }
+  }
   for (const Workload& w : workloads) {
     compositor.fluid_look().thickness_downsample = w.thickness_downsample;
     compositor.set_color_upload(w.other_color_upload ? other_upload : chosen_upload);
+    compositor.set_flush_passes(w.other_flush ? !default_flush : default_flush);
     const bool sprites_fluid = w.fluid > 0 && !w.spheres;
     std::string versus = !sprites_fluid ? "n/a" : w.thickness_downsample == 1 ? "reference" : "";
     StageTimes t;
-    std::map<std::string, std::vector<double>> passes;
+    std::map<std::string, std::vector<double>> passes, pass_issue;
     std::size_t bytes = 0;
     for (int f = 0; f < warmup + frames; ++f) {
-      render::RenderFrame rf;
-      rf.width = k.width;
-      rf.height = k.height;
-      rf.camera = render::pinhole_camera({1, 0, 0, 0, 1, 0, 0, 0, 1}, {0, 0, 0}, k.fx, k.fy, k.cx, k.cy, k.width, k.height);
-      rf.background_rgb = reinterpret_cast<const uint8_t*>(frame.color.data());
-      rf.depth_m = frame.depth.data();
+      render::RenderFrame rf = camera_view(frame);
       const auto fluid = fluid_block(w.fluid, f);
       const auto sheet = cloth_sheet(40, f);
       std::vector<uint8_t> colors(fluid.size(), 200);
@@ -280,12 +307,15 @@ int main(int argc, char** argv) {
       if (f < warmup) continue;
       t.add("render", render_ms);
       t.add("issue", issue_ms);  // the CPU's part: uploads and GL calls, before waiting for the GPU
-      double gpu = 0;
+      double gpu = 0, issued_in_passes = 0;
       for (const auto& p : compositor.pass_times()) {
         passes[p.name].push_back(p.ms);
+        pass_issue[p.name].push_back(p.issue_ms);
         gpu += p.ms;
+        issued_in_passes += p.issue_ms;
       }
       t.add("gpu", gpu);
+      pass_issue["(between passes)"].push_back(issue_ms - issued_in_passes);
       if (f == warmup && sprites_fluid && w.thickness_downsample != 1) {
         // What drawing the thickness smaller costs in the picture: the same frame with it at full resolution.
         compositor.fluid_look().thickness_downsample = 1;
@@ -307,25 +337,27 @@ int main(int argc, char** argv) {
                         {"frames", frames}, {"renderer", gl_name},
                         {"encoder", encoder_label}, {"thickness_downsample", w.thickness_downsample},
                         {"versus_full_resolution_thickness", versus}};
-    std::ostringstream pass_text;
+    std::ostringstream pass_text, issue_text;
     for (const auto& [name, v] : passes) {
-      std::vector<double> s = v;
-      std::nth_element(s.begin(), s.begin() + std::ptrdiff_t(s.size() / 2), s.end());
-      r["passes"][name] = s[s.size() / 2];
-      pass_text << (pass_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << s[s.size() / 2];
+      r["passes"][name] = median(v);
+      pass_text << (pass_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << median(v);
     }
-    char line[512];
+    for (const auto& [name, v] : pass_issue) {
+      r["passes_issued_in_ms"][name] = median(v);
+      issue_text << (issue_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << median(v);
+    }
+    char line[1024];
 #ifdef ARSIM_HAVE_VIDEO
     r["encode_ms"] = t.summary("encode").median_ms;
     r["kbytes_per_frame"] = double(bytes) / 1000.0 / double(frames);
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.2f | %.1f | %s | %s |\n", w.name.c_str(),
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.2f | %.1f | %s | %s | %s |\n", w.name.c_str(),
                   t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
-                  t.summary("encode").median_ms,
-                  double(bytes) / 1000.0 / double(frames), versus.c_str(), pass_text.str().c_str());
+                  t.summary("encode").median_ms, double(bytes) / 1000.0 / double(frames), versus.c_str(),
+                  pass_text.str().c_str(), issue_text.str().c_str());
 #else
-    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | n/a | n/a | %s | %s |\n", w.name.c_str(),
+    std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | n/a | n/a | %s | %s | %s |\n", w.name.c_str(),
                   t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
-                  versus.c_str(), pass_text.str().c_str());
+                  versus.c_str(), pass_text.str().c_str(), issue_text.str().c_str());
 #endif
     md << line;
     results.push_back(r);

@@ -3,6 +3,7 @@
 #include <epoxy/gl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -126,7 +127,8 @@ struct MeshBuffers {
   }
 };
 
-// GPU time of each pass, by timer queries read back once the frame is drawn.
+// GPU time of each pass, by timer queries read back once the frame is drawn,
+// and the CPU time spent issuing it.
 class PassTimer {
  public:
   ~PassTimer() {
@@ -138,18 +140,30 @@ class PassTimer {
       glGenQueries(1, &queries_.back());
     }
     names_.resize(used_ + 1);
+    issue_ms_.resize(used_ + 1);
     names_[used_] = name;
+    started_ = std::chrono::steady_clock::now();
     glBeginQuery(GL_TIME_ELAPSED, queries_[used_++]);
   }
-  void end() { glEndQuery(GL_TIME_ELAPSED); }
+  void end(bool flush) {
+    glEndQuery(GL_TIME_ELAPSED);
+    if (flush) glFlush();
+    issue_ms_[used_ - 1] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started_).count();
+  }
   void collect(std::vector<PassTime>& out) {
     out.clear();
     for (std::size_t i = 0; i < used_; ++i) {
       GLuint64 ns = 0;
       glGetQueryObjectui64v(queries_[i], GL_QUERY_RESULT, &ns);
+      const double ms = double(ns) * 1e-6;
       // Passes of one name (the smoothing iterations) add up.
-      if (!out.empty() && out.back().name == names_[i]) out.back().ms += double(ns) * 1e-6;
-      else out.push_back({names_[i], double(ns) * 1e-6});
+      auto same = std::find_if(out.begin(), out.end(), [&](const PassTime& p) { return p.name == names_[i]; });
+      if (same != out.end()) {
+        same->ms += ms;
+        same->issue_ms += issue_ms_[i];
+      } else {
+        out.push_back({names_[i], ms, issue_ms_[i]});
+      }
     }
     used_ = 0;
   }
@@ -157,13 +171,17 @@ class PassTimer {
  private:
   std::vector<GLuint> queries_;
   std::vector<std::string> names_;
+  std::vector<double> issue_ms_;
+  std::chrono::steady_clock::time_point started_;
   std::size_t used_ = 0;
 };
 
+// One timed pass: the GL calls made while it is in scope.
 struct Pass {
   PassTimer& t;
-  Pass(PassTimer& timer, const char* name) : t(timer) { t.begin(name); }
-  ~Pass() { t.end(); }
+  bool flush;
+  Pass(PassTimer& timer, const char* name, bool flush_when_done) : t(timer), flush(flush_when_done) { t.begin(name); }
+  ~Pass() { t.end(flush); }
 };
 
 // Per-particle normals of a cloth grid: the sum of its triangles' (area
@@ -421,7 +439,7 @@ void Compositor::render(const RenderFrame& f) {
   glClearColor(f.clear_color[0], f.clear_color[1], f.clear_color[2], 1.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   if (f.background_rgb) {
-    Pass p(s.timer, "background");
+    Pass p(s.timer, "background", flush_passes_);
     s.upload_background(f, color_upload_);
     glUseProgram(s.background);
     const bool packed = color_upload_ == ColorUpload::packed_bytes;
@@ -441,14 +459,14 @@ void Compositor::render(const RenderFrame& f) {
     glDepthFunc(GL_LESS);
   }
   if (f.scene_mesh && !f.scene_mesh->empty()) {
-    Pass p(s.timer, "scene_mesh");
+    Pass p(s.timer, "scene_mesh", flush_passes_);
     s.sync_chunks(*f.scene_mesh);
     glUseProgram(s.scene_mesh);
     set_camera(s.scene_mesh, f.camera);
     for (const auto& [key, b] : s.chunks) b.draw();
   }
   if (!f.rigids.empty()) {
-    Pass p(s.timer, "rigid");
+    Pass p(s.timer, "rigid", flush_passes_);
     glUseProgram(s.object);
     set_camera(s.object, f.camera);
     glUniform1i(at(s.object, "two_sided"), 0);
@@ -459,7 +477,7 @@ void Compositor::render(const RenderFrame& f) {
     }
   }
   if (!f.cloths.empty()) {
-    Pass p(s.timer, "cloth");
+    Pass p(s.timer, "cloth", flush_passes_);
     glUseProgram(s.object);
     set_camera(s.object, f.camera);
     const Mat4 id = identity4();
@@ -477,7 +495,7 @@ void Compositor::render(const RenderFrame& f) {
     }
   }
   if (f.spheres.count > 0) {
-    Pass p(s.timer, "spheres");
+    Pass p(s.timer, "spheres", flush_passes_);
     glEnable(GL_PROGRAM_POINT_SIZE);
     glUseProgram(s.spheres);
     set_camera(s.spheres, f.camera);
@@ -508,7 +526,7 @@ void Compositor::render(const RenderFrame& f) {
       glDisableVertexAttribArray(1);
     };
     {
-      Pass p(s.timer, "fluid_depth");
+      Pass p(s.timer, "fluid_depth", flush_passes_);
       // Cleared, with the scene's depth tested in the shader: starting the
       // depth buffer as a copy of the scene's (glBlitFramebuffer) made this
       // pass 15% slower on an H200 (1.21 against 1.05 ms at 100k particles).
@@ -519,7 +537,7 @@ void Compositor::render(const RenderFrame& f) {
       glDrawArrays(GL_POINTS, 0, GLsizei(n));
     }
     {
-      Pass p(s.timer, "fluid_thickness");
+      Pass p(s.timer, "fluid_thickness", flush_passes_);
       glBindFramebuffer(GL_FRAMEBUFFER, s.thickness_fbo);
       glViewport(0, 0, s.thickness_width, s.thickness_height);
       glClear(GL_COLOR_BUFFER_BIT);
@@ -543,7 +561,7 @@ void Compositor::render(const RenderFrame& f) {
     glBindVertexArray(s.empty_vao);
     for (int it = 0; it < look_.smoothing_iterations; ++it)
       for (int dir = 0; dir < 2; ++dir) {
-        Pass p(s.timer, "fluid_smooth");
+        Pass p(s.timer, "fluid_smooth", flush_passes_);
         // Ping-pong: 0 -> 1 along x, 1 -> 0 along y.
         glBindFramebuffer(GL_FRAMEBUFFER, s.fluid_fbo[1 - dir]);
         bind_texture(0, GL_TEXTURE_2D, s.fluid_tex[dir]);
@@ -559,7 +577,7 @@ void Compositor::render(const RenderFrame& f) {
   glDepthFunc(GL_ALWAYS);
   glBindVertexArray(s.empty_vao);
   if (fluid) {
-    Pass p(s.timer, "fluid_composite");
+    Pass p(s.timer, "fluid_composite", flush_passes_);
     const GLuint c = s.fluid_composite;
     glUseProgram(c);
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
@@ -586,7 +604,7 @@ void Compositor::render(const RenderFrame& f) {
     glUniform1f(at(c, "film"), look_.film_radii * f.fluid.radius);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   } else {
-    Pass p(s.timer, "present");
+    Pass p(s.timer, "present", flush_passes_);
     glUseProgram(s.present);
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
     bind_texture(1, GL_TEXTURE_2D, s.scene_depth);

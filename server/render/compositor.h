@@ -106,7 +106,8 @@ struct RenderFrame {
 
 struct PassTime {
   std::string name;
-  double ms = 0.0;  // GPU time of the pass
+  double ms = 0.0;        // GPU time of the pass
+  double issue_ms = 0.0;  // CPU time spent making its GL calls (uploads included)
 };
 
 // Six faces of a cube map around a point, RGB, size x size each, in OpenGL's
@@ -144,6 +145,11 @@ class Compositor {
   // packed_bytes unless the OpenGL renderer is a software one (llvmpipe, softpipe).
   ColorUpload color_upload() const { return color_upload_; }
   void set_color_upload(ColorUpload c) { color_upload_ = c; }
+  // Whether each pass is handed to the GPU (glFlush) as soon as it is issued,
+  // so that the GPU draws it while the CPU issues the next; otherwise the
+  // driver submits when its command buffer fills or the frame is read back.
+  bool flush_passes() const { return flush_passes_; }
+  void set_flush_passes(bool on) { flush_passes_ = on; }
 
   // Draws the frame into the framebuffer bound when called (its viewport of
   // width x height). Throws std::invalid_argument for a frame that names an
@@ -159,6 +165,7 @@ class Compositor {
   std::unique_ptr<Impl> impl_;
   FluidLook look_;
   ColorUpload color_upload_ = ColorUpload::packed_bytes;
+  bool flush_passes_ = true;
   mutable std::vector<PassTime> pass_times_;
 };
 

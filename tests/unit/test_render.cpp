@@ -292,6 +292,7 @@ TEST(Render, OnlyThePassesTheFrameNeedsRun) {
     for (const auto& p : fx.compositor.pass_times()) {
       n.push_back(p.name);
       EXPECT_GE(p.ms, 0.0);
+      EXPECT_GT(p.issue_ms, 0.0) << p.name;
     }
     return n;
   };
@@ -405,8 +406,9 @@ TEST(Render, ABackgroundOfAnotherSizeIsStretchedBilinearly) {
 
 // Fluid behind the real wall is hidden where the wall stands and seen where
 // the sensor measured nothing: the fluid's depth test starts from the scene's.
-TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
-  Fixture fx;
+// A wall at 1.5 m over the left half of the picture, and a block of fluid
+// 2 m away straddling its edge (particles 2 cm apart, drawn 1 cm in radius).
+std::vector<float> wall_and_fluid_block(Fixture& fx) {
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W / 2; ++u) fx.depth[std::size_t(v) * W + std::size_t(u)] = 1.5f;
   std::vector<float> p;
@@ -414,8 +416,14 @@ TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
   for (int k = 0; k < 4; ++k)
     for (int j = -10; j <= 10; ++j)
       for (int i = -10; i <= 10; ++i) p.insert(p.end(), {float(i) * s, float(j) * s, 2.0f + float(k) * s});
+  return p;
+}
+
+TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
+  Fixture fx;
+  const auto p = wall_and_fluid_block(fx);
   auto f = fx.frame();
-  f.fluid = {p.data(), int(p.size() / 3), 0.01f, s * s * s};
+  f.fluid = {p.data(), int(p.size() / 3), 0.01f, 0.02f * 0.02f * 0.02f};
   const auto seen = changed(fx.draw(f, "fluid_half_hidden"), 128);
   // The block spans u = 160 -+ 28 px at 2 m; the wall covers u < 160.
   std::size_t left = 0, right = 0;
@@ -424,6 +432,21 @@ TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
       if (seen[std::size_t(v) * W + std::size_t(u)]) (u < W / 2 ? left : right)++;
   EXPECT_EQ(left, 0u) << "fluid shows through the wall";
   EXPECT_GT(right, 1000u) << "the fluid beside the wall is not drawn";
+}
+
+// Handing each pass to the GPU as it is issued (the default) changes when
+// the GPU works, not what it draws: the same picture either way.
+TEST(Render, FlushingEachPassGivesTheSamePicture) {
+  Fixture fx;
+  const auto p = wall_and_fluid_block(fx);
+  auto f = fx.frame();
+  f.fluid = {p.data(), int(p.size() / 3), 0.01f, 0.02f * 0.02f * 0.02f};
+  EXPECT_TRUE(fx.compositor.flush_passes());
+  const auto flushed = fx.draw(f, "fluid_flushed");
+  fx.compositor.set_flush_passes(false);
+  const auto unflushed = fx.draw(f, "fluid_unflushed");
+  EXPECT_GT(count(changed(flushed, 128)), 1000u) << "no fluid drawn";
+  EXPECT_EQ(flushed, unflushed);
 }
 
 // Reading back without waiting gives the pictures that read_rgb() does, in
