@@ -94,10 +94,16 @@ if [ -x build-gpu/tests/test_video ]; then
   grep -E "^\[  (PASSED|FAILED) |^\[  FAILED  \]" "$logs/test_video.log"
 fi
 # The whole server with video on the synthetic room: a fluid poured, then solids and cloth dropped.
-for scene in desk_pour desk_drop; do
-  step "server_$scene" 90 build-gpu/server/arsim-server --source synthetic:room --initial-pose groundtruth \
-    --scene "deploy/scenes/$scene.json" --no-stream --frames 200 --video "$logs/$scene.mp4"
-  grep -E "^(render|encode|video|solver |solver:|track|integrate|raycast)" "$logs/server_$scene.log"
+# The pour also with each picture encoded in the frame it is drawn (a file's default is a frame behind).
+for run in desk_pour desk_drop desk_pour:off; do
+  scene=${run%%:*}
+  read_behind=auto
+  [ "$run" != "$scene" ] && read_behind=${run#*:}
+  step "server_${run/:/_}" 90 build-gpu/server/arsim-server --source synthetic:room --initial-pose groundtruth \
+    --scene "deploy/scenes/$scene.json" --no-stream --frames 200 --video-read-behind "$read_behind" \
+    --video "$logs/${run/:/_}.mp4"
+  echo "server, $scene, --video-read-behind $read_behind:"
+  grep -E "^(render|encode|video|solver |solver:|track|integrate|raycast)" "$logs/server_${run/:/_}.log"
 done
 cp "$logs/desk_pour.mp4" "$out/" 2>/dev/null
 # The stream's bytes and loopback latency (issue #4: <= 5 ms added at 100k particles).

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   std::string depth_units, max_depth, freenect_lib;
   StreamSettings stream;
   std::string encoding = "fixed16";
-  std::string video_file, video_encoder = "auto";
+  std::string video_file, video_encoder = "auto", video_read_behind = "auto";
   bool stream_video = false, render_spheres = false;
   int video_gop = 30;
   app.add_option("--config", config_file, "JSON configuration file (docs/configuration.md)");
@@ -87,6 +87,10 @@ int main(int argc, char** argv) {
   app.add_option("--video-encoder", video_encoder, "auto (h264_nvenc where the driver has it, else libx264), libx264 or h264_nvenc")
       ->check(CLI::IsMember({"auto", "libx264", "h264_nvenc"}));
   app.add_option("--video-gop", video_gop, "pictures between keyframes (default 30)")->check(CLI::Range(1, 600));
+  app.add_option("--video-read-behind", video_read_behind,
+                 "on: encode each picture while the GPU draws the next (its video a frame later, the drawing off the "
+                 "CPU's path); off: in the frame it is drawn; auto: on unless the video is streamed")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_flag("--render-spheres", render_spheres, "draw every particle as a sphere (debug view) instead of meshes and fluid");
   app.add_option("--trajectory", trajectory_file, "write the camera trajectory (TUM format, camera-to-world)");
   app.add_option("--groundtruth", groundtruth_file, "write the source's true trajectory (TUM format), if it has one");
@@ -215,6 +219,7 @@ int main(int argc, char** argv) {
       vs.stream = stream_video;
       vs.encoder.encoder = video_encoder;
       vs.encoder.gop = video_gop;
+      vs.read_behind = video_read_behind == "on" || (video_read_behind == "auto" && !stream_video);
       vs.render.particles_as_spheres = render_spheres;
       const Intrinsics k = src->intrinsics();
       video = std::make_unique<VideoOutput>(vs, k.width, k.height);

@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <exception>
+#include <utility>
 
 namespace arsim {
 
@@ -15,15 +17,36 @@ VideoOutput::~VideoOutput() = default;
 
 std::string VideoOutput::describe() const {
   return std::to_string(renderer_.width()) + " x " + std::to_string(renderer_.height()) + " H.264 (" + encoder_.name() +
-         "), drawn by " + renderer_.gl_renderer() + (mp4_ ? " -> " + mp4_->path() : "") +
+         "), drawn by " + renderer_.gl_renderer() + (settings_.read_behind ? ", encoded a frame behind" : "") +
+         (mp4_ ? " -> " + mp4_->path() : "") +
          (settings_.stream ? " and the stream" : "");
 }
 
 void VideoOutput::process(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim,
                           StreamSession* session) {
-  const std::vector<uint8_t>& rgb = renderer_.render(frame, fusion, sim);
+  if (!settings_.read_behind) {
+    encode(renderer_.render(frame, fusion, sim), frame.timestamp, session);
+    return;
+  }
+  renderer_.draw(frame, fusion, sim);
+  // The picture before is the renderer's until picture() replaces it; this
+  // frame's is read even if encoding that one fails, or the next draw could not start.
+  std::exception_ptr failed;
+  if (held_) {
+    try {
+      encode(*held_, held_time_s_, session);
+    } catch (...) {
+      failed = std::current_exception();
+    }
+  }
+  held_ = &renderer_.picture();
+  held_time_s_ = frame.timestamp;
+  if (failed) std::rethrow_exception(failed);
+}
+
+void VideoOutput::encode(const std::vector<uint8_t>& rgb, double time_s, StreamSession* session) {
   const auto t0 = std::chrono::steady_clock::now();
-  const auto packets = encoder_.encode(rgb.data(), frame.timestamp, keyframe_requested_);
+  const auto packets = encoder_.encode(rgb.data(), time_s, keyframe_requested_);
   keyframe_requested_ = false;
   times_.add("encode", ms_since(t0));
   emit(packets, session);
@@ -47,6 +70,7 @@ void VideoOutput::emit(const std::vector<video::EncodedPacket>& packets, StreamS
 }
 
 void VideoOutput::finish(StreamSession* session) {
+  if (held_) encode(*std::exchange(held_, nullptr), held_time_s_, session);
   emit(encoder_.flush(), session);
   if (mp4_) mp4_->close();
 }

@@ -19,6 +19,10 @@ struct VideoSettings {
   bool stream = false;  // packets on the stream's video topic
   video::EncoderSettings encoder;
   SceneRenderSettings render;
+  // Each picture encoded while the GPU draws the next one: the frame's
+  // drawing leaves the CPU's path (on an H100, 1.8 ms less a frame with a
+  // 100k fluid, docs/benchmarks.md) and its video comes one frame later.
+  bool read_behind = false;
 };
 
 class VideoOutput {
@@ -33,7 +37,7 @@ class VideoOutput {
                StreamSession* session);
   // The next picture is a keyframe (a viewer asked: it can start decoding there).
   void request_keyframe() { keyframe_requested_ = true; }
-  // Flushes the encoder and closes the file.
+  // Encodes the picture still held (reading behind), flushes the encoder and closes the file.
   void finish(StreamSession* session);
 
   // "render", "render.PASS" (GPU time), "encode" and "video.write", ms per frame.
@@ -46,6 +50,7 @@ class VideoOutput {
   std::string describe() const;
 
  private:
+  void encode(const std::vector<uint8_t>& rgb, double time_s, StreamSession* session);
   void emit(const std::vector<video::EncodedPacket>& packets, StreamSession* session);
 
   VideoSettings settings_;
@@ -54,6 +59,9 @@ class VideoOutput {
   std::unique_ptr<video::Mp4Writer> mp4_;
   StageTimes times_;
   bool keyframe_requested_ = false;
+  // Reading behind: the last frame's picture, drawn and read, not yet encoded.
+  const std::vector<uint8_t>* held_ = nullptr;
+  double held_time_s_ = 0;
 };
 
 }  // namespace arsim

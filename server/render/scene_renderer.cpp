@@ -155,8 +155,7 @@ void SceneRenderer::refresh_environment(const fusion::TsdfVolume& volume, double
   times_.add("render.environment", ms_since(t0));
 }
 
-const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
-                                                  const SimRunner* sim) {
+void SceneRenderer::issue(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim) {
   const auto t0 = std::chrono::steady_clock::now();
   const Intrinsics& k = frame.intrinsics;
   if (k.width != width() || k.height != height())
@@ -188,16 +187,43 @@ const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame
     gather_objects(*sim, rf);
     if (rf.fluid.count > 0) refresh_environment(fusion.volume(), frame.timestamp);
   }
-  times_.add("render.gather", ms_since(t0));
+  const double gather_ms = ms_since(t0);
+  times_.add("render.gather", gather_ms);
   const auto t_draw = std::chrono::steady_clock::now();
   context_.bind();
   compositor_->render(rf);
-  times_.add("render.draw", ms_since(t_draw));
+  const double draw_ms = ms_since(t_draw);
+  times_.add("render.draw", draw_ms);
+  issued_ms_ = gather_ms + draw_ms;
+}
+
+void SceneRenderer::record_read(std::chrono::steady_clock::time_point read_started) {
+  const double read_ms = ms_since(read_started);
+  times_.add("render.read", read_ms);
+  for (const auto& p : compositor_->pass_times()) times_.add("render." + p.name, p.ms);
+  times_.add("render", issued_ms_ + read_ms);
+}
+
+const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
+                                                  const SimRunner* sim) {
+  issue(frame, fusion, sim);
   const auto t_read = std::chrono::steady_clock::now();
   context_.read_rgb(rgb_);
-  times_.add("render.read", ms_since(t_read));
-  for (const auto& p : compositor_->pass_times()) times_.add("render." + p.name, p.ms);
-  times_.add("render", ms_since(t0));
+  record_read(t_read);
+  return rgb_;
+}
+
+void SceneRenderer::draw(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim) {
+  if (context_.reads_in_flight() > 0) throw std::logic_error("renderer: draw() again before picture()");
+  issue(frame, fusion, sim);
+  context_.start_read();
+}
+
+const std::vector<uint8_t>& SceneRenderer::picture() {
+  if (context_.reads_in_flight() == 0) throw std::logic_error("renderer: picture() without draw()");
+  const auto t_read = std::chrono::steady_clock::now();
+  context_.finish_read(rgb_);
+  record_read(t_read);
   return rgb_;
 }
 

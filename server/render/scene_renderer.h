@@ -6,6 +6,7 @@
 // Gathers from the pipeline what the compositor needs: the camera's pose and
 // images, every rigid body's surface and pose, the cloth sheets, the fluid,
 // and a cube map of the fused room for the fluid to reflect.
+#include <chrono>
 #include <map>
 #include <memory>
 #include <utility>
@@ -29,15 +30,24 @@ struct SceneRenderSettings {
 class SceneRenderer {
  public:
   SceneRenderer(int width, int height, SceneRenderSettings settings = {});
-  // The frame composited; RGB, top row first, width x height (kept until the next call).
+  // The frame composited; RGB, top row first, width x height (kept until the
+  // next picture replaces it).
   const std::vector<uint8_t>& render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                                      const SimRunner* sim);
+  // The same in two halves, so that the CPU can do other work (encode the
+  // picture before) while the GPU draws: draw() issues the frame and starts
+  // reading it back, picture() waits for it. Throws std::logic_error if
+  // called out of turn.
+  void draw(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim);
+  const std::vector<uint8_t>& picture();
   int width() const { return context_.width(); }
   int height() const { return context_.height(); }
-  // "render" (the whole frame, wall time) and its parts "render.gather" (the
-  // occlusion depth and the objects, from the pipeline), "render.draw" (the
-  // passes issued) and "render.read" (waiting for the GPU, and the picture to
-  // the CPU), and "render.PASS" (each pass's GPU time), ms per frame.
+  // "render" (the frame's wall time on the CPU: the sum of its parts) and its
+  // parts "render.gather" (the occlusion depth and the objects, from the
+  // pipeline), "render.draw" (the passes issued) and "render.read" (waiting
+  // for the GPU, and the picture to the CPU; what the CPU did between draw()
+  // and picture() is not counted), and "render.PASS" (each pass's GPU time),
+  // ms per frame.
   const StageTimes& times() const { return times_; }
   render::Compositor& compositor() { return *compositor_; }
   std::string gl_renderer() const { return context_.renderer(); }
@@ -45,6 +55,8 @@ class SceneRenderer {
  private:
   void gather_objects(const SimRunner& sim, render::RenderFrame& rf);
   void refresh_environment(const fusion::TsdfVolume& volume, double time_s);
+  void issue(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim);
+  void record_read(std::chrono::steady_clock::time_point read_started);
 
   render::HeadlessContext context_;
   std::unique_ptr<render::Compositor> compositor_;
@@ -59,6 +71,7 @@ class SceneRenderer {
   std::map<std::pair<int, int>, int> shapes_;  // (sim generation, object id) -> compositor shape
   Vec3 fluid_center_{0, 0, 0};
   double environment_time_ = -1e30;
+  double issued_ms_ = 0;  // the frame's gather and draw, until its picture is read
 };
 
 // The shape's triangles with a normal for each vertex (flat: each triangle

@@ -6,7 +6,9 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <algorithm>
 #include <filesystem>
+#include <map>
 #include <set>
 #include <thread>
 
@@ -51,6 +53,28 @@ TEST(VideoCli, TheServerWritesAnH264Mp4WithOneFramePerProcessedFrame) {
   // Its timing table has the render and encode stages, and the fluid's passes ran.
   EXPECT_TRUE(contains(out, "render.fluid_composite")) << out;
   EXPECT_TRUE(contains(out, "encode")) << out;
+}
+
+// Encoding each picture while the next is drawn (the default for a file)
+// gives the video that encoding it at once does: every frame, in order, the
+// last one included.
+TEST(VideoCli, ReadingBehindGivesTheSameFramesAsReadingAtOnce) {
+  test::TempDir tmp;
+  std::map<std::string, std::string> md5;
+  for (const std::string mode : {"on", "off"}) {
+    std::string out;
+    const std::string file = tmp.file("read_behind_" + mode + ".mp4");
+    ASSERT_EQ(test::run_command(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom +
+                                    " --no-stream --frames 8 --video-read-behind " + mode + " --video " + file,
+                                out),
+              0)
+        << out;
+    EXPECT_EQ(contains(out, "encoded a frame behind"), mode == "on") << out;
+    // One line of checksum per decoded picture (comments start with #).
+    ASSERT_EQ(test::run_command("ffmpeg -v error -i " + file + " -f framemd5 - | grep -v '^#'", md5[mode]), 0) << md5[mode];
+  }
+  EXPECT_EQ(std::count(md5["on"].begin(), md5["on"].end(), '\n'), 8) << md5["on"];
+  EXPECT_EQ(md5["on"], md5["off"]);
 }
 
 TEST(VideoCli, TheSevenScenesKitchenBecomesA640x480Video) {
