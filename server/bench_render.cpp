@@ -4,7 +4,8 @@
 // #5's target on the GPU server: render <= 4 ms and encode <= 5 ms). Render
 // is the wall time of one frame drawn and read back, "issued in" its part
 // before the CPU waits for the GPU (uploads and GL calls); the passes are
-// GPU times (timer queries). Medians over the timed frames.
+// GPU times (timer queries), with the CPU time each took to issue beside
+// them. Medians over the timed frames.
 #include <CLI/CLI.hpp>
 #include <epoxy/gl.h>
 #include <nlohmann/json.hpp>
