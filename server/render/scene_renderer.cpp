@@ -206,6 +206,7 @@ void SceneRenderer::record_read(std::chrono::steady_clock::time_point read_start
 
 const std::vector<uint8_t>& SceneRenderer::render(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                                                   const SimRunner* sim) {
+  if (context_.reads_in_flight() > 0) throw std::logic_error("renderer: render() while a draw() waits for picture()");
   issue(frame, fusion, sim);
   const auto t_read = std::chrono::steady_clock::now();
   context_.read_rgb(rgb_);

@@ -36,8 +36,8 @@ class SceneRenderer {
                                      const SimRunner* sim);
   // The same in two halves, so that the CPU can do other work (encode the
   // picture before) while the GPU draws: draw() issues the frame and starts
-  // reading it back, picture() waits for it. Throws std::logic_error if
-  // called out of turn.
+  // reading it back, picture() waits for it. These, and render() between
+  // them, throw std::logic_error when called out of turn.
   void draw(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim);
   const std::vector<uint8_t>& picture();
   int width() const { return context_.width(); }
