@@ -338,15 +338,16 @@ int main(int argc, char** argv) {
                         {"frames", frames}, {"renderer", gl_name},
                         {"encoder", encoder_label}, {"thickness_downsample", w.thickness_downsample},
                         {"versus_full_resolution_thickness", versus}};
-    std::ostringstream pass_text, issue_text;
-    for (const auto& [name, v] : passes) {
-      r["passes"][name] = median(v);
-      pass_text << (pass_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << median(v);
-    }
-    for (const auto& [name, v] : pass_issue) {
-      r["passes_issued_in_ms"][name] = median(v);
-      issue_text << (issue_text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << median(v);
-    }
+    // Each pass's median into the JSON under `key`, and as "name ms, ..." for the table.
+    auto medians = [&r](const std::map<std::string, std::vector<double>>& by_pass, const char* key) {
+      std::ostringstream text;
+      for (const auto& [name, v] : by_pass) {
+        r[key][name] = median(v);
+        text << (text.tellp() > 0 ? ", " : "") << name << " " << std::fixed << std::setprecision(2) << median(v);
+      }
+      return text.str();
+    };
+    const std::string pass_text = medians(passes, "passes"), issue_text = medians(pass_issue, "passes_issued_in_ms");
     char line[1024];
 #ifdef ARSIM_HAVE_VIDEO
     r["encode_ms"] = t.summary("encode").median_ms;
@@ -354,11 +355,11 @@ int main(int argc, char** argv) {
     std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | %.2f | %.1f | %s | %s | %s |\n", w.name.c_str(),
                   t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
                   t.summary("encode").median_ms, double(bytes) / 1000.0 / double(frames), versus.c_str(),
-                  pass_text.str().c_str(), issue_text.str().c_str());
+                  pass_text.c_str(), issue_text.c_str());
 #else
     std::snprintf(line, sizeof line, "| %s | %.2f | %.2f | %.2f | n/a | n/a | %s | %s | %s |\n", w.name.c_str(),
                   t.summary("render").median_ms, t.summary("issue").median_ms, t.summary("gpu").median_ms,
-                  versus.c_str(), pass_text.str().c_str(), issue_text.str().c_str());
+                  versus.c_str(), pass_text.c_str(), issue_text.c_str());
 #endif
     md << line;
     results.push_back(r);

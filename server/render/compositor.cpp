@@ -145,11 +145,13 @@ class PassTimer {
     started_ = std::chrono::steady_clock::now();
     glBeginQuery(GL_TIME_ELAPSED, queries_[used_++]);
   }
-  void end(bool flush) {
+  void end() {
     glEndQuery(GL_TIME_ELAPSED);
-    if (flush) glFlush();
+    if (flush_) glFlush();
     issue_ms_[used_ - 1] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started_).count();
   }
+  // Whether each pass goes to the GPU (glFlush) as it ends.
+  void set_flush(bool on) { flush_ = on; }
   void collect(std::vector<PassTime>& out) {
     out.clear();
     for (std::size_t i = 0; i < used_; ++i) {
@@ -174,14 +176,14 @@ class PassTimer {
   std::vector<double> issue_ms_;
   std::chrono::steady_clock::time_point started_;
   std::size_t used_ = 0;
+  bool flush_ = false;
 };
 
 // One timed pass: the GL calls made while it is in scope.
 struct Pass {
   PassTimer& t;
-  bool flush;
-  Pass(PassTimer& timer, const char* name, bool flush_when_done) : t(timer), flush(flush_when_done) { t.begin(name); }
-  ~Pass() { t.end(flush); }
+  Pass(PassTimer& timer, const char* name) : t(timer) { t.begin(name); }
+  ~Pass() { t.end(); }
 };
 
 // Per-particle normals of a cloth grid: the sum of its triangles' (area
@@ -423,6 +425,7 @@ void Compositor::render(const RenderFrame& f) {
       throw std::invalid_argument("renderer: a cloth needs positions of at least 2 x 2 particles");
   Impl& s = *impl_;
   pass_times();  // the frame before's, if nobody read them: its queries are reused
+  s.timer.set_flush(flush_passes_);
   GLint target = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target);
   const int downsample = std::clamp(look_.thickness_downsample, 1, 4);
@@ -439,7 +442,7 @@ void Compositor::render(const RenderFrame& f) {
   glClearColor(f.clear_color[0], f.clear_color[1], f.clear_color[2], 1.0f);
   glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
   if (f.background_rgb) {
-    Pass p(s.timer, "background", flush_passes_);
+    Pass p(s.timer, "background");
     s.upload_background(f, color_upload_);
     glUseProgram(s.background);
     const bool packed = color_upload_ == ColorUpload::packed_bytes;
@@ -459,14 +462,14 @@ void Compositor::render(const RenderFrame& f) {
     glDepthFunc(GL_LESS);
   }
   if (f.scene_mesh && !f.scene_mesh->empty()) {
-    Pass p(s.timer, "scene_mesh", flush_passes_);
+    Pass p(s.timer, "scene_mesh");
     s.sync_chunks(*f.scene_mesh);
     glUseProgram(s.scene_mesh);
     set_camera(s.scene_mesh, f.camera);
     for (const auto& [key, b] : s.chunks) b.draw();
   }
   if (!f.rigids.empty()) {
-    Pass p(s.timer, "rigid", flush_passes_);
+    Pass p(s.timer, "rigid");
     glUseProgram(s.object);
     set_camera(s.object, f.camera);
     glUniform1i(at(s.object, "two_sided"), 0);
@@ -477,7 +480,7 @@ void Compositor::render(const RenderFrame& f) {
     }
   }
   if (!f.cloths.empty()) {
-    Pass p(s.timer, "cloth", flush_passes_);
+    Pass p(s.timer, "cloth");
     glUseProgram(s.object);
     set_camera(s.object, f.camera);
     const Mat4 id = identity4();
@@ -495,7 +498,7 @@ void Compositor::render(const RenderFrame& f) {
     }
   }
   if (f.spheres.count > 0) {
-    Pass p(s.timer, "spheres", flush_passes_);
+    Pass p(s.timer, "spheres");
     glEnable(GL_PROGRAM_POINT_SIZE);
     glUseProgram(s.spheres);
     set_camera(s.spheres, f.camera);
@@ -526,7 +529,7 @@ void Compositor::render(const RenderFrame& f) {
       glDisableVertexAttribArray(1);
     };
     {
-      Pass p(s.timer, "fluid_depth", flush_passes_);
+      Pass p(s.timer, "fluid_depth");
       // Cleared, with the scene's depth tested in the shader: starting the
       // depth buffer as a copy of the scene's (glBlitFramebuffer) made this
       // pass 15% slower on an H200 (1.21 against 1.05 ms at 100k particles).
@@ -537,7 +540,7 @@ void Compositor::render(const RenderFrame& f) {
       glDrawArrays(GL_POINTS, 0, GLsizei(n));
     }
     {
-      Pass p(s.timer, "fluid_thickness", flush_passes_);
+      Pass p(s.timer, "fluid_thickness");
       glBindFramebuffer(GL_FRAMEBUFFER, s.thickness_fbo);
       glViewport(0, 0, s.thickness_width, s.thickness_height);
       glClear(GL_COLOR_BUFFER_BIT);
@@ -561,7 +564,7 @@ void Compositor::render(const RenderFrame& f) {
     glBindVertexArray(s.empty_vao);
     for (int it = 0; it < look_.smoothing_iterations; ++it)
       for (int dir = 0; dir < 2; ++dir) {
-        Pass p(s.timer, "fluid_smooth", flush_passes_);
+        Pass p(s.timer, "fluid_smooth");
         // Ping-pong: 0 -> 1 along x, 1 -> 0 along y.
         glBindFramebuffer(GL_FRAMEBUFFER, s.fluid_fbo[1 - dir]);
         bind_texture(0, GL_TEXTURE_2D, s.fluid_tex[dir]);
@@ -577,7 +580,7 @@ void Compositor::render(const RenderFrame& f) {
   glDepthFunc(GL_ALWAYS);
   glBindVertexArray(s.empty_vao);
   if (fluid) {
-    Pass p(s.timer, "fluid_composite", flush_passes_);
+    Pass p(s.timer, "fluid_composite");
     const GLuint c = s.fluid_composite;
     glUseProgram(c);
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
@@ -604,7 +607,7 @@ void Compositor::render(const RenderFrame& f) {
     glUniform1f(at(c, "film"), look_.film_radii * f.fluid.radius);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   } else {
-    Pass p(s.timer, "present", flush_passes_);
+    Pass p(s.timer, "present");
     glUseProgram(s.present);
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
     bind_texture(1, GL_TEXTURE_2D, s.scene_depth);

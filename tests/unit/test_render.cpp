@@ -404,8 +404,6 @@ TEST(Render, ABackgroundOfAnotherSizeIsStretchedBilinearly) {
   }
 }
 
-// Fluid behind the real wall is hidden where the wall stands and seen where
-// the sensor measured nothing: the fluid's depth test starts from the scene's.
 // A wall at 1.5 m over the left half of the picture, and a block of fluid
 // 2 m away straddling its edge (particles 2 cm apart, drawn 1 cm in radius).
 std::vector<float> wall_and_fluid_block(Fixture& fx) {
@@ -419,6 +417,8 @@ std::vector<float> wall_and_fluid_block(Fixture& fx) {
   return p;
 }
 
+// Fluid behind the real wall is hidden where the wall stands and seen where
+// the sensor measured nothing: the fluid's depth test starts from the scene's.
 TEST(Render, FluidBehindAWallIsHiddenWhereTheWallStands) {
   Fixture fx;
   const auto p = wall_and_fluid_block(fx);
