@@ -83,6 +83,10 @@ if want render; then
 if [ -x build-gpu/server/arsim-bench-render ]; then
   step bench_render 90 build-gpu/server/arsim-bench-render --frames 100 --json "$logs/bench_render.json"
   cat "$logs/bench_render.log"
+  # NVIDIA's driver can run the GL calls on a thread of its own: what that does to the CPU's part of a frame.
+  step bench_render_threaded 90 env __GL_THREADED_OPTIMIZATIONS=1 build-gpu/server/arsim-bench-render --frames 100
+  echo "the same with __GL_THREADED_OPTIMIZATIONS=1:"
+  cat "$logs/bench_render_threaded.log"
   step bench_render_nvenc 30 build-gpu/server/arsim-bench-render --frames 20 --encoder h264_nvenc
   tail -4 "$logs/bench_render_nvenc.log"
   step test_render 60 build-gpu/tests/test_render

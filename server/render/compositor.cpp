@@ -47,11 +47,32 @@ GLuint compile(const char* vertex, const char* fragment, const char* name) {
   return p;
 }
 
-GLint at(GLuint program, const char* uniform) { return glGetUniformLocation(program, uniform); }
+// A linked program and the locations of the uniforms asked for so far. Asked
+// of the driver every frame, each would be a string lookup on its side and,
+// where the driver runs GL calls on a thread of its own, a wait for that
+// thread to catch up.
+class Program {
+ public:
+  Program(const char* vertex, const char* fragment, const char* name) : id_(compile(vertex, fragment, name)) {}
+  ~Program() { glDeleteProgram(id_); }
+  Program(const Program&) = delete;
+  Program& operator=(const Program&) = delete;
+  GLuint id() const { return id_; }
+  GLint operator[](const char* uniform) {
+    for (const auto& [name, location] : locations_)
+      if (name == uniform) return location;
+    locations_.emplace_back(uniform, glGetUniformLocation(id_, uniform));
+    return locations_.back().second;
+  }
 
-void set_camera(GLuint program, const ViewCamera& cam) {
-  glUniformMatrix4fv(at(program, "view"), 1, GL_FALSE, cam.view.data());
-  glUniformMatrix4fv(at(program, "projection"), 1, GL_FALSE, cam.projection.data());
+ private:
+  GLuint id_;
+  std::vector<std::pair<std::string, GLint>> locations_;
+};
+
+void set_camera(Program& program, const ViewCamera& cam) {
+  glUniformMatrix4fv(program["view"], 1, GL_FALSE, cam.view.data());
+  glUniformMatrix4fv(program["projection"], 1, GL_FALSE, cam.projection.data());
 }
 
 void bind_texture(int unit, GLenum target, GLuint texture) {
@@ -215,8 +236,15 @@ std::vector<uint32_t> grid_triangles(int nu, int nv) {
 }  // namespace
 
 struct Compositor::Impl {
-  GLuint background = 0, scene_mesh = 0, object = 0, spheres = 0, fluid_depth = 0, fluid_thickness = 0,
-         fluid_smooth = 0, fluid_composite = 0, present = 0;
+  Program background{shaders::kFullscreenVert, shaders::kBackgroundFrag, "background"};
+  Program scene_mesh{shaders::kSceneMeshVert, shaders::kSceneMeshFrag, "scene_mesh"};
+  Program object{shaders::kObjectVert, shaders::kObjectFrag, "object"};
+  Program spheres{shaders::kSpheresVert, shaders::kSpheresFrag, "spheres"};
+  Program fluid_depth{shaders::kFluidSpriteVert, shaders::kFluidDepthFrag, "fluid_depth"};
+  Program fluid_thickness{shaders::kFluidSpriteVert, shaders::kFluidThicknessFrag, "fluid_thickness"};
+  Program fluid_smooth{shaders::kFullscreenVert, shaders::kFluidSmoothFrag, "fluid_smooth"};
+  Program fluid_composite{shaders::kFullscreenVert, shaders::kFluidCompositeFrag, "fluid_composite"};
+  Program present{shaders::kFullscreenVert, shaders::kPresentFrag, "present"};
   GLuint empty_vao = 0;
   // The picture before the fluid goes over it, and the fluid's own targets.
   int width = 0, height = 0;
@@ -331,18 +359,8 @@ struct Compositor::Impl {
   static float point_scale(const RenderFrame& f) { return 0.5f * f.camera.projection[5] * float(f.height); }
 };
 
-Compositor::Compositor() : impl_(std::make_unique<Impl>()) {
+Compositor::Compositor() : impl_(std::make_unique<Impl>()) {  // Impl compiles the shaders
   Impl& s = *impl_;
-  using namespace shaders;
-  s.background = compile(kFullscreenVert, kBackgroundFrag, "background");
-  s.scene_mesh = compile(kSceneMeshVert, kSceneMeshFrag, "scene_mesh");
-  s.object = compile(kObjectVert, kObjectFrag, "object");
-  s.spheres = compile(kSpheresVert, kSpheresFrag, "spheres");
-  s.fluid_depth = compile(kFluidSpriteVert, kFluidDepthFrag, "fluid_depth");
-  s.fluid_thickness = compile(kFluidSpriteVert, kFluidThicknessFrag, "fluid_thickness");
-  s.fluid_smooth = compile(kFullscreenVert, kFluidSmoothFrag, "fluid_smooth");
-  s.fluid_composite = compile(kFullscreenVert, kFluidCompositeFrag, "fluid_composite");
-  s.present = compile(kFullscreenVert, kPresentFrag, "present");
   glGenVertexArrays(1, &s.empty_vao);
   const std::string renderer = reinterpret_cast<const char*>(glGetString(GL_RENDERER));
   if (renderer.find("llvmpipe") != std::string::npos || renderer.find("softpipe") != std::string::npos)
@@ -365,9 +383,6 @@ Compositor::~Compositor() {
   }
   if (s.environment) glDeleteTextures(1, &s.environment);
   glDeleteVertexArrays(1, &s.empty_vao);
-  for (GLuint p : {s.background, s.scene_mesh, s.object, s.spheres, s.fluid_depth, s.fluid_thickness, s.fluid_smooth,
-                   s.fluid_composite, s.present})
-    glDeleteProgram(p);
 }
 
 int Compositor::add_shape(const ShapeMesh& mesh) {
@@ -444,18 +459,18 @@ void Compositor::render(const RenderFrame& f) {
   if (f.background_rgb) {
     Pass p(s.timer, "background");
     s.upload_background(f, color_upload_);
-    glUseProgram(s.background);
+    glUseProgram(s.background.id());
     const bool packed = color_upload_ == ColorUpload::packed_bytes;
     bind_texture(0, GL_TEXTURE_2D, s.bg_color);
     bind_texture(1, GL_TEXTURE_2D, s.bg_depth);
-    glUniform1i(at(s.background, "packed_color"), packed);
-    glUniform1i(at(s.background, "color_image"), 0);  // the one of the two that the shader reads
-    glUniform1i(at(s.background, "color_bytes"), 0);
-    glUniform1i(at(s.background, "depth_image"), 1);
-    glUniform1i(at(s.background, "has_depth"), f.depth_m != nullptr);
-    glUniform2i(at(s.background, "frame_size"), f.width, f.height);
-    glUniform1f(at(s.background, "proj_a"), proj_a);
-    glUniform1f(at(s.background, "proj_b"), proj_b);
+    glUniform1i(s.background["packed_color"], packed);
+    glUniform1i(s.background["color_image"], 0);  // the one of the two that the shader reads
+    glUniform1i(s.background["color_bytes"], 0);
+    glUniform1i(s.background["depth_image"], 1);
+    glUniform1i(s.background["has_depth"], f.depth_m != nullptr);
+    glUniform2i(s.background["frame_size"], f.width, f.height);
+    glUniform1f(s.background["proj_a"], proj_a);
+    glUniform1f(s.background["proj_b"], proj_b);
     glDepthFunc(GL_ALWAYS);
     glBindVertexArray(s.empty_vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
@@ -464,46 +479,46 @@ void Compositor::render(const RenderFrame& f) {
   if (f.scene_mesh && !f.scene_mesh->empty()) {
     Pass p(s.timer, "scene_mesh");
     s.sync_chunks(*f.scene_mesh);
-    glUseProgram(s.scene_mesh);
+    glUseProgram(s.scene_mesh.id());
     set_camera(s.scene_mesh, f.camera);
     for (const auto& [key, b] : s.chunks) b.draw();
   }
   if (!f.rigids.empty()) {
     Pass p(s.timer, "rigid");
-    glUseProgram(s.object);
+    glUseProgram(s.object.id());
     set_camera(s.object, f.camera);
-    glUniform1i(at(s.object, "two_sided"), 0);
+    glUniform1i(s.object["two_sided"], 0);
     for (const RigidDraw& r : f.rigids) {
-      glUniformMatrix4fv(at(s.object, "model"), 1, GL_FALSE, r.model.data());
-      glUniform3fv(at(s.object, "front_color"), 1, r.color.data());
+      glUniformMatrix4fv(s.object["model"], 1, GL_FALSE, r.model.data());
+      glUniform3fv(s.object["front_color"], 1, r.color.data());
       s.shapes[std::size_t(r.shape)].draw();
     }
   }
   if (!f.cloths.empty()) {
     Pass p(s.timer, "cloth");
-    glUseProgram(s.object);
+    glUseProgram(s.object.id());
     set_camera(s.object, f.camera);
     const Mat4 id = identity4();
-    glUniformMatrix4fv(at(s.object, "model"), 1, GL_FALSE, id.data());
-    glUniform1i(at(s.object, "two_sided"), 1);
+    glUniformMatrix4fv(s.object["model"], 1, GL_FALSE, id.data());
+    glUniform1i(s.object["two_sided"], 1);
     for (const ClothDraw& c : f.cloths) {
       auto& idx = s.grids[{c.nu, c.nv}];
       if (idx.empty()) idx = grid_triangles(c.nu, c.nv);
       cloth_normals(c.positions, c.nu, c.nv, idx, s.normals_scratch);
       const std::size_t bytes = std::size_t(c.nu) * c.nv * 3 * sizeof(float);
       s.cloth.upload(c.positions, bytes, s.normals_scratch.data(), bytes, idx.data(), idx.size(), GL_STREAM_DRAW);
-      glUniform3fv(at(s.object, "front_color"), 1, c.front.data());
-      glUniform3fv(at(s.object, "back_color"), 1, c.back.data());
+      glUniform3fv(s.object["front_color"], 1, c.front.data());
+      glUniform3fv(s.object["back_color"], 1, c.back.data());
       s.cloth.draw();
     }
   }
   if (f.spheres.count > 0) {
     Pass p(s.timer, "spheres");
     glEnable(GL_PROGRAM_POINT_SIZE);
-    glUseProgram(s.spheres);
+    glUseProgram(s.spheres.id());
     set_camera(s.spheres, f.camera);
-    glUniform1f(at(s.spheres, "radius"), f.spheres.radius);
-    glUniform1f(at(s.spheres, "point_scale"), Impl::point_scale(f));
+    glUniform1f(s.spheres["radius"], f.spheres.radius);
+    glUniform1f(s.spheres["point_scale"], Impl::point_scale(f));
     const std::size_t n = std::size_t(f.spheres.count);
     s.points.upload(f.spheres.positions, n * 3 * sizeof(float), f.spheres.colors, n * 3, nullptr, 0, GL_STREAM_DRAW);
     glBindVertexArray(s.points.vao);
@@ -518,13 +533,13 @@ void Compositor::render(const RenderFrame& f) {
     const std::size_t n = std::size_t(f.fluid.count);
     glEnable(GL_PROGRAM_POINT_SIZE);
     s.points.upload(f.fluid.positions, n * 3 * sizeof(float), nullptr, 0, nullptr, 0, GL_STREAM_DRAW);
-    auto sprites = [&](GLuint program, float radius) {
-      glUseProgram(program);
+    auto sprites = [&](Program& program, float radius) {
+      glUseProgram(program.id());
       set_camera(program, f.camera);
-      glUniform1f(at(program, "radius"), radius);
-      glUniform1f(at(program, "point_scale"), Impl::point_scale(f));
+      glUniform1f(program["radius"], radius);
+      glUniform1f(program["point_scale"], Impl::point_scale(f));
       bind_texture(0, GL_TEXTURE_2D, s.scene_depth);
-      glUniform1i(at(program, "scene_depth"), 0);
+      glUniform1i(program["scene_depth"], 0);
       glBindVertexArray(s.points.vao);
       glDisableVertexAttribArray(1);
     };
@@ -549,18 +564,18 @@ void Compositor::render(const RenderFrame& f) {
       glBlendFunc(GL_ONE, GL_ONE);
       sprites(s.fluid_thickness, rt);
       const float to_frame = float(f.width) / float(s.thickness_width);
-      glUniform1f(at(s.fluid_thickness, "point_scale"), Impl::point_scale(f) / to_frame);
-      glUniform1f(at(s.fluid_thickness, "to_frame"), to_frame);
-      glUniform1f(at(s.fluid_thickness, "volume_scale"), volume_scale);
+      glUniform1f(s.fluid_thickness["point_scale"], Impl::point_scale(f) / to_frame);
+      glUniform1f(s.fluid_thickness["to_frame"], to_frame);
+      glUniform1f(s.fluid_thickness["volume_scale"], volume_scale);
       glDrawArrays(GL_POINTS, 0, GLsizei(n));
       glDisable(GL_BLEND);
       glViewport(0, 0, f.width, f.height);
     }
     glEnableVertexAttribArray(1);
-    glUseProgram(s.fluid_smooth);
-    glUniform1i(at(s.fluid_smooth, "depth_in"), 0);
-    glUniform1f(at(s.fluid_smooth, "radius_px_at_1m"), r * Impl::point_scale(f));
-    glUniform1f(at(s.fluid_smooth, "depth_sigma"), look_.depth_sigma_radii * r);
+    glUseProgram(s.fluid_smooth.id());
+    glUniform1i(s.fluid_smooth["depth_in"], 0);
+    glUniform1f(s.fluid_smooth["radius_px_at_1m"], r * Impl::point_scale(f));
+    glUniform1f(s.fluid_smooth["depth_sigma"], look_.depth_sigma_radii * r);
     glBindVertexArray(s.empty_vao);
     for (int it = 0; it < look_.smoothing_iterations; ++it)
       for (int dir = 0; dir < 2; ++dir) {
@@ -568,7 +583,7 @@ void Compositor::render(const RenderFrame& f) {
         // Ping-pong: 0 -> 1 along x, 1 -> 0 along y.
         glBindFramebuffer(GL_FRAMEBUFFER, s.fluid_fbo[1 - dir]);
         bind_texture(0, GL_TEXTURE_2D, s.fluid_tex[dir]);
-        glUniform2i(at(s.fluid_smooth, "direction"), dir == 0 ? 1 : 0, dir == 0 ? 0 : 1);
+        glUniform2i(s.fluid_smooth["direction"], dir == 0 ? 1 : 0, dir == 0 ? 0 : 1);
         glDrawArrays(GL_TRIANGLES, 0, 3);
       }
   }
@@ -581,38 +596,38 @@ void Compositor::render(const RenderFrame& f) {
   glBindVertexArray(s.empty_vao);
   if (fluid) {
     Pass p(s.timer, "fluid_composite");
-    const GLuint c = s.fluid_composite;
-    glUseProgram(c);
+    Program& c = s.fluid_composite;
+    glUseProgram(c.id());
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
     bind_texture(1, GL_TEXTURE_2D, s.scene_depth);
     bind_texture(2, GL_TEXTURE_2D, s.fluid_tex[0]);
     bind_texture(3, GL_TEXTURE_2D, s.thickness_tex);
     bind_texture(4, GL_TEXTURE_CUBE_MAP, s.environment);
-    glUniform1i(at(c, "scene_color"), 0);
-    glUniform1i(at(c, "scene_depth"), 1);
-    glUniform1i(at(c, "fluid_depth"), 2);
-    glUniform1i(at(c, "thickness"), 3);
-    glUniform1i(at(c, "environment"), 4);
-    glUniform1i(at(c, "has_environment"), s.environment != 0);
-    glUniformMatrix4fv(at(c, "projection"), 1, GL_FALSE, f.camera.projection.data());
+    glUniform1i(c["scene_color"], 0);
+    glUniform1i(c["scene_depth"], 1);
+    glUniform1i(c["fluid_depth"], 2);
+    glUniform1i(c["thickness"], 3);
+    glUniform1i(c["environment"], 4);
+    glUniform1i(c["has_environment"], s.environment != 0);
+    glUniformMatrix4fv(c["projection"], 1, GL_FALSE, f.camera.projection.data());
     // Eye to world: the transpose of the view's rotation.
     float e2w[9];
     for (int r = 0; r < 3; ++r)
       for (int col = 0; col < 3; ++col) e2w[col * 3 + r] = f.camera.view[r * 4 + col];
-    glUniformMatrix3fv(at(c, "eye_to_world"), 1, GL_FALSE, e2w);
-    glUniform3fv(at(c, "absorption"), 1, look_.absorption.data());
-    glUniform3fv(at(c, "fluid_color"), 1, look_.color.data());
-    glUniform1f(at(c, "refraction"), look_.refraction);
-    glUniform1f(at(c, "reflection"), look_.reflection);
-    glUniform1f(at(c, "film"), look_.film_radii * f.fluid.radius);
+    glUniformMatrix3fv(c["eye_to_world"], 1, GL_FALSE, e2w);
+    glUniform3fv(c["absorption"], 1, look_.absorption.data());
+    glUniform3fv(c["fluid_color"], 1, look_.color.data());
+    glUniform1f(c["refraction"], look_.refraction);
+    glUniform1f(c["reflection"], look_.reflection);
+    glUniform1f(c["film"], look_.film_radii * f.fluid.radius);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   } else {
     Pass p(s.timer, "present");
-    glUseProgram(s.present);
+    glUseProgram(s.present.id());
     bind_texture(0, GL_TEXTURE_2D, s.scene_color);
     bind_texture(1, GL_TEXTURE_2D, s.scene_depth);
-    glUniform1i(at(s.present, "scene_color"), 0);
-    glUniform1i(at(s.present, "scene_depth"), 1);
+    glUniform1i(s.present["scene_color"], 0);
+    glUniform1i(s.present["scene_depth"], 1);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   }
   glDepthFunc(GL_LESS);
