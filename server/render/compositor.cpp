@@ -172,6 +172,7 @@ class PassTimer {
     issue_ms_[used_ - 1] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started_).count();
   }
   // Whether each pass goes to the GPU (glFlush) as it ends.
+  bool flush() const { return flush_; }
   void set_flush(bool on) { flush_ = on; }
   void collect(std::vector<PassTime>& out) {
     out.clear();
@@ -197,7 +198,7 @@ class PassTimer {
   std::vector<double> issue_ms_;
   std::chrono::steady_clock::time_point started_;
   std::size_t used_ = 0;
-  bool flush_ = false;
+  bool flush_ = true;
 };
 
 // One timed pass: the GL calls made while it is in scope.
@@ -440,7 +441,6 @@ void Compositor::render(const RenderFrame& f) {
       throw std::invalid_argument("renderer: a cloth needs positions of at least 2 x 2 particles");
   Impl& s = *impl_;
   pass_times();  // the frame before's, if nobody read them: its queries are reused
-  s.timer.set_flush(flush_passes_);
   GLint target = 0;
   glGetIntegerv(GL_DRAW_FRAMEBUFFER_BINDING, &target);
   const int downsample = std::clamp(look_.thickness_downsample, 1, 4);
@@ -635,6 +635,9 @@ void Compositor::render(const RenderFrame& f) {
   glActiveTexture(GL_TEXTURE0);
   s.times_pending = true;
 }
+
+bool Compositor::flush_passes() const { return impl_->timer.flush(); }
+void Compositor::set_flush_passes(bool on) { impl_->timer.set_flush(on); }
 
 const std::vector<PassTime>& Compositor::pass_times() const {
   if (impl_->times_pending) {

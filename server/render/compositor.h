@@ -148,8 +148,8 @@ class Compositor {
   // Whether each pass is handed to the GPU (glFlush) as soon as it is issued,
   // so that the GPU draws it while the CPU issues the next; otherwise the
   // driver submits when its command buffer fills or the frame is read back.
-  bool flush_passes() const { return flush_passes_; }
-  void set_flush_passes(bool on) { flush_passes_ = on; }
+  bool flush_passes() const;
+  void set_flush_passes(bool on);
 
   // Draws the frame into the framebuffer bound when called (its viewport of
   // width x height). Throws std::invalid_argument for a frame that names an
@@ -165,7 +165,6 @@ class Compositor {
   std::unique_ptr<Impl> impl_;
   FluidLook look_;
   ColorUpload color_upload_ = ColorUpload::packed_bytes;
-  bool flush_passes_ = true;
   mutable std::vector<PassTime> pass_times_;
 };
 
