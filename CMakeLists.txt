@@ -4,6 +4,8 @@ project(arsim VERSION 0.1.0 LANGUAGES C CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Every program in one place: build/bin/arsim-server, build/bin/arsim-view, ...
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
@@ -21,6 +23,23 @@ option(ARSIM_CUDA "Build the CUDA backend (otherwise the CPU/OpenMP backend)" ${
 option(ARSIM_BUILD_TESTS "Build the tests" ON)
 option(ARSIM_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(ARSIM_FUZZ "Build the libFuzzer targets (configure with clang)" OFF)
+
+# Where the recorded RGB-D datasets (TUM, 7-Scenes, fakenect) are: the tests
+# and benchmarks read them from here. The environment's ARSIM_DATA_DIR, when
+# set at configure time, is the default; else the folder beside the checkout.
+if(DEFINED ENV{ARSIM_DATA_DIR} AND NOT "$ENV{ARSIM_DATA_DIR}" STREQUAL "")
+  set(_arsim_data_default "$ENV{ARSIM_DATA_DIR}")
+else()
+  get_filename_component(_arsim_data_default "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+endif()
+set(ARSIM_DATA_DIR "${_arsim_data_default}" CACHE PATH "Folder with the recorded RGB-D datasets")
+# On (CI sets it): a recording the tests need and do not find is a failure, not a skip.
+if(DEFINED ENV{ARSIM_REQUIRE_DATA} AND "$ENV{ARSIM_REQUIRE_DATA}")
+  set(_arsim_require_default ON)
+else()
+  set(_arsim_require_default OFF)
+endif()
+option(ARSIM_REQUIRE_DATA "Fail, rather than skip, where a recorded dataset is missing" ${_arsim_require_default})
 
 find_package(OpenMP REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -69,12 +88,24 @@ endif()
 
 include(cmake/ArsimKernels.cmake)
 
+# The version every program and the stream's header report.
+configure_file(cmake/arsim_version.h.in ${PROJECT_BINARY_DIR}/generated/arsim_version.h @ONLY)
+add_library(arsim_version INTERFACE)
+target_include_directories(arsim_version INTERFACE ${PROJECT_BINARY_DIR}/generated)
+
 add_subdirectory(cuda)
 add_subdirectory(proto)
 add_subdirectory(shaders)
+add_subdirectory(common)
 add_subdirectory(server)
 add_subdirectory(client)
 
+if(ARSIM_BUILD_BENCHMARKS)
+  add_subdirectory(tests/bench)
+endif()
+if(ARSIM_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()
 if(ARSIM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

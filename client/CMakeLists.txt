@@ -1,5 +1,5 @@
-# The lightweight programs of a second machine; they need the protocol
-# library (proto/) only.
+# The lightweight programs of a second machine: the protocol library (proto/)
+# and, for arsim-view, what common/ shares with the server; nothing of server/.
 add_library(arsim_client_common INTERFACE)
 target_include_directories(arsim_client_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_client_common INTERFACE arsim_wire CLI11::CLI11)
@@ -19,11 +19,11 @@ target_link_libraries(arsim-record PRIVATE arsim_client_common spdlog::spdlog fm
 add_executable(arsim-play arsim_play.cpp)
 target_link_libraries(arsim-play PRIVATE arsim_client_common spdlog::spdlog fmt::fmt)
 
-# arsim-view: the server's compositing renderer (server/render, OpenGL 3.3
-# core through libepoxy) in a GLFW window, or headless through EGL. Built
-# where those are found.
+# arsim-view: the compositing renderer (common/render, OpenGL 3.3 core
+# through libepoxy) in a GLFW window, or headless through EGL. Built where
+# those are found.
 find_package(glfw3 3.3 CONFIG QUIET)
-if(ARSIM_HAVE_RENDER AND glfw3_FOUND)
+if(TARGET arsim_render AND glfw3_FOUND)
   add_library(arsim_view STATIC view/scene_state.cpp view/renderer.cpp)
   target_include_directories(arsim_view PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(arsim_view PUBLIC arsim_wire arsim_render arsim_image)
@@ -33,7 +33,6 @@ if(ARSIM_HAVE_RENDER AND glfw3_FOUND)
     target_link_libraries(arsim-view PRIVATE arsim_video)
     target_compile_definitions(arsim-view PRIVATE ARSIM_VIEW_VIDEO=1)
   endif()
-  set(ARSIM_HAVE_VIEWER ON PARENT_SCOPE)
 else()
   message(STATUS "arsim: arsim-view not built (needs libepoxy-dev and libglfw3-dev)")
 endif()

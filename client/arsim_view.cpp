@@ -14,12 +14,12 @@
 #include <memory>
 
 #include "common.h"
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "render/gl_context.h"
 #include "view/renderer.h"
 #include "view/scene_state.h"
 #ifdef ARSIM_VIEW_VIDEO
-#include "video/h264_decoder.h"
+#include "media/h264_decoder.h"
 #endif
 
 namespace {

@@ -27,14 +27,3 @@ add_library(arsim_wire STATIC
 target_include_directories(arsim_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}
   ${ZMQ_INCLUDE_DIR} ${CPPZMQ_INCLUDE_DIR} ${Protobuf_INCLUDE_DIRS} ${ZSTD_INCLUDE_DIR})
 target_link_libraries(arsim_wire PUBLIC ${Protobuf_LIBRARIES} ${ZMQ_LIBRARY} arsim_mcap PRIVATE spdlog::spdlog fmt::fmt Threads::Threads ${ZSTD_LIBRARY})
-
-# libFuzzer target for the MCAP reader (needs clang: configure with -DCMAKE_CXX_COMPILER=clang++ -DARSIM_FUZZ=ON).
-# It compiles the reader's sources itself so that they carry the fuzzer's coverage instrumentation and the
-# sanitizers. Running it: see the comment at the top of fuzz/fuzz_mcap_reader.cpp.
-if(ARSIM_FUZZ)
-  add_executable(fuzz_mcap_reader fuzz/fuzz_mcap_reader.cpp mcap/mcap.cpp mcap/crc32.cpp)
-  target_include_directories(fuzz_mcap_reader PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${LZ4_INCLUDE_DIR} ${ZSTD_INCLUDE_DIR})
-  target_compile_options(fuzz_mcap_reader PRIVATE -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
-  target_link_options(fuzz_mcap_reader PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_libraries(fuzz_mcap_reader PRIVATE ${LZ4_LIBRARY} ${ZSTD_LIBRARY})
-endif()

@@ -5,14 +5,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "config_error.h"
 #include "fusion/kinfu.h"
 #include "source/source.h"
 
 namespace arsim {
-
-struct ConfigError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 struct ServerConfig {
   std::string source = "synthetic:room";

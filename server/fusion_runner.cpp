@@ -1,7 +1,5 @@
 #include "fusion_runner.h"
 
-#include "wire/protocol.h"
-
 #include <chrono>
 
 namespace arsim {
@@ -20,7 +18,10 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
     {
       const auto s0 = std::chrono::steady_clock::now();
       step = src.next();
-      if (step.kind == source::SourceStep::Kind::Frame) step.frame.received_unix_ns = wire::unix_time_ns();
+      if (step.kind == source::SourceStep::Kind::Frame)
+        step.frame.received_unix_ns = uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                   std::chrono::system_clock::now().time_since_epoch())
+                                                   .count());
       r.source_times.add("source", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
     }
     if (step.kind == source::SourceStep::Kind::End) {

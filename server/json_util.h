@@ -5,7 +5,7 @@
 #include <set>
 #include <string>
 
-#include "config.h"
+#include "config_error.h"
 #include "core/math.h"
 
 namespace arsim::json_util {

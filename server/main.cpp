@@ -12,6 +12,7 @@
 #include <sstream>
 #include <thread>
 
+#include "arsim_version.h"
 #include "config.h"
 #include "core/backend.h"
 #include "eval/ate.h"
@@ -198,7 +199,7 @@ int main(int argc, char** argv) {
     return 2;
   }
 
-  spdlog::info("arsim-server {} on {} ({})", "0.1.0", backend::name(), backend::device_description());
+  spdlog::info("arsim-server {} on {} ({})", ARSIM_VERSION, backend::name(), backend::device_description());
   spdlog::info("effective configuration: {}", effective.dump());
 
   std::unique_ptr<source::RgbdSource> src;

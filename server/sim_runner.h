@@ -62,8 +62,4 @@ class SimRunner {
   int frames_ = 0, spawned_ = 0, refused_ = 0;
 };
 
-// One frame's particles as binary little-endian PLY: float x, y, z, uchar
-// phase (0 rigid, 1 cloth, 2 fluid), int object. Retired particles are left out.
-void write_particles_ply(const std::string& path, const solver::ParticleSnapshot& s, double time_s);
-
 }  // namespace arsim

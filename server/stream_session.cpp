@@ -7,6 +7,7 @@
 #include <functional>
 #include <random>
 
+#include "arsim_version.h"
 #include "io/trajectory.h"
 #include "wire/particle_codec.h"
 
@@ -157,7 +158,7 @@ void StreamSession::publish_header(const source::RgbdFrame& frame, const fusion:
   v1::StreamHeader h;
   h.set_protocol_major(wire::kProtocolMajor);
   h.set_protocol_minor(wire::kProtocolMinor);
-  h.set_server_version("arsim-server 0.1.0");
+  h.set_server_version("arsim-server " ARSIM_VERSION);
   h.set_length_unit("m");
   h.set_time_unit("s");
   auto* k = h.mutable_intrinsics();

@@ -7,10 +7,10 @@
 #include <string>
 
 #include "core/stage_timer.h"
-#include "render/scene_renderer.h"
+#include "scene_renderer.h"
 #include "stream_session.h"
-#include "video/h264_encoder.h"
-#include "video/mp4_writer.h"
+#include "media/h264_encoder.h"
+#include "media/mp4_writer.h"
 
 namespace arsim {
 
@@ -45,7 +45,6 @@ class VideoOutput {
   // The same in their two parts, kept as they grow (for the stream's stats).
   const StageTimes& render_times() const { return renderer_.times(); }
   const StageTimes& encode_times() const { return times_; }
-  int64_t frames_encoded() const { return encoder_.pictures(); }
   int64_t frames_written() const { return mp4_ ? mp4_->frames() : 0; }
   std::string describe() const;
 

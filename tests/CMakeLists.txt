@@ -1,15 +1,57 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Real recordings live beside the checkout (../shared/data); tests that need
-# them skip with a message naming the folder when it is absent. The GPU run
-# points ARSIM_DATA_DIR at the copy it carries.
-set(ARSIM_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with the shared RGB-D recordings")
+# Test binaries stay here (build/tests), beside their CTest files.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# The recorded datasets the tests read (found in ARSIM_DATA_DIR, top
+# CMakeLists.txt), each with the least it holds: files and MiB. Without them
+# those tests skip, naming the folder; with ARSIM_REQUIRE_DATA (CI) a missing
+# or short recording stops the configuration here, and a test that finds one
+# missing at run time fails instead of skipping.
+set(ARSIM_RECORDINGS
+  "tum_fr2_desk_50:104:31"
+  "7scenes_redkitchen_0000_0299:901:35"
+  "fakenect_planes:662:54")
+set(_missing "")
+foreach(_rec IN LISTS ARSIM_RECORDINGS)
+  string(REPLACE ":" ";" _rec "${_rec}")
+  list(GET _rec 0 _name)
+  list(GET _rec 1 _want_files)
+  list(GET _rec 2 _want_mib)
+  set(_dir "${ARSIM_DATA_DIR}/${_name}")
+  if(NOT IS_DIRECTORY "${_dir}")
+    list(APPEND _missing "${_name} (no folder ${_dir})")
+    continue()
+  endif()
+  file(GLOB_RECURSE _files LIST_DIRECTORIES false "${_dir}/*")
+  list(LENGTH _files _nfiles)
+  set(_bytes 0)
+  foreach(_f IN LISTS _files)
+    file(SIZE "${_f}" _size)
+    math(EXPR _bytes "${_bytes} + ${_size}")
+  endforeach()
+  math(EXPR _mib "${_bytes} / 1048576")
+  if(_nfiles LESS _want_files OR _mib LESS _want_mib)
+    list(APPEND _missing "${_name} (${_nfiles} files, ${_mib} MiB in ${_dir}, expected at least ${_want_files} files, ${_want_mib} MiB)")
+  endif()
+endforeach()
+if(_missing)
+  string(REPLACE ";" "\n  " _list "${_missing}")
+  if(ARSIM_REQUIRE_DATA)
+    message(FATAL_ERROR "arsim: ARSIM_REQUIRE_DATA is on and recordings are missing or incomplete:\n  ${_list}\n"
+      "Set ARSIM_DATA_DIR (environment or -DARSIM_DATA_DIR=...) to the folder that holds them.")
+  endif()
+  message(STATUS "arsim: the tests that read these recordings will skip:\n  ${_list}")
+else()
+  message(STATUS "arsim: recordings found in ${ARSIM_DATA_DIR}")
+endif()
 
 add_library(arsim_test_main STATIC test_main.cpp test_util.cpp)
 target_link_libraries(arsim_test_main PUBLIC GTest::gtest arsim_server_core)
 target_compile_definitions(arsim_test_main PUBLIC
   ARSIM_DATA_DIR="${ARSIM_DATA_DIR}"
+  ARSIM_REQUIRE_DATA_DEFAULT=$<BOOL:${ARSIM_REQUIRE_DATA}>
   ARSIM_CONFIG_DIR="${PROJECT_SOURCE_DIR}/deploy/configs"
   ARSIM_SERVER_BINARY="$<TARGET_FILE:arsim-server>")
 target_include_directories(arsim_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
@@ -50,12 +92,6 @@ arsim_test(test_solver_stability stability
 target_link_libraries(test_solver_stability PRIVATE arsim_validate)
 arsim_test(test_fusion_acceptance validation
   validation/test_fusion_acceptance.cpp)
-
-if(ARSIM_BUILD_BENCHMARKS)
-  find_package(benchmark REQUIRED)
-  add_executable(bench_kernels bench/bench_kernels.cpp)
-  target_link_libraries(bench_kernels PRIVATE arsim_fusion arsim_kernels benchmark::benchmark)
-endif()
 
 # MCAP writer and reader (proto/mcap): a standalone gtest binary, without arsim_test_main and the project it
 # pulls in. Its cross-check against the official Python reader runs when deploy/setup-test-tools.sh has made

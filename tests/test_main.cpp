@@ -12,7 +12,7 @@ class BackendEnvironment : public ::testing::Environment {
  public:
   void SetUp() override {
     if (!arsim::backend::device_available())
-      GTEST_SKIP() << "no CUDA device: the CUDA backend's tests need a GPU (run them with deploy/gpu-run.sh)";
+      GTEST_SKIP() << "no CUDA device: the CUDA backend's tests need a GPU (on a GPU host: deploy/offline/bench.sh tests)";
     std::printf("arsim tests on backend %s: %s\n", arsim::backend::name(), arsim::backend::device_description().c_str());
   }
 };

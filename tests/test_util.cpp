@@ -18,6 +18,12 @@ std::string data_dir() {
   return env && *env ? env : ARSIM_DATA_DIR;
 }
 
+bool data_required() {
+  const char* env = std::getenv("ARSIM_REQUIRE_DATA");
+  if (env && *env) return std::string(env) != "0" && std::string(env) != "OFF" && std::string(env) != "off";
+  return ARSIM_REQUIRE_DATA_DEFAULT;
+}
+
 std::string dataset(const std::string& name) {
   const std::string p = data_dir() + "/" + name;
   struct stat st {};

@@ -7,10 +7,13 @@
 
 namespace arsim::test {
 
-// ARSIM_DATA_DIR from the environment, else the build's default (../shared/data).
+// ARSIM_DATA_DIR from the environment, else the build's (its CMake cache entry).
 std::string data_dir();
-// data_dir()/name if it exists, else "" (the caller skips with a message).
+// data_dir()/name if it exists, else "" (ARSIM_REQUIRE_DATASET then skips or fails).
 std::string dataset(const std::string& name);
+// Whether a missing dataset fails the test instead of skipping it: ARSIM_REQUIRE_DATA
+// from the environment (1/0), else the build's setting (on in CI).
+bool data_required();
 
 // A fresh empty folder under /tmp, removed with its contents on destruction.
 class TempDir {
@@ -34,12 +37,19 @@ int run_command(const std::string& command, std::string& output);
 
 }  // namespace arsim::test
 
-#define ARSIM_REQUIRE_DATASET(var, name)                                                               \
-  const std::string var = ::arsim::test::dataset(name);                                                \
-  if (var.empty()) GTEST_SKIP() << "dataset " name " not found under " << ::arsim::test::data_dir() \
-                                << " (set ARSIM_DATA_DIR to the folder holding the shared recordings)"
+// Declares `var` as the dataset's folder; where it is missing, the test skips
+// saying so, or fails under ARSIM_REQUIRE_DATA.
+#define ARSIM_REQUIRE_DATASET(var, name)                                                                  \
+  const std::string var = ::arsim::test::dataset(name);                                                   \
+  if (var.empty()) {                                                                                      \
+    if (::arsim::test::data_required())                                                                   \
+      GTEST_FAIL() << "dataset " << (name) << " not found under " << ::arsim::test::data_dir()            \
+                   << " and ARSIM_REQUIRE_DATA is on (set ARSIM_DATA_DIR to the folder of the recordings)"; \
+    GTEST_SKIP() << "dataset " << (name) << " not found under " << ::arsim::test::data_dir()              \
+                 << " (set ARSIM_DATA_DIR to the folder holding the recordings)";                          \
+  }
 
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 #include "synthetic/render.h"
 #include "synthetic/scene.h"
 

@@ -64,7 +64,6 @@ class SceneState {
   const std::map<uint32_t, ObjectSurface>& surfaces() const { return surfaces_; }
   const v1::Pose& camera() const { return camera_; }
   uint64_t frame_sequence() const { return frame_seq_; }
-  bool has_frame() const { return frame_seq_ > 0; }
 
   // The colour particles of a kind are drawn in.
   static std::array<uint8_t, 3> kind_color(v1::ObjectKind k);

@@ -7,7 +7,7 @@
 // error. The host solves the system and updates the pose.
 #include "core/image.h"
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 
 namespace arsim::fusion {
 

@@ -11,7 +11,7 @@
 #include "core/math.h"
 #include "core/stage_timer.h"
 #include "fusion/icp.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 #include "fusion/preprocess.h"
 #include "fusion/volume.h"
 

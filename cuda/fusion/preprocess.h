@@ -3,7 +3,7 @@
 // edge-preserving bilateral filter, a depth pyramid, and vertex/normal maps.
 #include "core/image.h"
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 
 namespace arsim::fusion {
 

@@ -9,7 +9,7 @@
 
 #include "core/image.h"
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 #include "fusion/mesh.h"
 #include "scene/scene_sdf.h"
 

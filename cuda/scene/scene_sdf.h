@@ -5,12 +5,12 @@
 // volume's storage; a sparse volume would hand out its own view of this shape.
 #include "core/hd.h"
 #include "core/math.h"
-#include "fusion/dense_grid.h"
+#include "core/voxel_grid.h"
 
 namespace arsim::scene {
 
 struct SceneSdf {
-  fusion::DenseGridView grid{};
+  DenseGridView grid{};
   float truncation_m = 0.0f;  // distances saturate at +-truncation
   bool present = false;       // false: no scene to collide with
 

@@ -4,13 +4,13 @@
 // through the same SceneSdf view, and the same trilinear code, as against a
 // fused volume.
 #include "core/buffer.h"
-#include "fusion/dense_grid.h"
+#include "core/voxel_grid.h"
 #include "scene/scene_sdf.h"
 #include "synthetic/scene.h"
 
 namespace arsim::scene {
 
-void bake_scene_sdf(const synthetic::SceneDesc& scene, fusion::DenseGridView grid, float truncation_m, int voxels);
+void bake_scene_sdf(const synthetic::SceneDesc& scene, DenseGridView grid, float truncation_m, int voxels);
 
 class SdfGrid {
  public:
@@ -23,7 +23,7 @@ class SdfGrid {
   Int3 dims_;
   float voxel_m_, truncation_m_;
   Vec3 origin_;
-  DeviceBuffer<fusion::Voxel> voxels_;
+  DeviceBuffer<Voxel> voxels_;
 };
 
 }  // namespace arsim::scene

@@ -114,25 +114,6 @@ uint32_t next_pow2(uint32_t v) {
   return p;
 }
 
-// Atomic max of a non-negative float through its bit pattern (the order of
-// non-negative IEEE floats is the order of their bits as integers).
-ARSIM_HD inline void atomic_max_nonneg(int* address, float value) {
-  int bits;
-  memcpy(&bits, &value, sizeof bits);
-#if defined(__CUDA_ARCH__)
-  // Most particles of a large object are slower than the maximum found so
-  // far: a plain read first spares their atomic on one shared word (a 1M
-  // fluid spent 0.76 ms a frame serialised there). A stale read only costs
-  // the atomic; the maximum only grows, so none is missed.
-  if (bits <= *static_cast<volatile int*>(address)) return;
-  atomicMax(address, bits);
-#else
-  int cur = __atomic_load_n(address, __ATOMIC_RELAXED);
-  while (bits > cur && !__atomic_compare_exchange_n(address, &cur, bits, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {
-  }
-#endif
-}
-
 ARSIM_HD inline bool is_live_fluid(uint32_t ph) { return (ph & kPhaseFluid) && !(ph & kPhaseRetired); }
 
 }  // namespace

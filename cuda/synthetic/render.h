@@ -4,7 +4,7 @@
 
 #include "core/image.h"
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 #include "synthetic/scene.h"
 
 namespace arsim::synthetic {

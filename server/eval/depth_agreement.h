@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 
 namespace arsim::eval {
 

@@ -119,4 +119,26 @@ Mesh read_ply(const std::string& path) {
   return m;
 }
 
+void write_particles_ply(const std::string& path, const solver::ParticleSnapshot& s, double time_s) {
+  std::size_t count = 0;
+  for (uint32_t ph : s.phases)
+    if (!(ph & solver::kPhaseRetired)) ++count;
+  std::ofstream f(path, std::ios::binary);
+  if (!f) throw PlyError(path + ": cannot write particles");
+  f << "ply\nformat binary_little_endian 1.0\ncomment arsim particles, simulation time " << time_s
+    << " s\nelement vertex " << count
+    << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar phase\nproperty int object\nend_header\n";
+  for (std::size_t i = 0; i < s.positions.size(); ++i) {
+    const uint32_t ph = s.phases[i];
+    if (ph & solver::kPhaseRetired) continue;
+    const float xyz[3] = {s.positions[i].x, s.positions[i].y, s.positions[i].z};
+    const uint8_t kind = (ph & solver::kPhaseFluid) ? 2 : (ph & solver::kPhaseCloth) ? 1 : 0;
+    const int32_t object = int32_t(solver::phase_object(ph));
+    f.write(reinterpret_cast<const char*>(xyz), sizeof xyz);
+    f.write(reinterpret_cast<const char*>(&kind), 1);
+    f.write(reinterpret_cast<const char*>(&object), sizeof object);
+  }
+  if (!f) throw PlyError(path + ": write failed");
+}
+
 }  // namespace arsim::io

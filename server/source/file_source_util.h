@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "core/math.h"
-#include "io/image_io.h"
+#include "media/image_io.h"
 
 namespace arsim::source {
 

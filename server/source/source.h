@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "core/math.h"
-#include "fusion/intrinsics.h"
+#include "core/intrinsics.h"
 #include "io/trajectory.h"
 
 namespace arsim::source {

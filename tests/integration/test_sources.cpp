@@ -7,7 +7,7 @@
 #include <cmath>
 #include <filesystem>
 
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "source/freenect_source.h"
 #include "source/seven_scenes_source.h"
 #include "source/source.h"

@@ -14,7 +14,7 @@
 #include <memory>
 #include <thread>
 
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "mcap/mcap.h"
 #include "cli_util.h"
 #include "test_util.h"

@@ -13,9 +13,9 @@
 #include <thread>
 
 #include "cli_util.h"
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "test_util.h"
-#include "video/h264_encoder.h"
+#include "media/h264_encoder.h"
 #include "wire/stream_client.h"
 
 using namespace arsim;
@@ -78,8 +78,7 @@ TEST(VideoCli, ReadingBehindGivesTheSameFramesAsReadingAtOnce) {
 }
 
 TEST(VideoCli, TheSevenScenesKitchenBecomesA640x480Video) {
-  const std::string data = std::string(ARSIM_DATA_DIR) + "/7scenes_redkitchen_0000_0299";
-  if (!std::filesystem::exists(data)) GTEST_SKIP() << data << " is absent (../shared/data)";
+  ARSIM_REQUIRE_DATASET(data, "7scenes_redkitchen_0000_0299");
   test::TempDir tmp;
   std::string out;
   ASSERT_EQ(test::run_command(std::string(ARSIM_SERVER_BINARY) + " --source 7scenes:" + data + " --quiet --frames 15" +

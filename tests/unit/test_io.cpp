@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "io/ply.h"
 #include "io/trajectory.h"
 #include "test_util.h"

@@ -14,10 +14,10 @@
 #include <filesystem>
 #include <numeric>
 
-#include "io/image_io.h"
+#include "media/image_io.h"
 #include "render/compositor.h"
 #include "render/gl_context.h"
-#include "render/scene_renderer.h"
+#include "scene_renderer.h"
 #include "solver/shapes.h"
 #include "solver/solver.h"
 

@@ -17,8 +17,8 @@ extern "C" {
 #include <cmath>
 #include <filesystem>
 
-#include "video/h264_encoder.h"
-#include "video/mp4_writer.h"
+#include "media/h264_encoder.h"
+#include "media/mp4_writer.h"
 
 using namespace arsim;
 

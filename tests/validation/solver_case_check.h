@@ -5,7 +5,7 @@
 
 #include <string>
 
-#include "validate/solver_cases.h"
+#include "solver/validate/solver_cases.h"
 
 namespace arsim::test {
 

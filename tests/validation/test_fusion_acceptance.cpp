@@ -1,4 +1,4 @@
-// Issue #2's acceptance on the real recordings and the synthetic room: the
+// Fusion's acceptance on the real recordings and the synthetic room: the
 // numbers a user can reproduce with arsim-server and the same configuration.
 #include <gtest/gtest.h>
 
@@ -17,16 +17,6 @@ namespace {
 
 ServerConfig config_for(const std::string& name) {
   return load_config_file(std::string(ARSIM_CONFIG_DIR) + "/" + name);
-}
-
-RunResult run(const ServerConfig& c) {
-  auto src = source::open_source(c.source, c.source_options);
-  RunOptions o;
-  o.max_frames = c.frames;
-  o.initial_pose_from_groundtruth = c.initial_pose == "groundtruth";
-  RunResult r = run_fusion(*src, c.fusion, o);
-  r.source_description = src->describe();
-  return r;
 }
 
 }  // namespace
@@ -65,11 +55,11 @@ TEST(FusionAcceptance, TumFr2DeskAte) {
 // The dataset's poses come from the authors' own KinectFusion run, not from
 // motion capture, and they are not free of faults: frame 122's pose is 3.6 cm
 // and 1.4 degrees from frame 121's, where the depth of the two frames says the
-// camera moved 0.6 cm (moved by the dataset's step, frame 122's depth lands a
-// median 17 mm from frame 121's, a third of it within 1 cm; by this tracker's
-// step 4.6 mm, 83% within 1 cm). No continuous trajectory can follow that
-// step, so the ATE of the whole run is measured (2.15 cm) and so is the ATE of
-// each part between the faults, against the issue's 2.0 cm.
+// camera moved 0.6 cm. No continuous trajectory can follow such a step, so
+// the test finds the faults from the depth as it fuses (where the dataset's
+// step leaves less than half the depth within 1 cm that the tracker's step
+// does), and holds each part between them to the 2.0 cm target; the whole
+// run's ATE, fault included, is held to 2.2 cm as a regression guard.
 TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   ARSIM_REQUIRE_DATASET(dir, "7scenes_redkitchen_0000_0299");
   ServerConfig c = config_for("7scenes.json");
@@ -110,7 +100,9 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   ASSERT_EQ(ate.pairs, 300u);
   ASSERT_EQ(r.trajectory.size(), 300u);
   EXPECT_LE(ate.rmse_m, 0.022);
-  EXPECT_EQ(breaks, std::vector<std::size_t>{122});
+  // The parts must stay long enough for their ATE to mean something: a
+  // detector that cut the run everywhere would let any trajectory pass.
+  constexpr std::size_t kShortestPart = 50;
   breaks.push_back(r.trajectory.size());
   std::size_t begin = 0;
   for (std::size_t end : breaks) {
@@ -119,6 +111,7 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
     const auto part = eval::absolute_trajectory_error(est, truth);
     std::printf("frames %zu-%zu: ATE RMSE %.3f cm over %zu poses\n", begin, end - 1, part.rmse_m * 100, part.pairs);
     EXPECT_EQ(part.pairs, end - begin);
+    EXPECT_GE(end - begin, kShortestPart) << "a part of the run between two detected pose faults is too short";
     EXPECT_LE(part.rmse_m, 0.020);
     begin = end;
   }

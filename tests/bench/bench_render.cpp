@@ -23,11 +23,11 @@
 #include "core/stage_timer.h"
 #include "render/compositor.h"
 #include "render/gl_context.h"
-#include "render/scene_renderer.h"
+#include "scene_renderer.h"
 #include "solver/shapes.h"
 #include "source/source.h"
 #ifdef ARSIM_HAVE_VIDEO
-#include "video/h264_encoder.h"
+#include "media/h264_encoder.h"
 #endif
 
 using namespace arsim;

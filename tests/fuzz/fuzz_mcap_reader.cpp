@@ -2,22 +2,22 @@
 // std::runtime_error, never a crash, an out-of-bounds access (ASan), undefined behaviour (UBSan), an uncaught
 // exception of another type (std::bad_alloc from a hostile length, std::out_of_range, ...) or a hang.
 //
-// Build (configure with clang; ARSIM_FUZZ adds this target in proto/CMakeLists.txt):
+// Build (configure with clang; ARSIM_FUZZ adds this target in tests/fuzz/CMakeLists.txt):
 //   cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DARSIM_CUDA=OFF -DARSIM_FUZZ=ON \
 //         -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++
 //   cmake --build build-fuzz --target fuzz_mcap_reader
 // or without configuring the project, straight from the repository root:
 //   clang++ -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -Iproto \
-//       proto/fuzz/fuzz_mcap_reader.cpp proto/mcap/mcap.cpp proto/mcap/crc32.cpp -llz4 -lzstd -o fuzz_mcap_reader
+//       -Itests/fuzz tests/fuzz/fuzz_mcap_reader.cpp proto/mcap/mcap.cpp proto/mcap/crc32.cpp -llz4 -lzstd -o fuzz_mcap_reader
 //
 // Seed corpus: real files of every compression, small enough for libFuzzer's -max_len, e.g. from the unit tests'
 // writer, or with a few lines of C++ against mcap::Writer (chunk_size 512, 30 messages over 3 channels, one
 // file per Compression, plus a copy cut in the middle of a chunk). Then run:
 //   mkdir -p fuzz-corpus && cp seeds/*.mcap fuzz-corpus/
-//   ./fuzz_mcap_reader -max_len=8192 -rss_limit_mb=2048 -max_total_time=60 fuzz-corpus
+//   build-fuzz/bin/fuzz_mcap_reader -max_len=8192 -rss_limit_mb=2048 -max_total_time=60 fuzz-corpus
 // Setting ARSIM_FUZZ_WRITE_SEEDS=DIR makes the binary write such seeds into DIR itself and exit (it also writes
 // copies with the CRCs zeroed, so that mutations get past the CRC checks into the records they protect):
-//   ARSIM_FUZZ_WRITE_SEEDS=fuzz-corpus ./fuzz_mcap_reader
+//   ARSIM_FUZZ_WRITE_SEEDS=fuzz-corpus build-fuzz/bin/fuzz_mcap_reader
 #include <cstdint>
 #include <cstdlib>
 #include <fstream>
@@ -25,6 +25,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "fuzz_seeds.h"
 #include "mcap/mcap.h"
 
 namespace {
@@ -81,10 +82,7 @@ void write_seeds(const std::string& dir) {
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  if (const char* dir = std::getenv("ARSIM_FUZZ_WRITE_SEEDS")) {
-    write_seeds(dir);
-    std::exit(0);
-  }
+  arsim::fuzz::write_seeds_if_asked(write_seeds);
   return 0;
 }
 

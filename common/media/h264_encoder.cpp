@@ -1,5 +1,5 @@
-#include "video/av_error.h"
-#include "video/h264_encoder.h"
+#include "media/av_error.h"
+#include "media/h264_encoder.h"
 
 extern "C" {
 #include <libavcodec/avcodec.h>

@@ -1,5 +1,5 @@
-#include "video/av_error.h"
-#include "video/mp4_writer.h"
+#include "media/av_error.h"
+#include "media/mp4_writer.h"
 
 extern "C" {
 #include <libavcodec/avcodec.h>

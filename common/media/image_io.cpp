@@ -1,4 +1,4 @@
-#include "io/image_io.h"
+#include "media/image_io.h"
 
 #include <png.h>
 #include <turbojpeg.h>

@@ -1,4 +1,4 @@
-#include "render/scene_renderer.h"
+#include "scene_renderer.h"
 
 #include <algorithm>
 #include <chrono>

@@ -1,4 +1,4 @@
-#include "validate/solver_cases.h"
+#include "solver/validate/solver_cases.h"
 
 #include <algorithm>
 #include <cmath>

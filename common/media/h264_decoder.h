@@ -21,10 +21,10 @@ class H264Decoder {
   H264Decoder(const H264Decoder&) = delete;
   H264Decoder& operator=(const H264Decoder&) = delete;
 
-  // Returns false while it waits for a keyframe (joined mid-GOP) or when the
-  // packet does not decode (reason in last_error()); true with a picture.
+  // True with a picture; false while it waits for a keyframe (joined
+  // mid-GOP), when the packet does not decode, or when the decoder holds its
+  // first pictures back.
   bool decode(const std::string& annexb, bool keyframe, DecodedPicture& out);
-  const std::string& last_error() const { return error_; }
   int64_t decoded() const { return decoded_; }
 
  private:
@@ -32,7 +32,6 @@ class H264Decoder {
   std::unique_ptr<Impl> impl_;
   bool have_keyframe_ = false;
   int64_t decoded_ = 0;
-  std::string error_;
 };
 
 }  // namespace arsim::video

@@ -1,4 +1,4 @@
-#include "video/h264_decoder.h"
+#include "media/h264_decoder.h"
 
 extern "C" {
 #include <libavcodec/avcodec.h>
@@ -41,21 +41,17 @@ H264Decoder::~H264Decoder() = default;
 
 bool H264Decoder::decode(const std::string& annexb, bool keyframe, DecodedPicture& out) {
   Impl& s = *impl_;
-  error_.clear();
   if (!keyframe && !have_keyframe_) {
-    error_ = "waiting for a keyframe";
     return false;
   }
   have_keyframe_ = true;
   if (av_new_packet(s.packet, int(annexb.size())) < 0) {
-    error_ = "out of memory";
     return false;
   }
   std::memcpy(s.packet->data, annexb.data(), annexb.size());
   const int rc = avcodec_send_packet(s.ctx, s.packet);
   av_packet_unref(s.packet);
   if (rc < 0) {
-    error_ = "a packet does not decode";
     return false;
   }
   bool got = false;
@@ -76,7 +72,6 @@ bool H264Decoder::decode(const std::string& annexb, bool keyframe, DecodedPictur
     ++decoded_;
     got = true;
   }
-  if (!got) error_ = "no picture yet";
   return got;
 }
 

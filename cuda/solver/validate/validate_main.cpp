@@ -8,7 +8,7 @@
 #include <iostream>
 
 #include "core/backend.h"
-#include "validate/solver_cases.h"
+#include "solver/validate/solver_cases.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"arsim-validate: the particle solver's validation and stability cases"};

@@ -7,12 +7,13 @@
 //   cmake -S . -B build-fuzz -G Ninja -DARSIM_CUDA=OFF -DARSIM_FUZZ=ON \
 //     -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo
 //   cmake --build build-fuzz --target fuzz_commands
-// Run: build-fuzz/server/fuzz_commands -max_len=4096 -max_total_time=60 CORPUS_DIR
+// Run: build-fuzz/bin/fuzz_commands -max_len=4096 -max_total_time=60 CORPUS_DIR
 // ARSIM_FUZZ_WRITE_SEEDS=DIR writes one valid command of each kind as seeds and exits.
 #include <cstdlib>
 #include <fstream>
 
 #include "commands.h"
+#include "fuzz_seeds.h"
 
 namespace {
 
@@ -48,10 +49,7 @@ void write_seeds(const std::string& dir) {
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-  if (const char* dir = std::getenv("ARSIM_FUZZ_WRITE_SEEDS")) {
-    write_seeds(dir);
-    std::exit(0);
-  }
+  arsim::fuzz::write_seeds_if_asked(write_seeds);
   return 0;
 }
 

@@ -7,7 +7,7 @@
 #include <memory>
 #include <string>
 
-#include "video/h264_encoder.h"
+#include "media/h264_encoder.h"
 
 namespace arsim::video {
 

@@ -1,0 +1,110 @@
+#pragma once
+// The dense voxel grid as kernels see it: its voxels, their colours, and
+// trilinear reads of the TSDF. Fusion writes it (fusion/dense_volume.cu) and
+// the physics' scene view reads it (scene/scene_sdf.h), so it lives below both.
+#include <cstdint>
+
+#include "core/hd.h"
+#include "core/math.h"
+
+namespace arsim {
+
+// 16-bit TSDF in [-1, 1] and an integer observation weight: 4 bytes a voxel,
+// as in KinectFusion, so a 512^3 grid is 512 MiB (plus 4 bytes of colour).
+struct Voxel {
+  int16_t tsdf;
+  uint16_t weight;
+};
+
+struct Rgba8 {
+  uint8_t r, g, b, a;
+};
+
+constexpr float kTsdfScale = 32767.0f;
+
+struct DenseGridView {
+  Voxel* voxels;
+  Rgba8* colors;
+  Int3 dims;
+  float voxel_size;
+  Vec3 origin;  // minimum corner; voxel (i,j,k) has its centre at origin + (i+0.5, j+0.5, k+0.5) * voxel_size
+
+  ARSIM_HD int index(int x, int y, int z) const { return x + dims.x * (y + dims.y * z); }
+  ARSIM_HD Vec3 center(int x, int y, int z) const {
+    return origin + Vec3{(x + 0.5f) * voxel_size, (y + 0.5f) * voxel_size, (z + 0.5f) * voxel_size};
+  }
+  ARSIM_HD static float tsdf_of(Voxel v) { return float(v.tsdf) / kTsdfScale; }
+
+  // Continuous voxel coordinates of a world point (voxel centres at integers).
+  ARSIM_HD Vec3 to_grid(Vec3 p) const { return (p - origin) / voxel_size - Vec3{0.5f, 0.5f, 0.5f}; }
+
+  // Trilinear TSDF at a world point; false where any of the eight voxels
+  // around it is outside the grid or was never observed.
+  ARSIM_HD bool trilinear(Vec3 p, float& tsdf) const {
+    const Vec3 g = to_grid(p);
+    const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
+    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    const float fx = g.x - x0, fy = g.y - y0, fz = g.z - z0;
+    float c[8];
+    for (int i = 0; i < 8; ++i) {
+      const Voxel v = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+      if (v.weight == 0) return false;
+      c[i] = tsdf_of(v);
+    }
+    const float c00 = c[0] + (c[1] - c[0]) * fx, c10 = c[2] + (c[3] - c[2]) * fx;
+    const float c01 = c[4] + (c[5] - c[4]) * fx, c11 = c[6] + (c[7] - c[6]) * fx;
+    const float c0 = c00 + (c10 - c00) * fy, c1 = c01 + (c11 - c01) * fy;
+    tsdf = c0 + (c1 - c0) * fz;
+    return true;
+  }
+
+  // Nearest voxel's TSDF; false if outside or unobserved.
+  ARSIM_HD bool nearest(Vec3 p, float& tsdf) const {
+    const Vec3 g = to_grid(p);
+    const int x = int(floorf(g.x + 0.5f)), y = int(floorf(g.y + 0.5f)), z = int(floorf(g.z + 0.5f));
+    if (x < 0 || y < 0 || z < 0 || x >= dims.x || y >= dims.y || z >= dims.z) return false;
+    const Voxel v = voxels[index(x, y, z)];
+    if (v.weight == 0) return false;
+    tsdf = tsdf_of(v);
+    return true;
+  }
+
+  // TSDF gradient (unnormalised) by central differences of trilinear samples
+  // one voxel apart; where the observed band is too thin for that stencil,
+  // the analytic gradient of the trilinear cell containing p.
+  ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
+    const float h = voxel_size;
+    float xp, xm, yp, ym, zp, zm;
+    if (trilinear(p + Vec3{h, 0, 0}, xp) && trilinear(p - Vec3{h, 0, 0}, xm) &&
+        trilinear(p + Vec3{0, h, 0}, yp) && trilinear(p - Vec3{0, h, 0}, ym) &&
+        trilinear(p + Vec3{0, 0, h}, zp) && trilinear(p - Vec3{0, 0, h}, zm)) {
+      g = Vec3{xp - xm, yp - ym, zp - zm};
+      return true;
+    }
+    return cell_gradient(p, g);
+  }
+
+  ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
+    const Vec3 q = to_grid(p);
+    const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
+    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
+    float c[8];
+    for (int i = 0; i < 8; ++i) {
+      const Voxel v = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+      if (v.weight == 0) return false;
+      c[i] = tsdf_of(v);
+    }
+    // Partial derivatives of the trilinear blend of the eight corners.
+    const float dx = (1 - fy) * (1 - fz) * (c[1] - c[0]) + fy * (1 - fz) * (c[3] - c[2]) +
+                     (1 - fy) * fz * (c[5] - c[4]) + fy * fz * (c[7] - c[6]);
+    const float dy = (1 - fx) * (1 - fz) * (c[2] - c[0]) + fx * (1 - fz) * (c[3] - c[1]) +
+                     (1 - fx) * fz * (c[6] - c[4]) + fx * fz * (c[7] - c[5]);
+    const float dz = (1 - fx) * (1 - fy) * (c[4] - c[0]) + fx * (1 - fy) * (c[5] - c[1]) +
+                     (1 - fx) * fy * (c[6] - c[2]) + fx * fy * (c[7] - c[3]);
+    g = Vec3{dx, dy, dz};
+    return true;
+  }
+};
+
+}  // namespace arsim
