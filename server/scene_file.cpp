@@ -275,7 +275,7 @@ TimedObject parse_scene_object(const json& o, const std::string& where, const so
     if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z)) throw ConfigError(where + ".max: must exceed min on every axis");
     solver::FluidDesc d;
     d.name = name;
-    const float s = params.fluid.rest_distance_ratio * diameter;
+    const float s = solver::fluid_spacing(params);
     try {
       d.positions = solver::fluid_block_points(lo, hi, s);
     } catch (const std::invalid_argument& e) {

@@ -20,8 +20,8 @@ struct VideoSettings {
   video::EncoderSettings encoder;
   SceneRenderSettings render;
   // Each picture encoded while the GPU draws the next one: the frame's
-  // drawing leaves the CPU's path (on an H100, 1.8 ms less a frame with a
-  // 100k fluid, docs/benchmarks.md) and its video comes one frame later.
+  // drawing leaves the CPU's path (docs/performance.md) and its video comes
+  // one frame later.
   bool read_behind = false;
 };
 

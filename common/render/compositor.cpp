@@ -547,7 +547,7 @@ void Compositor::render(const RenderFrame& f) {
       Pass p(s.timer, "fluid_depth");
       // Cleared, with the scene's depth tested in the shader: starting the
       // depth buffer as a copy of the scene's (glBlitFramebuffer) made this
-      // pass 15% slower on an H200 (1.21 against 1.05 ms at 100k particles).
+      // pass slower on NVIDIA's driver (CHANGELOG.md, 97a34d1).
       glBindFramebuffer(GL_FRAMEBUFFER, s.fluid_fbo[0]);
       glClearColor(0, 0, 0, 0);
       glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);

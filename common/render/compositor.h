@@ -118,11 +118,10 @@ struct Environment {
 };
 
 // How the camera's colour image goes to the GPU. Drivers differ in which is
-// cheaper (measured at 640x480, docs/benchmarks.md): NVIDIA's takes 0.24 ms
-// to upload packed RGB into an RGB texture on an H200 (the layout has to be
-// converted), against 0.03 ms for the same bytes as a one-channel texture
-// that the shader unpacks; Mesa's llvmpipe runs shaders on the CPU, where
-// unpacking costs 3.5 ms or so more a frame than its conversion saves.
+// cheaper (docs/performance.md, the renderer's transfers): NVIDIA's converts
+// packed RGB for an RGB texture on the CPU, so the same bytes go up faster as
+// a one-channel texture that the shader unpacks; Mesa's llvmpipe runs shaders
+// on the CPU, where unpacking costs more than the conversion saves.
 enum class ColorUpload {
   rgb_texture,   // an RGB8 texture, filtered by the texture unit
   packed_bytes,  // an R8 texture three bytes a pixel, unpacked and filtered by the shader

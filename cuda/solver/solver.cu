@@ -263,7 +263,7 @@ struct ParticleSolver::Impl {
 
   // --- derived sizes ----------------------------------------------------------
   float h_kernel() const { return 2.0f * params.radius; }
-  float fluid_spacing() const { return params.fluid.rest_distance_ratio * h_kernel(); }
+  float fluid_spacing() const { return solver::fluid_spacing(params); }
   // The real scene's surface as a material, for contact_friction.
   Material scene_surface() const { return Material{params.scene_static_friction, params.scene_dynamic_friction, 0.0f}; }
   float solid_mass_of(const Material& m) const {
@@ -880,7 +880,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
       }
       const uint32_t phj = SPH[j];
       // Not between fluid and solids: it makes the water under a body count
-      // heavier, so a box of 3000 kg/m^3 floated 8 cm up in water (tried).
+      // heavier, and a box denser than water then floats on it.
       if (scaling && !((phk | phj) & kPhaseFluid) && wj > 0.0f) wj *= expf(ks * (dot(pj, up) - hk));
       // A cloth particle meeting fluid counts at least as heavy as the fluid
       // particle. The sheet is held by constraints the contact does not see
@@ -1594,8 +1594,8 @@ void ParticleSolver::Impl::step(float dt) {
       }
       // The density push of the last iteration can leave fluid inside the
       // scene, and the velocity update would make that a velocity into it
-      // that the next substep's contact turns back: the fluid by the floor
-      // of a tank at rest jittered at 6.4 cm/s rms (2.1 with this pass).
+      // that the next substep's contact turns back: without this pass the
+      // fluid by the floor of a tank at rest keeps jittering.
       // Fluid only: bodies and cloth end each iteration on their own
       // constraints, which a last push would break.
       if (fluid && scene.present) stage("fluid_scene_contacts", [&] { scene_contacts(false, params.iterations, true); });

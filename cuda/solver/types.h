@@ -46,14 +46,13 @@ struct FluidParams {
 struct SolverParams {
   float radius = 0.01f;  // particle radius; the neighbour grid's cell is the diameter
   Vec3 gravity{0.0f, -9.81f, 0.0f};
-  // Small steps beat iterations (Macklin et al. 2019), measured here too: a
-  // fluid tank at rest compresses 2.3% with 2 substeps x 8 iterations, 1.1%
-  // with 4 x 4, 0.46% with 8 x 2 (docs/benchmarks.md).
+  // Small steps beat iterations for density (Macklin et al. 2019); what each
+  // choice costs and buys is in docs/performance.md (substeps x iterations).
   int substeps = 6;
   int iterations = 2;
   // Gauss-Seidel sweeps of the cloth's stretch constraints per iteration: the
-  // stiffest constraint, and cheap next to contacts. A flag in a 30 m/s gale
-  // stretches its worst edge 10.7% with one sweep, 4.6% with two.
+  // stiffest constraint, and cheap next to contacts. One sweep lets a flag in
+  // a gale stretch past the 5% the validation suite allows.
   int cloth_stretch_passes = 2;
   float sor = 1.0f;         // Jacobi over-relaxation omega applied to averaged corrections
   float max_speed = 10.0f;  // m/s clamp; scene contacts sweep the whole step, so no tunnelling below it
@@ -71,5 +70,9 @@ struct SolverParams {
   float air_density = 1.2f;  // kg/m^3, for cloth aerodynamics
   FluidParams fluid;
 };
+
+// Fluid particles' rest spacing: the lattice a fluid block is filled on, and
+// the distance the density constraint keeps neighbours at.
+inline float fluid_spacing(const SolverParams& p) { return p.fluid.rest_distance_ratio * 2.0f * p.radius; }
 
 }  // namespace arsim::solver

@@ -41,21 +41,32 @@ void write_tum_trajectory(const std::string& path, const std::vector<StampedPose
   if (!f) throw TrajectoryError(path + ": write failed");
 }
 
-std::vector<StampedPose> read_tum_trajectory(const std::string& path) {
+std::optional<std::vector<TextRow>> read_tum_rows(const std::string& path) {
   std::ifstream f(path);
-  if (!f) throw TrajectoryError(path + ": cannot open trajectory");
-  std::vector<StampedPose> out;
+  if (!f) return std::nullopt;
+  std::vector<TextRow> rows;
   std::string line;
   int lineno = 0;
   while (std::getline(f, line)) {
     ++lineno;
     const auto hash = line.find('#');
     if (hash != std::string::npos) line.erase(hash);
-    std::istringstream in(line);
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    rows.push_back({lineno, line});
+  }
+  return rows;
+}
+
+std::vector<StampedPose> read_tum_trajectory(const std::string& path) {
+  const auto rows = read_tum_rows(path);
+  if (!rows) throw TrajectoryError(path + ": cannot open trajectory");
+  std::vector<StampedPose> out;
+  for (const TextRow& row : *rows) {
+    const int lineno = row.line;
+    std::istringstream in(row.text);
     double v[8];
     int n = 0;
     while (n < 8 && in >> v[n]) ++n;
-    if (n == 0 && in.eof()) continue;  // blank or comment
     std::string extra;
     if (n != 8 || (in >> extra))
       throw TrajectoryError(path + ":" + std::to_string(lineno) + ": expected 8 numbers 'timestamp tx ty tz qx qy qz qw'");

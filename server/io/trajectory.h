@@ -1,6 +1,7 @@
 #pragma once
 // Camera trajectories in the TUM RGB-D format: one pose per line,
 // "timestamp tx ty tz qx qy qz qw", camera-to-world; '#' starts a comment.
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -17,6 +18,15 @@ struct StampedPose {
 struct TrajectoryError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+
+// The rows of a TUM RGB-D text file (rgb.txt, depth.txt, groundtruth.txt)
+// with their line numbers, comments and blank lines left out; nullopt when
+// the file cannot be opened.
+struct TextRow {
+  int line;
+  std::string text;
+};
+std::optional<std::vector<TextRow>> read_tum_rows(const std::string& path);
 
 void write_tum_trajectory(const std::string& path, const std::vector<StampedPose>& poses);
 std::vector<StampedPose> read_tum_trajectory(const std::string& path);

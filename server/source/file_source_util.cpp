@@ -64,4 +64,15 @@ std::string load_color(const std::string& path, int width, int height, std::vect
   return {};
 }
 
+std::string DatasetSource::read_depth(const std::string& file, const std::vector<uint16_t>& invalid_values,
+                                      RgbdFrame& f) const {
+  const std::string err =
+      load_depth_png(file, intrinsics_.width, intrinsics_.height, units_per_metre_, invalid_values, f.depth);
+  return err.empty() ? check_depth(f.depth, file, units_per_metre_) : err;
+}
+
+std::string DatasetSource::read_color(const std::string& file, RgbdFrame& f) const {
+  return load_color(file, intrinsics_.width, intrinsics_.height, f.color);
+}
+
 }  // namespace arsim::source

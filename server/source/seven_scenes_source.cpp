@@ -27,9 +27,10 @@ Rigid3 read_seven_scenes_pose(const std::string& path) {
   return T;
 }
 
-SevenScenesSource::SevenScenesSource(const std::string& dir, const SourceOptions& options) : dir_(dir) {
+SevenScenesSource::SevenScenesSource(const std::string& dir, const SourceOptions& options)
+    : DatasetSource(dir, options.depth_units_per_metre.value_or(1000.0)) {
   if (!is_directory(dir)) throw SourceError("7scenes:" + dir + ": not a directory");
-  if (options.depth_units_per_metre) units_per_metre_ = *options.depth_units_per_metre;
+  if (!(units_per_metre_ > 0)) throw SourceError("7scenes:" + dir + ": depth units per metre must be positive");
   intrinsics_ = Intrinsics{585.0f, 585.0f, 320.0f, 240.0f, 640, 480};
   const std::string kfile = join_path(dir, "camera-intrinsics.txt");
   if (is_file(kfile)) {
@@ -74,19 +75,16 @@ std::vector<io::StampedPose> SevenScenesSource::ground_truth() const {
   return out;
 }
 
-SourceStep SevenScenesSource::next() {
-  if (cursor_ >= frames_.size()) return SourceStep::end();
-  const int n = frames_[cursor_];
+SourceStep SevenScenesSource::read_frame(std::size_t position) const {
+  const int n = frames_[position];
   RgbdFrame f;
-  f.index = int(cursor_++);
+  f.index = int(position);
   f.timestamp = n / kFps;
   f.intrinsics = intrinsics_;
   const std::string base = stem(n);
-  std::string err = load_depth_png(base + ".depth.png", intrinsics_.width, intrinsics_.height, units_per_metre_,
-                                   {65535}, f.depth);
-  if (err.empty()) err = check_depth(f.depth, base + ".depth.png", units_per_metre_);
+  std::string err = read_depth(base + ".depth.png", {65535}, f);
   if (!err.empty()) return SourceStep::skipped(err);
-  err = load_color(base + ".color.jpg", intrinsics_.width, intrinsics_.height, f.color);
+  err = read_color(base + ".color.jpg", f);
   if (!err.empty()) return SourceStep::skipped(err);
   if (is_file(base + ".pose.txt")) {
     try {

@@ -7,31 +7,24 @@
 #include <string>
 #include <vector>
 
-#include "source/source.h"
+#include "source/file_source_util.h"
 
 namespace arsim::source {
 
-class SevenScenesSource final : public RgbdSource {
+class SevenScenesSource final : public DatasetSource {
  public:
   SevenScenesSource(const std::string& dir, const SourceOptions& options);
   std::string describe() const override;
-  Intrinsics intrinsics() const override { return intrinsics_; }
-  bool is_live() const override { return false; }
-  std::optional<int> frame_count() const override { return int(frames_.size()); }
-  SourceStep next() override;
-  void rewind() override { cursor_ = 0; }
   std::vector<io::StampedPose> ground_truth() const override;
 
   // The dataset has no timestamps; frames are 30 Hz, so frame N is at N / 30 s.
   static constexpr double kFps = 30.0;
 
  private:
+  std::size_t frame_total() const override { return frames_.size(); }
+  SourceStep read_frame(std::size_t position) const override;
   std::string stem(int n) const;
-  std::string dir_;
-  Intrinsics intrinsics_;
-  double units_per_metre_ = 1000.0;
   std::vector<int> frames_;  // frame numbers present
-  std::size_t cursor_ = 0;
 };
 
 // Reads a 7-Scenes pose file (4x4 row-major camera-to-world).

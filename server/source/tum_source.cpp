@@ -1,7 +1,6 @@
 #include "source/tum_source.h"
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "source/file_source_util.h"
@@ -16,17 +15,14 @@ struct Stamped {
 };
 
 std::vector<Stamped> read_list(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw SourceError(path + ": cannot open (a TUM RGB-D folder needs rgb.txt and depth.txt)");
+  const auto rows = io::read_tum_rows(path);
+  if (!rows) throw SourceError(path + ": cannot open (a TUM RGB-D folder needs rgb.txt and depth.txt)");
   std::vector<Stamped> out;
-  std::string line;
-  int lineno = 0;
-  while (std::getline(f, line)) {
-    ++lineno;
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream in(line);
+  for (const io::TextRow& row : *rows) {
+    std::istringstream in(row.text);
     Stamped s;
-    if (!(in >> s.t >> s.file)) throw SourceError(path + ":" + std::to_string(lineno) + ": expected 'timestamp filename'");
+    if (!(in >> s.t >> s.file))
+      throw SourceError(path + ":" + std::to_string(row.line) + ": expected 'timestamp filename'");
     out.push_back(s);
   }
   if (out.empty()) throw SourceError(path + ": lists no frames");
@@ -55,11 +51,11 @@ Intrinsics tum_camera_intrinsics(const std::string& camera) {
   return k;
 }
 
-TumSource::TumSource(const std::string& dir, const SourceOptions& options) : dir_(dir) {
+TumSource::TumSource(const std::string& dir, const SourceOptions& options)
+    : DatasetSource(dir, options.depth_units_per_metre.value_or(5000.0)) {
   if (!is_directory(dir)) throw SourceError("tum:" + dir + ": not a directory");
   camera_ = options.tum_camera.empty() ? guess_camera(dir) : options.tum_camera;
   intrinsics_ = options.intrinsics ? *options.intrinsics : tum_camera_intrinsics(camera_);
-  if (options.depth_units_per_metre) units_per_metre_ = *options.depth_units_per_metre;
   if (!(units_per_metre_ > 0)) throw SourceError("tum:" + dir + ": depth units per metre must be positive");
 
   const auto depth = read_list(join_path(dir, "depth.txt"));
@@ -92,19 +88,16 @@ std::string TumSource::describe() const {
          std::to_string(int(units_per_metre_)) + " units/m" + (ground_truth_.empty() ? "" : ", ground truth") + ")";
 }
 
-SourceStep TumSource::next() {
-  if (cursor_ >= frames_.size()) return SourceStep::end();
-  const int index = int(cursor_);
-  const Entry& e = frames_[cursor_++];
+SourceStep TumSource::read_frame(std::size_t position) const {
+  const Entry& e = frames_[position];
   RgbdFrame f;
-  f.index = index;
+  f.index = int(position);
   f.timestamp = e.depth_time;
   f.intrinsics = intrinsics_;
-  std::string err = load_depth_png(e.depth_file, intrinsics_.width, intrinsics_.height, units_per_metre_, {}, f.depth);
-  if (err.empty()) err = check_depth(f.depth, e.depth_file, units_per_metre_);
+  std::string err = read_depth(e.depth_file, {}, f);
   if (!err.empty()) return SourceStep::skipped(err);
   if (e.color_file.empty()) return SourceStep::skipped(e.depth_file + ": no colour image within 20 ms");
-  err = load_color(e.color_file, intrinsics_.width, intrinsics_.height, f.color);
+  err = read_color(e.color_file, f);
   if (!err.empty()) return SourceStep::skipped(err);
   // Ground truth of this frame: the nearest sample within 20 ms.
   double best = 0.02;

@@ -1,7 +1,7 @@
 // arsim-bench-render: what the compositing renderer and the H.264 encoder cost
 // per 640x480 frame, over the synthetic room's camera image and depth, for
-// scenes of growing weight up to a 100,000-particle fluid on screen (issue
-// #5's target on the GPU server: render <= 4 ms and encode <= 5 ms). Render
+// scenes of growing weight up to a 100,000-particle fluid on screen (the
+// target on a GPU server: render <= 4 ms and encode <= 5 ms). Render
 // is the wall time of one frame drawn and read back, "issued in" its part
 // before the CPU waits for the GPU (uploads and GL calls); the passes are
 // GPU times (timer queries), with the CPU time each took to issue beside
@@ -239,8 +239,8 @@ int main(int argc, char** argv) {
         "passes (GPU ms) | issued in, by pass (CPU ms) |\n|---|---|---|---|---|---|---|---|---|\n";
   std::vector<uint8_t> rgb, reference;
   {
-    // An idle GPU (and CPU) runs at low clocks for a while: the first rows
-    // measured were up to twice as slow on an H100 without this.
+    // An idle GPU (and CPU) runs at low clocks for a while: without this
+    // warm-up the first rows measure the clocks, not the renderer.
     render::RenderFrame rf = camera_view(frame);
     const auto fluid = fluid_block(100000, 0);
     rf.fluid = {fluid.data(), 100000, 0.01f, 1e-6f};
