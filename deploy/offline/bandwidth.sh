@@ -1,32 +1,63 @@
 #!/usr/bin/env bash
 # Achieved device-memory bandwidth of the solver's neighbour-loop kernels on a
-# 1M-particle fluid tank, read from the hardware counters by Nsight Compute
-# (issue #3 asks for it against the card's peak). Runs on the GPU machine after
-# deploy/gpu-session.sh (or gpu-run.sh) has built build-gpu; writes one CSV per
-# kernel and a Markdown table to $OUT.
-# Usage there: deploy/gpu-bandwidth.sh [PARTICLES]
+# fluid tank (default 1M particles), read from the hardware counters by Nsight
+# Compute, against the card's peak. Runs on the GPU host after install.sh (and
+# as bench.sh's "bandwidth" step); writes one CSV per kernel (ncu_KERNEL.csv,
+# its messages in ncu_KERNEL.err) and a Markdown table, bandwidth.md.
+# Usage: bandwidth.sh [--out DIR] [--build DIR] [PARTICLES]
+#   --out DIR    where the results go (default BUILD/results)
+#   --build DIR  the build tree (default src/build-cuda beside this script's src/,
+#                or build-cuda of the checkout this script is in)
+# Needs ncu (Nsight Compute, part of the CUDA toolkit) on PATH, in
+# /usr/local/cuda/bin or /opt/nvidia/nsight-compute/*/, and counters access
+# (root, or the driver's NVreg_RestrictProfilingToAdminUsers=0).
 set -uo pipefail
-cd "$(dirname "$0")/.."
-out=${OUT:-$PWD/build-gpu/out}
-n=${1:-1000000}
-ncu=$(command -v ncu || ls /usr/local/cuda/bin/ncu /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+here=$(cd "$(dirname "$0")" && pwd)
+
+out=""
+build=""
+n=1000000
+while [ $# -gt 0 ]; do
+  case $1 in
+    --out) out=$2; shift 2 ;;
+    --build) build=$2; shift 2 ;;
+    -h|--help) sed -n '2,/^set -uo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
+    [0-9]*) n=$1; shift ;;
+    *) echo "bandwidth: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+if [ -z "$build" ]; then
+  if [ -f "$here/src/CMakeLists.txt" ]; then build=$here/src/build-cuda; else build=$here/../../build-cuda; fi
+fi
+solver=$build/bin/arsim-bench-solver
+[ -x "$solver" ] || { echo "bandwidth: $solver is not built: run install.sh first" >&2; exit 2; }
+[ -n "$out" ] || out=$build/results
+mkdir -p "$out"
+# The libraries install.sh unpacked (already there when bench.sh runs this).
+prefix=$(cat "$build/arsim-deps-prefix" 2>/dev/null || true)
+# shellcheck disable=SC1091
+[ -n "$prefix" ] && [ -f "$prefix/env.sh" ] && . "$prefix/env.sh"
+
+ncu=$(command -v ncu || find /usr/local/cuda/bin /opt/nvidia/nsight-compute -maxdepth 2 -name ncu -type f 2>/dev/null | sort | tail -1)
 if [ -z "$ncu" ]; then
-  echo "gpu-bandwidth: no ncu on this machine" | tee "$out/bandwidth.md"
+  echo "bandwidth: no ncu on this host" | tee "$out/bandwidth.md"
   exit 1
 fi
-export LD_LIBRARY_PATH="${ARSIM_DEPS_PREFIX:-/tmp/arsim-deps}/usr/lib/x86_64-linux-gnu${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 metrics=gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,dram__throughput.avg.pct_of_peak_sustained_elapsed,lts__t_bytes.sum
 # Each launch is in an NVTX range of its kernel's name (cuda/core/parallel.h).
 # Skip the first frames' launches so the tank has settled into its steady state.
 # The neighbour loops of a fluid (a fluid alone has no particle_contacts launch).
+status=0
 for k in fluid_lambda_neighbours fluid_lambda fluid_position_delta fluid_viscosity; do
   timeout 45 "$ncu" --clock-control none --nvtx --nvtx-include "$k/" --launch-skip 30 --launch-count 3 \
     --metrics "$metrics" --csv --page raw \
-    build-gpu/server/arsim-bench-solver --scaling --min-particles "$n" --max-particles "$n" --frames 3 \
+    "$solver" --scaling --min-particles "$n" --max-particles "$n" --frames 3 \
     >"$out/ncu_$k.csv" 2>"$out/ncu_$k.err"
-  echo "ncu $k: rc $?"
+  rc=$?
+  echo "bandwidth: ncu $k: rc $rc"
+  [ "$rc" = 0 ] || status=1
 done
-python3 - "$out" <<'EOF'
+python3 - "$out" <<'EOF' || status=1
 import csv, glob, io, os, sys
 out = sys.argv[1]
 rows = []
@@ -46,7 +77,7 @@ for path in sorted(glob.glob(os.path.join(out, "ncu_*.csv"))):
                   "nsecond": 1e-9, "usecond": 1e-6, "msecond": 1e-3, "second": 1,
                   "ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1, "%": 1}
         if units[key] not in scales:
-            raise SystemExit(f"gpu-bandwidth: unknown unit {units[key]!r} of {key} in {path}")
+            raise SystemExit(f"bandwidth: unknown unit {units[key]!r} of {key} in {path}")
         scale = scales[units[key]]
         return float(r[key].replace(",", "")) * scale
     t = sum(col(r, "gpu__time_duration.sum") for r in data) / len(data)
@@ -59,3 +90,4 @@ md = ("| kernel (mean of 3 launches) | ms | DRAM MB read + written | DRAM GB/s |
 open(os.path.join(out, "bandwidth.md"), "w").write(md)
 print(md)
 EOF
+exit $status
