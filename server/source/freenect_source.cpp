@@ -49,7 +49,8 @@ struct FreenectApi {
   int (*stop_video)(freenect_device*) = nullptr;
   int (*process_events)(freenect_context*) = nullptr;
 
-  static std::unique_ptr<FreenectApi> load(const std::vector<std::string>& candidates) {
+  // label: the source, which every message names first.
+  static std::unique_ptr<FreenectApi> load(const std::string& label, const std::vector<std::string>& candidates) {
     auto api = std::make_unique<FreenectApi>();
     std::string errors;
     for (const auto& c : candidates) {
@@ -61,10 +62,12 @@ struct FreenectApi {
       }
       errors += std::string("\n  ") + ::dlerror();
     }
-    if (!api->handle) throw SourceError("cannot load libfreenect:" + errors + "\n  (install libfreenect-dev, or pass --freenect-lib)");
+    if (!api->handle)
+      throw SourceError(label + ": cannot load libfreenect (not installed? install libfreenect-dev, or pass "
+                                "--freenect-lib):" + errors);
     auto sym = [&](auto& fn, const char* name) {
       fn = reinterpret_cast<std::decay_t<decltype(fn)>>(::dlsym(api->handle, name));
-      if (!fn) throw SourceError(api->path + ": missing symbol " + name);
+      if (!fn) throw SourceError(label + ": " + api->path + " is not libfreenect (missing symbol " + name + ")");
     };
     sym(api->init, "freenect_init");
     sym(api->shutdown, "freenect_shutdown");
@@ -189,8 +192,11 @@ class FreenectSource final : public RgbdSource {
       ::setenv("FAKENECT_PATH", fakenect_dir_.c_str(), 1);
       ::setenv("FAKENECT_LOOP", "0", 1);  // newer fakenect loops by default
     }
-    api_ = FreenectApi::load(libs_);
-    if (api_->init(&ctx_, nullptr) < 0) throw SourceError(label_ + ": freenect_init failed");
+    api_ = FreenectApi::load(label_, libs_);
+    // freenect_init fails only where libusb cannot start.
+    if (api_->init(&ctx_, nullptr) < 0)
+      throw SourceError(label_ + ": freenect_init failed: cannot reach USB (libusb would not start; is /dev/bus/usb "
+                                 "available here?)");
     const int n = api_->num_devices(ctx_);
     if (n <= device_index_) {
       api_->shutdown(ctx_);
@@ -199,7 +205,9 @@ class FreenectSource final : public RgbdSource {
     }
     if (api_->open_device(ctx_, &dev_, device_index_) < 0) {
       api_->shutdown(ctx_);
-      throw SourceError(label_ + ": cannot open Kinect " + std::to_string(device_index_));
+      throw SourceError(label_ + ": cannot open Kinect " + std::to_string(device_index_) +
+                        " (found, but its USB device would not open: in use by another program, or no permission; "
+                        "are the udev rules installed?)");
     }
     // Prefer depth registered to colour in millimetres when the library
     // offers it; Debian's fakenect offers only raw 11-bit disparity.

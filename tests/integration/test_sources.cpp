@@ -19,9 +19,9 @@ using Kind = SourceStep::Kind;
 
 namespace {
 
-std::string open_error(const std::string& uri) {
+std::string open_error(const std::string& uri, const SourceOptions& options = {}) {
   try {
-    open_source(uri);
+    open_source(uri, options);
   } catch (const SourceError& e) {
     return e.what();
   }
@@ -52,11 +52,28 @@ TEST(Sources, UnknownSchemesAndMissingFoldersAreNamed) {
   EXPECT_TRUE(contains(open_error("tum"), "expected SCHEME:ARGUMENT"));
 }
 
+// Every way kinect:N fails to open names the source and why. Without a Kinect
+// plugged in (a test machine), libfreenect finds none, or cannot reach USB at
+// all; which one depends on the machine, and either says so.
 TEST(Sources, KinectWithoutADeviceSaysSo) {
-  // No Kinect is plugged into a test machine: libfreenect finds none (or
-  // cannot reach USB at all) and the message says which index was asked for.
   const std::string e = open_error("kinect:0");
-  EXPECT_TRUE(contains(e, "kinect:0") || contains(e, "libfreenect")) << e;
+  EXPECT_TRUE(contains(e, "kinect:0: ")) << e;
+  EXPECT_TRUE(contains(e, "no Kinect at index 0 (0 found") || contains(e, "cannot reach USB")) << e;
+  const std::string third = open_error("kinect:2");
+  EXPECT_TRUE(contains(third, "kinect:2: no Kinect at index 2 (") || contains(third, "kinect:2: freenect_init failed"))
+      << third;
+}
+
+TEST(Sources, KinectWithoutTheLibrarySaysSo) {
+  SourceOptions o;
+  o.freenect_library = "/no/such/libfreenect.so";
+  const std::string missing = open_error("kinect:0", o);
+  EXPECT_TRUE(contains(missing, "kinect:0: cannot load libfreenect (not installed?")) << missing;
+  EXPECT_TRUE(contains(missing, "/no/such/libfreenect.so")) << missing;  // dlopen's own reason
+  // A library that is not libfreenect at all.
+  o.freenect_library = "libc.so.6";
+  const std::string wrong = open_error("kinect:0", o);
+  EXPECT_TRUE(contains(wrong, "kinect:0: libc.so.6 is not libfreenect (missing symbol freenect_init)")) << wrong;
 }
 
 TEST(TumSource, ReadsTheFr2DeskSubset) {

@@ -9,6 +9,7 @@
 #include <epoxy/gl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -47,10 +48,13 @@ struct Fixture {
     f.depth_m = depth.data();
     return f;
   }
+  double draw_ms = 0.0;  // the last draw's wall time, from render() to the picture read back
   std::vector<uint8_t> draw(const render::RenderFrame& f, const std::string& name) {
     gl.bind();
+    const auto t0 = std::chrono::steady_clock::now();
     compositor.render(f);
     auto rgb = gl.read_rgb();
+    draw_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     const std::string dir = ::testing::TempDir() + "/arsim_render";
     std::filesystem::create_directories(dir);
     io::write_png_rgb8(dir + "/" + name + ".png", W, H, rgb.data());
@@ -287,13 +291,21 @@ TEST(Render, ClothShowsItsFrontFromOneSideAndItsBackFromTheOther) {
 
 TEST(Render, OnlyThePassesTheFrameNeedsRun) {
   Fixture fx;
+  // The passes run one after another, all of them between the start of
+  // render() and the picture read back: their times, on the GPU and on the
+  // CPU that issues them, add up to no more than that.
   auto names = [&] {
     std::vector<std::string> n;
+    double gpu_ms = 0.0, issue_ms = 0.0;
     for (const auto& p : fx.compositor.pass_times()) {
       n.push_back(p.name);
-      EXPECT_GE(p.ms, 0.0);
+      EXPECT_TRUE(std::isfinite(p.ms)) << p.name;
       EXPECT_GT(p.issue_ms, 0.0) << p.name;
+      gpu_ms += p.ms;
+      issue_ms += p.issue_ms;
     }
+    EXPECT_LE(gpu_ms, fx.draw_ms);
+    EXPECT_LE(issue_ms, fx.draw_ms);
     return n;
   };
   auto f = fx.frame();

@@ -216,7 +216,8 @@ TEST(SurfaceBricks, NoTrilinearSampleAlongAFreeRunTouchesAMarkedVoxel) {
 // its silhouette may meet the band at another point of the same surface, or
 // miss where the march hit: both stay rare, and every hit stays on the sphere.
 TEST(DenseVolume, BrickSkippingRaycastFindsWhatTheFullMarchFinds) {
-  auto skipping = observed_sphere(0.01f, true), marching = observed_sphere(0.01f, false);
+  constexpr double kVoxel = 0.01;
+  auto skipping = observed_sphere(float(kVoxel), true), marching = observed_sphere(float(kVoxel), false);
   const Intrinsics k = test::kinect_intrinsics();
   for (const Vec3 eye : {Vec3{0.6f, 0.4f, 0.7f}, Vec3{-0.2f, -0.5f, -0.55f}}) {
     const Rigid3 T = synthetic::look_at(eye, kCenter);
@@ -243,7 +244,25 @@ TEST(DenseVolume, BrickSkippingRaycastFindsWhatTheFullMarchFinds) {
     EXPECT_NEAR(hits[0], hits[1], hits[1] / 1000);
     EXPECT_LT(one_only, hits[1] / 500);
     EXPECT_LT(apart, hits[1] / 100);
-    EXPECT_LT(max_radial_error, 0.004);  // the march's own worst is 2.9 mm
+    // How far a hit may lie from the sphere, term by term, with voxel h = 1 cm,
+    // truncation mu = 4 h, the sphere's radius R = 0.3 m seen from 1 m:
+    // - the noise model is off: the depth is exact (no quantisation, no noise);
+    // - the depth at a voxel's projection is bilinear between exact samples of a
+    //   smooth depth map (error p^2 / (4 R cos^3) for a pixel footprint p of
+    //   1.3 mm: micrometres), or the nearest pixel at a depth edge (at most
+    //   half a pixel's diagonal across the surface, 0.9 mm);
+    // - the TSDF's 16 bits quantise mu to 1 um;
+    // - trilinear interpolation of a field linear in the distance to a sphere
+    //   errs by h^2 / (4 R) = 0.08 mm;
+    // - the secant steps of the raycast converge on that interpolant.
+    // What dominates is the truncation: a view that sees a voxel's cell near
+    // its silhouette observes nothing outside the sphere (its rays miss) and,
+    // inside, a distance along the ray that grows as sqrt(2 R depth), not as
+    // the depth, or nothing beyond mu. Its observations are one-sided steps
+    // across the cell, and where they outweigh the views that see the cell
+    // squarely, the fused field's zero moves towards the middle of the
+    // cell's bracket of the surface: up to half a voxel.
+    EXPECT_LT(max_radial_error, 0.5 * kVoxel);
   }
 }
 

@@ -2,7 +2,15 @@
 // The solver's validation and stability cases: each sets up a physical
 // situation with a known answer, runs it, and reports metrics with the bound
 // each must meet. arsim-validate prints them; the tests assert them.
+//
+// The stability cases check three properties: no NaN or Inf; energy growth
+// under 1% a second (of a passive system, or beyond the work a case puts in);
+// penetration at rest under 0.1 radius. Where a case's own definition leaves a
+// property without meaning (a flag in open air has no scene to penetrate, a
+// gale's work on it is not known), the metric is reported as not measured,
+// with the reason, instead of a value.
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -10,11 +18,14 @@ namespace arsim::validate {
 
 struct Metric {
   std::string name;
-  double value = 0.0;
+  std::optional<double> value;  // empty: not measured, and `unmeasured` says why
   double bound = 0.0;
   bool upper = true;  // value must be <= bound (else >= bound)
   std::string unit;
-  bool ok() const { return upper ? value <= bound : value >= bound; }
+  std::string unmeasured;  // why the case cannot measure it
+  bool measured() const { return value.has_value(); }
+  // An unmeasured metric passes only with its reason.
+  bool ok() const { return value ? (upper ? *value <= bound : *value >= bound) : !unmeasured.empty(); }
 };
 
 struct CaseResult {
@@ -22,9 +33,12 @@ struct CaseResult {
   std::vector<Metric> metrics;
   std::string note;  // what was simulated, for the report
   bool ok() const {
-    for (const auto& m : metrics)
+    bool any_measured = false;
+    for (const auto& m : metrics) {
       if (!m.ok()) return false;
-    return !metrics.empty();
+      any_measured = any_measured || m.measured();
+    }
+    return any_measured;
   }
 };
 

@@ -43,16 +43,25 @@ int main(int argc, char** argv) {
     if (!r.ok()) ++failed;
     if (as_json) {
       nlohmann::json j{{"case", r.name}, {"group", c.group}, {"ok", r.ok()}, {"note", r.note}, {"seconds", secs}};
-      for (const auto& m : r.metrics)
-        j["metrics"].push_back({{"name", m.name}, {"value", m.value}, {"bound", m.bound},
-                                {"relation", m.upper ? "<=" : ">="}, {"unit", m.unit}, {"ok", m.ok()}});
+      for (const auto& m : r.metrics) {
+        nlohmann::json jm{{"name", m.name},   {"value", nullptr},  {"bound", m.bound},
+                          {"relation", m.upper ? "<=" : ">="}, {"unit", m.unit}, {"ok", m.ok()}};
+        if (m.value) jm["value"] = *m.value;
+        else jm["unmeasured"] = m.unmeasured;
+        j["metrics"].push_back(jm);
+      }
       out.push_back(j);
     } else {
       std::printf("%-4s %s (%s, %.1f s): %s\n", r.ok() ? "ok" : "FAIL", r.name.c_str(), c.group.c_str(), secs,
                   r.note.c_str());
-      for (const auto& m : r.metrics)
-        std::printf("       %-60s %12.4g %s %-10.4g %s%s\n", m.name.c_str(), m.value, m.upper ? "<=" : ">=", m.bound,
-                    m.unit.c_str(), m.ok() ? "" : "   <-- fails");
+      for (const auto& m : r.metrics) {
+        if (m.value)
+          std::printf("       %-60s %12.4g %s %-10.4g %s%s\n", m.name.c_str(), *m.value, m.upper ? "<=" : ">=", m.bound,
+                      m.unit.c_str(), m.ok() ? "" : "   <-- fails");
+        else
+          std::printf("       %-60s not measured: %s%s\n", m.name.c_str(),
+                      m.unmeasured.empty() ? "(no reason given)" : m.unmeasured.c_str(), m.ok() ? "" : "   <-- fails");
+      }
     }
   }
   if (as_json) std::cout << out.dump(2) << "\n";
