@@ -11,25 +11,21 @@
 
 #include "common.h"
 #include "wire/recording.h"
+#include "wire/serve_flags.h"
 #include "wire/stream_server.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"arsim-play: serve an arsim recording (MCAP) as a live stream"};
-  std::string file, bind = "127.0.0.1";
+  std::string file;
   double speed = 1.0, seek = 0.0, wait_s = 0.0;
   bool loop = false;
-  int stream_port = arsim::wire::kDefaultStreamPort, command_port = arsim::wire::kDefaultCommandPort;
-  std::string curve_key, allow;
+  arsim::wire::ServeFlags serve;
   app.add_option("file", file, "the recording")->required()->check(CLI::ExistingFile);
   app.add_option("--speed", speed, "playback speed (1 = as recorded; 0 = as fast as possible)")->check(CLI::NonNegativeNumber);
   app.add_option("--seek", seek, "start this many seconds into the recording")->check(CLI::NonNegativeNumber);
   app.add_flag("--loop", loop, "start over at the end");
   app.add_option("--wait", wait_s, "seconds to wait before playing (for subscribers to connect)")->check(CLI::NonNegativeNumber);
-  app.add_option("--bind", bind, "address to bind (default 127.0.0.1)");
-  app.add_option("--stream-port", stream_port, "stream port (default 7700; 0 = any free one)");
-  app.add_option("--command-port", command_port, "command port (default 7701; 0 = any free one)");
-  app.add_option("--curve-key", curve_key, "CURVE: the server key file, with --allow");
-  app.add_option("--allow", allow, "CURVE: folder of admitted clients' public keys");
+  serve.add_to(app);
   CLI11_PARSE(app, argc, argv);
   arsim::client::stop_on_signals();
   namespace wire = arsim::wire;
@@ -38,16 +34,12 @@ int main(int argc, char** argv) {
     if (reader.truncated())
       spdlog::warn("{} is incomplete ({}); playing its {} complete messages", file, reader.truncation_reason(),
                    reader.message_count());
-    wire::StreamServerOptions o;
-    o.stream_endpoint = wire::bind_endpoint(bind, stream_port);
-    o.command_endpoint = wire::bind_endpoint(bind, command_port);
-    o.curve_key_file = curve_key;
-    o.allow_dir = allow;
+    wire::StreamServerOptions o = serve.options();
     o.publish_queue = 64;  // a recording is not dropped on the way out (subscribers still lose frames at their HWM)
     wire::StreamServer server(o);
-    spdlog::info("playing {} ({:.1f} s, {} messages) on {}, commands on {}", file,
-                 double(reader.end_time() - reader.start_time()) * 1e-9, reader.message_count(),
-                 server.stream_endpoint(), server.command_endpoint());
+    spdlog::info("playing {} ({:.1f} s, {} messages)", file, double(reader.end_time() - reader.start_time()) * 1e-9,
+                 reader.message_count());
+    spdlog::info("{}", wire::listening_line(server.stream_endpoint(), server.command_endpoint()));
     const auto refuse_commands = [&] {
       for (const auto& pc : server.take_commands())
         server.refuse(pc, "", "this is a playback of " + file + ": it takes no commands but snapshots");

@@ -11,17 +11,17 @@
 #include <thread>
 
 #include "common.h"
+#include "wire/serve_flags.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"arsim-relay: forwards an arsim-server's stream and commands to many clients"};
   arsim::client::ConnectFlags upstream;
   upstream.add_to(app);
-  std::string bind = "127.0.0.1";
-  int stream_port = arsim::wire::kDefaultStreamPort, command_port = arsim::wire::kDefaultCommandPort;
+  // Its own sockets: --listen-stream-port and --listen-command-port, as
+  // --stream-port and --command-port name the server's.
+  arsim::wire::ServeFlags serve;
+  serve.add_to(app, "listen-", false);
   int hwm = 4;
-  app.add_option("--bind", bind, "address the relay's sockets bind (default 127.0.0.1; 0.0.0.0 = every interface)");
-  app.add_option("--listen-stream-port", stream_port, "the relay's stream port (default 7700)");
-  app.add_option("--listen-command-port", command_port, "the relay's command port (default 7701)");
   app.add_option("--send-hwm", hwm, "messages queued per viewer before it loses frames (default 4)");
   CLI11_PARSE(app, argc, argv);
   try {
@@ -40,15 +40,19 @@ int main(int argc, char** argv) {
     }
     xsub.connect(up.stream_endpoint);
     dealer.connect(up.command_endpoint);
-    const std::string s_ep = arsim::wire::bind_endpoint(bind, stream_port);
-    const std::string c_ep = arsim::wire::bind_endpoint(bind, command_port);
-    try {
-      xpub.bind(s_ep);
-      router.bind(c_ep);
-    } catch (const zmq::error_t& e) {
-      throw std::runtime_error("cannot bind " + s_ep + " / " + c_ep + ": " + e.what());
-    }
+    // The endpoints as bound: port 0 binds any free one.
+    const auto bind_socket = [](zmq::socket_t& s, const std::string& ep, const char* what) {
+      try {
+        s.bind(ep);
+      } catch (const zmq::error_t& e) {
+        throw std::runtime_error(std::string(what) + " " + ep + ": cannot bind: " + e.what());
+      }
+      return s.get(zmq::sockopt::last_endpoint);
+    };
+    const std::string s_ep = bind_socket(xpub, arsim::wire::bind_endpoint(serve.bind, serve.stream_port), "stream");
+    const std::string c_ep = bind_socket(router, arsim::wire::bind_endpoint(serve.bind, serve.command_port), "command");
     spdlog::info("relaying {} -> {} and commands {} -> {}", up.stream_endpoint, s_ep, c_ep, up.command_endpoint);
+    spdlog::info("{}", arsim::wire::listening_line(s_ep, c_ep));
     // Shutting the context down ends both proxies (not from the signal handler itself).
     std::thread watcher([&] {
       while (!arsim::client::g_stop.load()) std::this_thread::sleep_for(std::chrono::milliseconds(100));

@@ -26,17 +26,24 @@ struct ConnectFlags {
   int command_port = wire::kDefaultCommandPort;
   std::string key_file, server_key_file;
   int timeout_ms = 5000;
+  CLI::Option* command_port_flag = nullptr;
 
   void add_to(CLI::App& app) {
     app.add_option("--connect", host, "server (or relay) host, HOST or HOST:STREAM_PORT (default 127.0.0.1)");
     app.add_option("--stream-port", stream_port, "the server's stream port (default 7700)");
-    app.add_option("--command-port", command_port, "the server's command port (default 7701)");
+    command_port_flag = app.add_option("--command-port", command_port,
+                                       "the server's command port (default 7701, or the one after a port in --connect)")
+                            ->check(CLI::Range(1, 65535));
     app.add_option("--key", key_file, "CURVE: this client's key file (arsim-keys generate), with --server-key");
     app.add_option("--server-key", server_key_file, "CURVE: the server's public key file (.pub)");
     app.add_option("--timeout", timeout_ms, "milliseconds to wait for the server (default 5000)");
   }
   wire::ClientOptions options() const {
     wire::ClientOptions o = wire::client_options(host, stream_port, command_port);
+    // Named, the command port wins over the one after a port in --connect: a
+    // server bound to any free ports (port 0) gets two unrelated ones.
+    if (command_port_flag && command_port_flag->count() > 0)
+      o.command_endpoint = o.stream_endpoint.substr(0, o.stream_endpoint.rfind(':') + 1) + std::to_string(command_port);
     o.curve_key_file = key_file;
     o.server_key_file = server_key_file;
     return o;

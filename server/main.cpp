@@ -24,6 +24,7 @@
 #include "sim_runner.h"
 #include "stream_session.h"
 #include "synthetic/room.h"
+#include "wire/serve_flags.h"
 #ifdef ARSIM_HAVE_VIDEO
 #include "video_output.h"
 #endif
@@ -71,9 +72,8 @@ int main(int argc, char** argv) {
   app.add_option("--frames", frames, "stop after N frames (0 = until the source ends)");
   app.add_flag("--loop", loop, "restart a recorded source when it ends");
   app.add_flag("--no-stream", no_stream, "run the pipeline without network");
-  app.add_option("--bind", stream.bind_address, "address the stream and command sockets bind (default 127.0.0.1; 0.0.0.0 = every interface)");
-  app.add_option("--stream-port", stream.stream_port, "PUB port of the stream (default 7700)")->check(CLI::Range(0, 65535));
-  app.add_option("--command-port", stream.command_port, "ROUTER port for commands (default 7701)")->check(CLI::Range(0, 65535));
+  wire::ServeFlags serve;
+  serve.add_to(app);
   app.add_option("--encoding", encoding,
                  "particle positions on the stream: fixed16 (6 bytes a particle), fixed16-zstd (the same values, "
                  "compressed) or float32")
@@ -81,8 +81,6 @@ int main(int argc, char** argv) {
   app.add_option("--mesh-interval", stream.mesh_interval_s, "seconds between updates of the fused mesh on the stream (0 = none)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--record", stream.record_file, "write every published message to this MCAP file (also with --no-stream)");
-  app.add_option("--curve-key", stream.curve_key_file, "CURVE: the server's key file (arsim-keys), with --allow");
-  app.add_option("--allow", stream.allow_dir, "CURVE: folder of the public keys (.pub) of the clients admitted");
   app.add_option("--video", video_file, "write the composited camera view as H.264 in a fragmented MP4 (playable even if the server is killed)");
   app.add_flag("--stream-video", stream_video, "put the composited camera view on the stream's video topic (H.264)");
   app.add_option("--video-encoder", video_encoder, "auto (h264_nvenc where the driver has it, else libx264), libx264 or h264_nvenc")
@@ -164,10 +162,17 @@ int main(int argc, char** argv) {
                     : encoding == "fixed16-zstd" ? v1::PARTICLE_ENCODING_FIXED16_ZSTD
                                                  : v1::PARTICLE_ENCODING_FIXED16;
   stream.serve = !no_stream;
-  if (stream.curve_key_file.empty() != stream.allow_dir.empty()) {
-    std::cerr << "arsim-server: --curve-key and --allow go together (CURVE without an allowlist admits anyone)\n";
+  try {
+    serve.check();
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "arsim-server: " << e.what() << "\n";
     return 2;
   }
+  stream.bind_address = serve.bind;
+  stream.stream_port = serve.stream_port;
+  stream.command_port = serve.command_port;
+  stream.curve_key_file = serve.curve_key_file;
+  stream.allow_dir = serve.allow_dir;
 
   if (stream_video && no_stream) {
     std::cerr << "arsim-server: --stream-video needs the stream (drop --no-stream)\n";

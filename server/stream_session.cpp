@@ -89,8 +89,8 @@ StreamSession::StreamSession(StreamSettings settings, const std::string& source_
     o.curve_key_file = settings_.curve_key_file;
     o.allow_dir = settings_.allow_dir;
     server_ = std::make_unique<wire::StreamServer>(o);
-    spdlog::info("stream on {}, commands on {}{}", server_->stream_endpoint(), server_->command_endpoint(),
-                 o.curve_key_file.empty() ? "" : " (CURVE, clients from " + o.allow_dir + ")");
+    spdlog::info("{}{}", wire::listening_line(server_->stream_endpoint(), server_->command_endpoint()),
+                 o.curve_key_file.empty() ? "" : " (CURVE, clients from " + o.allow_dir + "; add --key and --server-key)");
   }
   if (!settings_.record_file.empty()) {
     recorder_ = std::make_unique<wire::StreamRecorder>(settings_.record_file);

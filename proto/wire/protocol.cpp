@@ -1,5 +1,7 @@
 #include "wire/protocol.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <stdexcept>
 
@@ -62,6 +64,31 @@ std::string tcp_endpoint(const std::string& host, int default_port) {
 
 std::string bind_endpoint(const std::string& address, int port) {
   return "tcp://" + address + ":" + (port == 0 ? std::string("*") : std::to_string(port));
+}
+
+std::string listening_line(const std::string& stream_endpoint, const std::string& command_endpoint) {
+  // "tcp://HOST:PORT" -> HOST, PORT; nothing for other transports.
+  auto split = [](const std::string& ep, std::string& host, std::string& port) {
+    const auto colon = ep.rfind(':');
+    if (ep.rfind("tcp://", 0) != 0 || colon == std::string::npos || colon < 6) return false;
+    host = ep.substr(6, colon - 6);
+    port = ep.substr(colon + 1);
+    return !port.empty() && port.find_first_not_of("0123456789") == std::string::npos;
+  };
+  std::string host, port, command_host, command_port;
+  if (!split(stream_endpoint, host, port) || !split(command_endpoint, command_host, command_port) ||
+      host != command_host)
+    return "stream: " + stream_endpoint + " (commands on " + command_endpoint + ")";
+  std::string connect = host;
+  if (host == "0.0.0.0" || host == "[::]" || host == "*") {
+    // Every interface: a viewer elsewhere names this machine.
+    char name[256] = {};
+    connect = ::gethostname(name, sizeof name - 1) == 0 && name[0] ? name : "THIS-HOST";
+  }
+  std::string line = "stream: " + stream_endpoint + " (commands on " + command_port +
+                     "); connect a viewer with: arsim-view --connect " + connect + ":" + port;
+  if (std::stoul(command_port) != std::stoul(port) + 1) line += " --command-port " + command_port;
+  return line;
 }
 
 uint64_t unix_time_ns() {

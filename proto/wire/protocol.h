@@ -32,6 +32,13 @@ std::string tcp_endpoint(const std::string& host, int default_port);
 // The endpoint a server binds: "tcp://ADDRESS:PORT", port 0 meaning any free one.
 std::string bind_endpoint(const std::string& address, int port);
 
+// What a server (arsim-server, arsim-play, arsim-relay) prints once bound,
+// from the endpoints as bound (any free port resolved), so a user knows where
+// to point a viewer and a test reads the ports back:
+//   stream: tcp://127.0.0.1:45123 (commands on 45124); connect a viewer with: arsim-view --connect 127.0.0.1:45123
+// (with " --command-port N" when the command port is not the next one).
+std::string listening_line(const std::string& stream_endpoint, const std::string& command_endpoint);
+
 // Nanoseconds since the Unix epoch (the clock frames are stamped with).
 uint64_t unix_time_ns();
 

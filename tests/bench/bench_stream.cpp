@@ -62,15 +62,22 @@ Result run(int n, v1::ParticleEncoding encoding, int frames, double hz) {
   wire::ClientOptions co;
   co.stream_endpoint = server.stream_endpoint();
   co.command_endpoint = server.command_endpoint();
-  wire::StreamClient client(ctx, co, {wire::Topic::State});
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  wire::StreamClient client(ctx, co, {wire::Topic::Stats, wire::Topic::State});
+  // Frames sent before the subscription reaches the server are not sent at
+  // all: stats (which the receiver skips) go out until one has arrived.
+  const auto warm_end = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (std::chrono::steady_clock::now() < warm_end) {
+    server.publish(wire::Topic::Stats, v1::Stats().SerializeAsString());
+    if (client.receive(10)) break;
+  }
 
   std::vector<double> latency, decode;
   std::atomic<bool> done{false};
+  std::atomic<int> received{0};
   std::thread receiver([&] {
     while (!done.load()) {
       auto m = client.receive(50);
-      if (!m) continue;
+      if (!m || m->topic != wire::Topic::State) continue;
       const auto t0 = std::chrono::steady_clock::now();
       v1::Frame f;
       f.ParseFromString(m->payload);
@@ -78,6 +85,7 @@ Result run(int n, v1::ParticleEncoding encoding, int frames, double hz) {
       const uint64_t now = wire::unix_time_ns();
       decode.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       latency.push_back(double(now - f.capture_time_ns()) * 1e-6);
+      ++received;
       if (back.size() != xyz.size()) std::cerr << "bench-stream: decoded the wrong size\n";
     }
   });
@@ -101,7 +109,15 @@ Result run(int n, v1::ParticleEncoding encoding, int frames, double hz) {
     bytes = bytes_out.size();
     server.publish(wire::Topic::State, std::move(bytes_out));
   }
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  // Until every frame has arrived or is known lost (dropped by the server's
+  // queue); a frame lost at a high-water mark ends the wait by the deadline.
+  const auto drain_end = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+  while (std::chrono::steady_clock::now() < drain_end) {
+    const auto c = server.counters();
+    const uint64_t dropped = c.dropped.count("state") ? c.dropped.at("state") : 0;
+    if (uint64_t(received.load()) + dropped >= uint64_t(frames)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
   done.store(true);
   receiver.join();
   Result r;

@@ -1,16 +1,21 @@
 #pragma once
-// What the command-line tests share: programs run in the background, and the
-// small synthetic room with a scene of fluid and a box that they run on.
+// What the command-line tests share: programs run in the background (and the
+// ports they say they bound), and the small synthetic room with a scene of
+// fluid and a box that they run on.
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <optional>
+#include <regex>
 #include <string>
 #include <thread>
 
 #include "test_util.h"
+#include "wait_until.h"
+#include "wire/stream_client.h"
 
 extern char** environ;
 
@@ -34,25 +39,73 @@ class Background {
   }
   // Exit status after `sig` (or after it ends by itself when sig is 0), -1 if killed by a signal.
   int stop(int sig, std::chrono::seconds limit = 60s) {
-    if (sig) ::kill(pid_, sig);
-    const auto end = std::chrono::steady_clock::now() + limit;
-    int status = 0;
-    while (std::chrono::steady_clock::now() < end) {
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-        exited_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      }
-      std::this_thread::sleep_for(20ms);
-    }
-    return -2;
+    if (sig && !exited()) ::kill(pid_, sig);
+    if (!wait_until([&] { return exited(); }, limit, 20ms)) return -2;
+    return WIFEXITED(status_) ? WEXITSTATUS(status_) : -1;
+  }
+  // Whether it has ended (it is reaped here: stop() then gives its status).
+  bool exited() {
+    if (!exited_ && pid_ > 0 && ::waitpid(pid_, &status_, WNOHANG) == pid_) exited_ = true;
+    return exited_ || pid_ <= 0;
   }
   std::string output() const { return test::read_text(log_); }
 
  private:
   pid_t pid_ = -1;
   bool exited_ = false;
+  int status_ = 0;
   std::string log_;
 };
+
+// Where a server listens, as it says once bound (wire::listening_line):
+// "stream: tcp://HOST:PORT (commands on PORT)".
+struct Listening {
+  std::string host;
+  int stream_port = 0, command_port = 0;
+
+  // The clients' flags for it.
+  std::string connect() const {
+    return "--connect " + host + ":" + std::to_string(stream_port) + " --command-port " + std::to_string(command_port);
+  }
+  wire::ClientOptions options() const {
+    wire::ClientOptions o;
+    o.stream_endpoint = "tcp://" + host + ":" + std::to_string(stream_port);
+    o.command_endpoint = "tcp://" + host + ":" + std::to_string(command_port);
+    return o;
+  }
+};
+
+inline std::optional<Listening> parse_listening(const std::string& output) {
+  static const std::regex line(R"(stream: tcp://(\S+):(\d+) \(commands on (\d+)\))");
+  std::smatch m;
+  if (!std::regex_search(output, m, line)) return std::nullopt;
+  return Listening{m[1], std::stoi(m[2]), std::stoi(m[3])};
+}
+
+// Waits for a program started with port 0 to print the ports it bound; none
+// if it ends without printing them or the time runs out.
+inline std::optional<Listening> wait_for_listening(Background& program, std::chrono::seconds limit) {
+  std::optional<Listening> found;
+  wait_until([&] { return (found = parse_listening(program.output())) || program.exited(); }, limit, 20ms);
+  if (!found) found = parse_listening(program.output());  // printed just before it ended
+  return found;
+}
+
+// Waits for a server to answer a snapshot request (its network thread serves it at once).
+inline bool answers_snapshots(zmq::context_t& ctx, const wire::ClientOptions& at, std::chrono::seconds limit) {
+  wire::CommandClient c(ctx, at);
+  v1::Command snap;
+  snap.mutable_snapshot();
+  return wait_until(
+      [&] {
+        try {
+          return c.request(snap, 500).ok();
+        } catch (const std::runtime_error&) {
+          return false;
+        }
+      },
+      limit, 0ms);
+}
 
 inline const char* kSmallRoom = "--source synthetic:room --volume-dims 128 --voxel-size 0.03 --volume-center 0,0,1.6 --quiet";
 

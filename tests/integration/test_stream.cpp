@@ -1,18 +1,22 @@
-// The stream's endpoints with real ZeroMQ sockets on loopback: fan-out to
-// several viewers, late joiners, a stalled subscriber, garbage on the command
-// port, CURVE with an allowlist.
+// The stream's endpoints with real ZeroMQ sockets on loopback: any free ports
+// bound and read back, fan-out to several viewers, late joiners, a stalled
+// subscriber, garbage on the command port, CURVE with an allowlist.
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstring>
 #include <filesystem>
+#include <functional>
 #include <random>
 #include <thread>
 
+#include "wait_until.h"
 #include "wire/stream_client.h"
 #include "wire/stream_server.h"
 
 using namespace arsim;
 using namespace std::chrono_literals;
+using test::wait_until;
 using wire::Topic;
 
 namespace {
@@ -64,21 +68,81 @@ uint64_t sequence_of(const wire::Received& r) {
   return f.sequence();
 }
 
+uint64_t published(const wire::StreamServer& server, const std::string& topic) {
+  const auto c = server.counters();
+  return c.published.count(topic) ? c.published.at(topic) : 0;
+}
+
+// Messages of the topic the server has sent or dropped: all those published
+// once it equals their number (none is waiting in its queue).
+uint64_t handled(const wire::StreamServer& server, const std::string& topic) {
+  const auto c = server.counters();
+  return (c.published.count(topic) ? c.published.at(topic) : 0) + (c.dropped.count(topic) ? c.dropped.at(topic) : 0);
+}
+
+// A subscription takes effect once the server has heard of it, and until then
+// the server sends that subscriber nothing: publishes stats (which no
+// snapshot holds) until each of `ready` says it has received something. They
+// go out before what is published after them, so a subscriber skips stats
+// until its first frame.
+bool subscribed(wire::StreamServer& server, const std::vector<std::function<bool()>>& ready) {
+  std::vector<bool> got(ready.size(), false);
+  return wait_until(
+      [&] {
+        server.publish(Topic::Stats, v1::Stats().SerializeAsString());
+        bool all = true;
+        for (std::size_t i = 0; i < ready.size(); ++i) {
+          if (!got[i]) got[i] = ready[i]();
+          all = all && got[i];
+        }
+        return all;
+      },
+      10s, 2ms);  // paced as frames are in SeveralViewersEachReceiveEveryFrame, and for the same reason
+}
+
 }  // namespace
+
+// Port "*" binds any free one; both endpoints read back as bound, and the line
+// servers print once bound says how a viewer connects to them.
+TEST(Stream, EphemeralPortsAreReadBackAndToldAsAViewerConnects) {
+  wire::StreamServer server(loopback());
+  for (const std::string& ep : {server.stream_endpoint(), server.command_endpoint()}) {
+    ASSERT_EQ(ep.rfind("tcp://127.0.0.1:", 0), 0u) << ep;
+    EXPECT_GT(std::stoi(ep.substr(16)), 0) << ep;
+  }
+  const std::string port = server.stream_endpoint().substr(16), command = server.command_endpoint().substr(16);
+  const std::string hint = "arsim-view --connect 127.0.0.1:" + port;
+  EXPECT_EQ(wire::listening_line(server.stream_endpoint(), server.command_endpoint()),
+            "stream: " + server.stream_endpoint() + " (commands on " + command + "); connect a viewer with: " + hint +
+                (std::stoi(command) == std::stoi(port) + 1 ? "" : " --command-port " + command));
+  EXPECT_EQ(wire::listening_line("tcp://127.0.0.1:7700", "tcp://127.0.0.1:7701"),
+            "stream: tcp://127.0.0.1:7700 (commands on 7701); connect a viewer with: arsim-view --connect 127.0.0.1:7700");
+}
 
 TEST(Stream, SeveralViewersEachReceiveEveryFrame) {
   wire::StreamServer server(loopback());
   zmq::context_t ctx(1);
   std::vector<std::unique_ptr<wire::StreamClient>> viewers;
-  for (int i = 0; i < 4; ++i) viewers.push_back(std::make_unique<wire::StreamClient>(ctx, client_of(server)));
-  std::this_thread::sleep_for(300ms);  // subscriptions reach the server
+  std::vector<std::function<bool()>> ready;
+  for (int i = 0; i < 4; ++i) {
+    viewers.push_back(std::make_unique<wire::StreamClient>(ctx, client_of(server)));
+    ready.push_back([v = viewers.back().get()] { return v->receive(10).has_value(); });
+  }
+  ASSERT_TRUE(subscribed(server, ready));
   for (uint64_t s = 1; s <= 100; ++s) {
-    server.publish(Topic::State, frame(s, 10000));
+    // The pace, not an ordering: a PUB socket learns how far each subscriber
+    // has read only every millisecond or so, and sent faster than that the
+    // four messages of its high-water mark fill even for one that keeps up.
     std::this_thread::sleep_for(2ms);
+    server.publish(Topic::State, frame(s, 10000));
+    // Sent before the next is queued: the server's queue drops the oldest
+    // frame when full, which a busy machine would otherwise make happen.
+    ASSERT_TRUE(wait_until([&] { return handled(server, "state") >= s; }, 10s, 1ms));
   }
   for (auto& v : viewers) {
     std::vector<uint64_t> got;
     receive_until(*v, 3s, [&](const wire::Received& r) {
+      if (got.empty() && r.topic == Topic::Stats) return false;  // what subscribed() sent
       EXPECT_EQ(r.topic, Topic::State);
       got.push_back(sequence_of(r));
       return got.size() == 100;
@@ -113,7 +177,10 @@ TEST(Stream, ALateJoinerGetsTheSnapshotThenOnlyNewerUpdates) {
   server.publish(Topic::Mesh, m2.SerializeAsString());
   for (uint64_t s = 1; s <= 20; ++s) server.publish(Topic::State, frame(s));
 
-  // Frames keep coming while the client joins, as from a live server.
+  // Frames keep coming while the client joins, as from a live server (5 ms
+  // apart: its frame rate). Each waits for the network thread to have sent
+  // those before: its queue drops the oldest frame when full, and "nothing
+  // missed" below is about the client, not that queue.
   std::atomic<bool> stop{false};
   std::thread producer([&] {
     for (uint64_t s = 21; !stop.load(); ++s) {
@@ -124,14 +191,20 @@ TEST(Stream, ALateJoinerGetsTheSnapshotThenOnlyNewerUpdates) {
         *m3.add_chunks() = chunk(5, "ffff");
         server.publish(Topic::Mesh, m3.SerializeAsString());
       }
+      wait_until([&] { return handled(server, "state") >= s || stop.load(); }, 10s, 1ms);
       std::this_thread::sleep_for(5ms);
     }
   });
-  std::this_thread::sleep_for(50ms);
   zmq::context_t ctx(1);
   wire::CommandClient commands(ctx, client_of(server));
+  // The client joins a stream under way: once the server has sent frames past the first 20.
+  v1::Command ask;
+  ask.mutable_snapshot();
+  EXPECT_TRUE(wait_until([&] { return commands.request(ask).snapshot().last_frame().sequence() > 20; }, 10s));
   wire::StreamClient late(ctx, client_of(server));
-  const v1::Snapshot snap = late.join(commands);
+  // Joining waits for the subscription to carry a frame (they come every few
+  // ms), so that the update of mesh 3 cannot fall between snapshot and subscription.
+  const v1::Snapshot snap = late.join(commands, 5000, 10000);
   EXPECT_EQ(snap.header().source(), "synthetic:room");
   ASSERT_EQ(snap.objects_size(), 1);
   EXPECT_EQ(snap.objects(0).name(), "box");
@@ -172,26 +245,36 @@ TEST(Stream, AStalledSubscriberDoesNotChangeThePublishRate) {
     zmq::context_t ctx(1);
     wire::StreamClient healthy(ctx, client_of(server));
     zmq::socket_t stalled(ctx, zmq::socket_type::sub);
+    std::vector<std::function<bool()>> ready = {[&] { return healthy.receive(10).has_value(); }};
     if (with_stalled) {
       stalled.set(zmq::sockopt::rcvhwm, 1);
       stalled.set(zmq::sockopt::rcvbuf, 4096);
       stalled.set(zmq::sockopt::subscribe, "");
       stalled.connect(server.stream_endpoint());
+      // One small message read, to know it is subscribed; then it never reads again.
+      ready.push_back([&] {
+        zmq::pollitem_t item{stalled.handle(), 0, ZMQ_POLLIN, 0};
+        if (zmq::poll(&item, 1, 10ms) == 0) return false;
+        std::vector<zmq::message_t> frames;
+        return bool(zmq::recv_multipart(stalled, std::back_inserter(frames), zmq::recv_flags::dontwait));
+      });
     }
-    std::this_thread::sleep_for(300ms);
+    EXPECT_TRUE(subscribed(server, ready));
     std::atomic<int> received{0};
     std::atomic<bool> done{false};
     std::thread reader([&] {
       while (!done.load())
-        if (healthy.receive(20)) ++received;
+        if (auto m = healthy.receive(20); m && m->topic == Topic::State) ++received;
     });
+    // 60 Hz is the scenario: a server producing frames at its own pace.
     const auto t0 = std::chrono::steady_clock::now();
     for (int i = 1; i <= 120; ++i) {
       server.publish(Topic::State, frame(uint64_t(i), 600000));
       std::this_thread::sleep_until(t0 + i * std::chrono::microseconds(16667));
     }
-    std::this_thread::sleep_for(300ms);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() - 0.3;
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // Then the frames on their way reach the healthy viewer (or the time runs out).
+    wait_until([&] { return handled(server, "state") == 120 && received.load() >= int(published(server, "state")); }, 5s);
     done.store(true);
     reader.join();
     const auto c = server.counters();
@@ -213,7 +296,6 @@ TEST(Stream, GarbageAndOversizedCommandsLeaveTheServerServing) {
   wire::StreamServer server(opts);
   zmq::context_t ctx(1);
   wire::StreamClient viewer(ctx, client_of(server));
-  std::this_thread::sleep_for(200ms);
 
   zmq::socket_t raw(ctx, zmq::socket_type::dealer);
   raw.set(zmq::sockopt::linger, 0);
@@ -273,17 +355,38 @@ TEST(Stream, GarbageAndOversizedCommandsLeaveTheServerServing) {
   // Over ZMQ_MAXMSGSIZE: ZeroMQ drops the sender's connection; nobody else notices.
   zmq::socket_t big(ctx, zmq::socket_type::dealer);
   big.set(zmq::sockopt::linger, 0);
+  zmq::socket_t big_events(ctx, zmq::socket_type::pair);
+  ASSERT_EQ(zmq_socket_monitor(big.handle(), "inproc://big-events", ZMQ_EVENT_DISCONNECTED), 0);
+  big_events.connect("inproc://big-events");
   big.connect(server.command_endpoint());
   big.send(zmq::buffer(std::string(8 << 20, 'x')));
-  std::this_thread::sleep_for(300ms);
+  const bool dropped = wait_until(
+      [&] {
+        std::vector<zmq::message_t> event;  // [event id and value][endpoint]
+        if (!zmq::recv_multipart(big_events, std::back_inserter(event), zmq::recv_flags::dontwait)) return false;
+        uint16_t id = 0;
+        if (!event.empty() && event[0].size() >= sizeof id) std::memcpy(&id, event[0].data(), sizeof id);
+        return id == ZMQ_EVENT_DISCONNECTED;
+      },
+      10s);
+  EXPECT_TRUE(dropped) << "the server kept the connection of an oversized message's sender";
+  zmq_socket_monitor(big.handle(), nullptr, 0);
 
   wire::CommandClient good(ctx, client_of(server));
   v1::Command snap;
   snap.mutable_snapshot();
   EXPECT_TRUE(good.request(snap).ok());
-  server.publish(Topic::State, frame(1));
+  // The viewer still gets frames (published until one arrives: nothing says
+  // when its subscription reached the server).
   bool got = false;
-  receive_until(viewer, 2s, [&](const wire::Received& m) { return got = m.topic == Topic::State; });
+  uint64_t seq = 0;
+  wait_until(
+      [&] {
+        server.publish(Topic::State, frame(++seq));
+        auto m = viewer.receive(50);
+        return got = m && m->topic == Topic::State;
+      },
+      2s, 0ms);
   EXPECT_TRUE(got);
   EXPECT_EQ(server.counters().malformed, 4u);
   // Commands the pipeline must carry out wait for it, in order.
@@ -296,10 +399,7 @@ TEST(Stream, GarbageAndOversizedCommandsLeaveTheServerServing) {
     EXPECT_EQ(reply.error().message(), "not now");
   });
   std::vector<wire::PendingCommand> pending;
-  for (int i = 0; i < 100 && pending.empty(); ++i) {
-    pending = server.take_commands();
-    std::this_thread::sleep_for(10ms);
-  }
+  wait_until([&] { return !(pending = server.take_commands()).empty(); }, 3s);
   ASSERT_EQ(pending.size(), 1u);
   EXPECT_TRUE(pending[0].command.has_reset());
   server.refuse(pending[0], "", "not now");
@@ -335,14 +435,19 @@ TEST(Stream, CurveAdmitsListedKeysOnlyAndEncrypts) {
   EXPECT_THROW(mallory.request(snap, 1000), std::runtime_error);
   // Frames keep coming; the CURVE handshake (and ZAP) takes a moment.
   int alice_got = 0, mallory_got = 0;
-  for (uint64_t s = 1; s <= 150 && alice_got < 20; ++s) {
-    server.publish(Topic::State, frame(s));
-    if (alice_view.receive(20)) ++alice_got;
-    if (mallory_view.receive(0)) ++mallory_got;
-  }
+  uint64_t s = 0;
+  wait_until(
+      [&] {
+        server.publish(Topic::State, frame(++s));
+        if (alice_view.receive(20)) ++alice_got;
+        if (mallory_view.receive(0)) ++mallory_got;
+        return alice_got >= 20;
+      },
+      10s, 0ms);
   EXPECT_EQ(alice_got, 20);
   EXPECT_EQ(mallory_got, 0);
-  EXPECT_GE(server.counters().auth_refused, 2u);  // mallory's command and stream connections
+  // Mallory's command and stream connections, each refused once its handshake reached ZAP.
+  EXPECT_TRUE(wait_until([&] { return server.counters().auth_refused >= 2; }, 10s)) << server.counters().auth_refused;
   // A client without CURVE is not let in either.
   wire::CommandClient plain(ctx, client_of(server));
   EXPECT_THROW(plain.request(snap, 500), std::runtime_error);

@@ -4,15 +4,15 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/socket.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <thread>
+#include <tuple>
 
 #include "media/image_io.h"
 #include "mcap/mcap.h"
@@ -27,32 +27,41 @@ using namespace arsim;
 using namespace std::chrono_literals;
 using test::Background;
 using test::kSmallRoom;
+using test::Listening;
+using test::wait_until;
 using test::write_scene;
 
 namespace {
 
 const std::string kClients = ARSIM_CLIENT_DIR;
 
-// Two consecutive free TCP ports on loopback (stream, command).
-int free_port_pair() {
-  for (int attempt = 0; attempt < 50; ++attempt) {
-    int s = ::socket(AF_INET, SOCK_STREAM, 0);
+// Servers started here bind any free ports and say which.
+const std::string kAnyPorts = " --stream-port 0 --command-port 0";
+
+// A loopback port held bound but not listening, for as long as this lives:
+// connections to it are refused, and nothing else can take it meanwhile.
+class RefusingPort {
+ public:
+  RefusingPort() : fd_(::socket(AF_INET, SOCK_STREAM, 0)) {
     sockaddr_in a{};
     a.sin_family = AF_INET;
     a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
     socklen_t len = sizeof a;
-    ::bind(s, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    ::getsockname(s, reinterpret_cast<sockaddr*>(&a), &len);
-    const int port = ntohs(a.sin_port);
-    ::close(s);
-    int t = ::socket(AF_INET, SOCK_STREAM, 0);
-    a.sin_port = htons(uint16_t(port + 1));
-    const bool next_free = port < 65535 && ::bind(t, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
-    ::close(t);
-    if (next_free) return port;
+    if (fd_ >= 0 && ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+        ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len) == 0)
+      port_ = ntohs(a.sin_port);
   }
-  return 0;
-}
+  ~RefusingPort() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  RefusingPort(const RefusingPort&) = delete;
+  RefusingPort& operator=(const RefusingPort&) = delete;
+  int port() const { return port_; }  // 0 if no port could be had
+
+ private:
+  int fd_;
+  int port_ = 0;
+};
 
 // arsim-server --no-stream --record tmp/rec.mcap of the scene above for `frames` frames.
 int record_scene(const test::TempDir& tmp, int frames, const std::string& extra, std::string& out,
@@ -63,25 +72,25 @@ int record_scene(const test::TempDir& tmp, int frames, const std::string& extra,
                            out);
 }
 
-wire::ClientOptions at(int port) {
-  wire::ClientOptions o = wire::client_options("127.0.0.1:" + std::to_string(port));
+wire::ClientOptions at(const Listening& l) {
+  wire::ClientOptions o = l.options();
   o.receive_high_water_mark = 10000;
   return o;
 }
 
-// Waits for a server to answer a snapshot request.
-bool wait_for_server(zmq::context_t& ctx, int port, std::chrono::seconds limit) {
-  wire::CommandClient c(ctx, at(port));
-  v1::Command snap;
-  snap.mutable_snapshot();
-  const auto end = std::chrono::steady_clock::now() + limit;
-  while (std::chrono::steady_clock::now() < end) {
-    try {
-      if (c.request(snap, 500).ok()) return true;
-    } catch (const std::runtime_error&) {
-    }
+// The ports a program started with kAnyPorts bound (ADD_FAILURE with its
+// output if it printed none in time), and a snapshot answered there.
+std::optional<Listening> wait_for_server(zmq::context_t& ctx, Background& program, std::chrono::seconds limit) {
+  const auto l = test::wait_for_listening(program, limit);
+  if (!l) {
+    ADD_FAILURE() << "no bound ports printed:\n" << program.output();
+    return std::nullopt;
   }
-  return false;
+  if (!test::answers_snapshots(ctx, at(*l), limit)) {
+    ADD_FAILURE() << "no snapshot from " << l->connect() << ":\n" << program.output();
+    return std::nullopt;
+  }
+  return l;
 }
 
 std::vector<std::string> recorded_states(const std::string& file) {
@@ -100,12 +109,57 @@ int spawn_cli(const std::string& args, std::string& out) {
 
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
+uint64_t published(const wire::StreamServer& server, const std::string& topic) {
+  const auto c = server.counters();
+  return c.published.count(topic) ? c.published.at(topic) : 0;
+}
+
 #ifdef ARSIM_HAVE_VIEWER
+// The recording with its mesh updates made one, right after the header: the
+// fused mesh as of the end. Played in a loop, the whole room is there from the
+// start of every pass (the updates themselves, replayed, would take it back to
+// the first frame's surface each time round).
+void whole_mesh_first(const std::string& in, const std::string& out) {
+  const mcap::Reader reader(in);
+  std::map<std::tuple<int, int, int>, v1::MeshChunk> chunks;
+  v1::MeshUpdate whole;
+  struct Message {
+    wire::Topic topic;
+    std::string payload;
+    uint64_t log_time_ns;
+  };
+  std::vector<Message> others;
+  wire::read_recording(reader, [&](const wire::RecordedMessage& m) {
+    v1::MeshUpdate u;
+    if (m.topic != wire::Topic::Mesh) others.push_back({m.topic, m.payload, m.log_time_ns});
+    else if (u.ParseFromString(m.payload)) {
+      whole.set_sequence(u.sequence());
+      whole.set_chunk_size(u.chunk_size());
+      for (const auto& c : u.chunks()) {
+        if (c.indices().empty()) chunks.erase({c.x(), c.y(), c.z()});
+        else chunks[{c.x(), c.y(), c.z()}] = c;
+      }
+    }
+    return true;
+  });
+  for (const auto& [key, c] : chunks) *whole.add_chunks() = c;
+  wire::StreamRecorder rec(out);
+  bool mesh_written = false;
+  for (const auto& m : others) {
+    rec.write(m.topic, m.payload, m.log_time_ns);
+    if (m.topic == wire::Topic::Header && !mesh_written && !chunks.empty()) {
+      rec.write(wire::Topic::Mesh, whole.SerializeAsString(), m.log_time_ns);
+      mesh_written = true;
+    }
+  }
+  rec.close();
+}
+
 // 20 recorded frames of the weightless scene (the fluid block and the box stay
 // put, for pictures of them) served by arsim-play in a loop, its mesh already
 // published; play is null when any step failed (reported).
 struct Playback {
-  int port = 0;
+  Listening at;
   std::unique_ptr<Background> play;
 };
 Playback serve_weightless_recording(const test::TempDir& tmp) {
@@ -115,17 +169,35 @@ Playback serve_weightless_recording(const test::TempDir& tmp) {
     ADD_FAILURE() << out;
     return p;
   }
-  p.port = free_port_pair();
-  p.play = std::make_unique<Background>(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --loop --speed 1 --stream-port " +
-                                            std::to_string(p.port) + " --command-port " + std::to_string(p.port + 1),
+  whole_mesh_first(tmp.file("rec.mcap"), tmp.file("whole.mcap"));
+  p.play = std::make_unique<Background>(kClients + "/arsim-play " + tmp.file("whole.mcap") + " --loop --speed 1" + kAnyPorts,
                                         tmp.file("play.log"));
   zmq::context_t ctx(1);
-  if (!wait_for_server(ctx, p.port, 10s)) {
-    ADD_FAILURE() << p.play->output();
+  const auto l = wait_for_server(ctx, *p.play, 30s);
+  if (!l) {
     p.play.reset();
     return p;
   }
-  std::this_thread::sleep_for(1s);  // the mesh has been published
+  p.at = *l;
+  // A viewer joins by a snapshot: once one holds the mesh, every viewer that
+  // joins gets it (and the same again each time round).
+  wire::CommandClient commands(ctx, at(p.at));
+  v1::Command snap;
+  snap.mutable_snapshot();
+  const bool held = wait_until(
+      [&] {
+        try {
+          const v1::Reply r = commands.request(snap, 1000);
+          return r.ok() && r.snapshot().mesh_size() > 0;
+        } catch (const std::runtime_error&) {
+          return false;
+        }
+      },
+      30s, 50ms);
+  if (!held) {
+    ADD_FAILURE() << "the playback's snapshot never held the mesh\n" << p.play->output();
+    p.play.reset();
+  }
   return p;
 }
 #endif
@@ -134,15 +206,18 @@ Playback serve_weightless_recording(const test::TempDir& tmp) {
 
 TEST(StreamCli, ServerStreamsFramesAndServesSpawnCommands) {
   test::TempDir tmp;
-  const int port = free_port_pair();
-  ASSERT_GT(port, 0);
   Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --loop --frames 0 --mesh-interval 0.5" +
-                        " --stream-port " + std::to_string(port) + " --command-port " + std::to_string(port + 1) +
-                        " --record " + tmp.file("rec.mcap"),
+                        kAnyPorts + " --record " + tmp.file("rec.mcap"),
                     tmp.file("server.log"));
   zmq::context_t ctx(1);
-  ASSERT_TRUE(wait_for_server(ctx, port, 60s)) << server.output();
-  const std::string connect = "--connect 127.0.0.1:" + std::to_string(port) + " ";
+  const auto listening = wait_for_server(ctx, server, 60s);
+  ASSERT_TRUE(listening);
+  // The clients below connect with the flags the server tells a user to give.
+  const std::string log = server.output(), told = "connect a viewer with: arsim-view ";
+  const auto hint = log.find(told);
+  ASSERT_NE(hint, std::string::npos) << log;
+  const std::string connect = log.substr(hint + told.size(), log.find('\n', hint) - hint - told.size()) + " ";
+  EXPECT_EQ(connect, listening->connect() + " ");
   std::string out;
   ASSERT_EQ(spawn_cli(connect + "fluid --max-particles 300", out), 0) << out;
   EXPECT_TRUE(contains(out, "ok: object 0")) << out;
@@ -157,18 +232,26 @@ TEST(StreamCli, ServerStreamsFramesAndServesSpawnCommands) {
   EXPECT_TRUE(contains(out, "set_solver_params.substeps")) << out;
   EXPECT_NE(spawn_cli(connect + "rigid --half-extents 0.1,0.1", out), 0);  // refused before sending
   EXPECT_TRUE(contains(out, "--half-extents")) << out;
-  EXPECT_EQ(spawn_cli("--connect 127.0.0.1:" + std::to_string(free_port_pair()) + " --timeout 300 reset", out), 1);
-  EXPECT_TRUE(contains(out, "no reply from tcp://127.0.0.1:")) << out;
+  {
+    const RefusingPort nobody;
+    ASSERT_GT(nobody.port(), 0);
+    const std::string there = "tcp://127.0.0.1:" + std::to_string(nobody.port());
+    EXPECT_EQ(spawn_cli("--connect 127.0.0.1 --command-port " + std::to_string(nobody.port()) + " --timeout 300 reset", out), 1);
+    EXPECT_TRUE(contains(out, "no reply from " + there)) << out;
+  }
 
   // A client killed mid-stream (-9: no goodbye) costs the server nothing.
   {
     Background doomed(kClients + "/arsim-record " + connect + tmp.file("doomed.mcap"), tmp.file("doomed.log"));
-    std::this_thread::sleep_for(1500ms);
+    // It says so once it has joined; from then on frames are on their way to it.
+    EXPECT_TRUE(wait_until([&] { return contains(doomed.output(), "recording tcp://") || doomed.exited(); }, 30s))
+        << doomed.output();
+    EXPECT_FALSE(doomed.exited()) << doomed.output();
     EXPECT_EQ(doomed.stop(SIGKILL), -1);
   }
   // A viewer joining now gets the registry and then frames with the fluid pouring.
-  wire::CommandClient commands(ctx, at(port));
-  wire::StreamClient viewer(ctx, at(port));
+  wire::CommandClient commands(ctx, at(*listening));
+  wire::StreamClient viewer(ctx, at(*listening));
   const v1::Snapshot snap = viewer.join(commands);
   EXPECT_EQ(snap.header().protocol_major(), wire::kProtocolMajor);
   EXPECT_GT(snap.header().scene_bounds().max().z(), snap.header().scene_bounds().min().z());
@@ -211,15 +294,18 @@ TEST(StreamCli, PlaybackServesTheRecordedStateMessagesByteForByte) {
   ASSERT_TRUE(first.ParseFromString(expected[0]));
   EXPECT_GT(first.particles().count(), 100u);
 
-  const int port = free_port_pair();
-  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --wait 1.5 --speed 2 --stream-port " +
-                      std::to_string(port) + " --command-port " + std::to_string(port + 1),
+  // --wait is part of what is tested: it holds the first message back for
+  // subscribers to connect, and this one subscribes as soon as the ports are
+  // printed (binding comes first, so the wait starts after the line).
+  Background play(kClients + "/arsim-play " + tmp.file("rec.mcap") + " --wait 1.5 --speed 2" + kAnyPorts,
                   tmp.file("play.log"));
   zmq::context_t ctx(1);
-  wire::StreamClient viewer(ctx, at(port));
-  ASSERT_TRUE(wait_for_server(ctx, port, 10s)) << play.output();
+  const auto listening = test::wait_for_listening(play, 30s);
+  ASSERT_TRUE(listening) << play.output();
+  wire::StreamClient viewer(ctx, at(*listening));
+  ASSERT_TRUE(test::answers_snapshots(ctx, at(*listening), 10s)) << play.output();
   // A recording takes no spawns.
-  EXPECT_EQ(spawn_cli("--connect 127.0.0.1:" + std::to_string(port) + " fluid", out), 1);
+  EXPECT_EQ(spawn_cli(listening->connect() + " fluid", out), 1);
   EXPECT_TRUE(contains(out, "playback")) << out;
   std::vector<std::string> got;
   const auto end = std::chrono::steady_clock::now() + 30s;
@@ -235,12 +321,20 @@ TEST(StreamCli, ARecordingCutByKillMinusNineStillPlays) {
   Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --no-stream --loop --frames 0 --scene " +
                         write_scene(tmp) + " --record " + tmp.file("cut.mcap"),
                     tmp.file("server.log"));
-  // Past the first chunk flushes (one a second).
-  const auto end = std::chrono::steady_clock::now() + 60s;
-  while (std::chrono::steady_clock::now() < end &&
-         (!std::filesystem::exists(tmp.file("cut.mcap")) || std::filesystem::file_size(tmp.file("cut.mcap")) < 200000))
-    std::this_thread::sleep_for(100ms);
-  std::this_thread::sleep_for(1500ms);
+  // Past the first chunk flushes (one a second), with complete state messages
+  // on disk: a file being written reads as one cut where it ends.
+  const std::string file = tmp.file("cut.mcap");
+  EXPECT_TRUE(wait_until(
+      [&] {
+        if (!std::filesystem::exists(file) || std::filesystem::file_size(file) < 200000) return false;
+        try {
+          return recorded_states(file).size() >= 2;
+        } catch (const std::exception&) {
+          return false;
+        }
+      },
+      60s, 100ms))
+      << server.output();
   EXPECT_EQ(server.stop(SIGKILL), -1);
   mcap::Reader cut(tmp.file("cut.mcap"));
   EXPECT_TRUE(cut.truncated());
@@ -252,12 +346,7 @@ TEST(StreamCli, ARecordingCutByKillMinusNineStillPlays) {
     EXPECT_TRUE(f.ParseFromString(s));
   }
   std::string out;
-  const int port = free_port_pair();
-  ASSERT_EQ(test::run_command(kClients + "/arsim-play " + tmp.file("cut.mcap") + " --speed 0 --stream-port " +
-                                  std::to_string(port) + " --command-port " + std::to_string(port + 1),
-                              out),
-            0)
-      << out;
+  ASSERT_EQ(test::run_command(kClients + "/arsim-play " + tmp.file("cut.mcap") + " --speed 0" + kAnyPorts, out), 0) << out;
   EXPECT_TRUE(contains(out, "incomplete")) << out;
   EXPECT_TRUE(contains(out, "played " + std::to_string(cut.message_count()) + " messages")) << out;
 }
@@ -271,8 +360,8 @@ TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
   const auto playback = serve_weightless_recording(tmp);
   ASSERT_TRUE(playback.play) << "no playback to view";
   Background& play = *playback.play;
-  const int port = playback.port;
-  ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
+  const std::string connect = playback.at.connect();
+  ASSERT_EQ(test::run_command(kClients + "/arsim-view " + connect +
                                   " --headless --spheres --frames 3 --size 320x240 --save " + tmp.file("view"),
                               out),
             0)
@@ -295,8 +384,8 @@ TEST(StreamCli, HeadlessViewerDrawsTheMeshAndTheParticles) {
 
   // The objects as objects: the box as its mesh (its surface from the registry), the fluid as a blue-tinted
   // surface the room shows through.
-  ASSERT_EQ(test::run_command(kClients + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
-                                  " --headless --frames 3 --size 320x240 --save " + tmp.file("objects"),
+  ASSERT_EQ(test::run_command(kClients + "/arsim-view " + connect + " --headless --frames 3 --size 320x240 --save " +
+                                  tmp.file("objects"),
                               out),
             0)
       << out;
@@ -322,9 +411,8 @@ TEST(StreamCli, TheViewerWindowDrawsTheSceneOnAnXServer) {
   const auto playback = serve_weightless_recording(tmp);
   ASSERT_TRUE(playback.play) << "no playback to view";
   Background& play = *playback.play;
-  const int port = playback.port;
-  ASSERT_EQ(test::run_command("xvfb-run -a -s '-screen 0 800x600x24' " + kClients + "/arsim-view --connect 127.0.0.1:" +
-                                  std::to_string(port) + " --spheres --frames 3 --size 320x240 --save " + tmp.file("win"),
+  ASSERT_EQ(test::run_command("xvfb-run -a -s '-screen 0 800x600x24' " + kClients + "/arsim-view " + playback.at.connect() +
+                                  " --spheres --frames 3 --size 320x240 --save " + tmp.file("win"),
                               out),
             0)
       << out;
@@ -347,34 +435,37 @@ TEST(StreamCli, TheViewerWindowDrawsTheSceneOnAnXServer) {
 // snapshot request goes through to the server) and get every frame.
 TEST(StreamCli, ViewersBehindARelayJoinAndReceiveFrames) {
   test::TempDir tmp;
-  const int up = free_port_pair();
   wire::StreamServerOptions so;
-  so.stream_endpoint = "tcp://127.0.0.1:" + std::to_string(up);
-  so.command_endpoint = "tcp://127.0.0.1:" + std::to_string(up + 1);
+  so.stream_endpoint = so.command_endpoint = "tcp://127.0.0.1:*";
   wire::StreamServer server(so);
   v1::StreamHeader h;
   h.set_source("synthetic:relayed");
   server.publish(wire::Topic::Header, h.SerializeAsString());
-  const int down = free_port_pair();
-  Background relay(kClients + "/arsim-relay --connect 127.0.0.1:" + std::to_string(up) + " --listen-stream-port " +
-                       std::to_string(down) + " --listen-command-port " + std::to_string(down + 1),
+  const std::string up_command_port = server.command_endpoint().substr(server.command_endpoint().rfind(':') + 1);
+  Background relay(kClients + "/arsim-relay --connect " + server.stream_endpoint().substr(6) + " --command-port " +
+                       up_command_port + " --listen-stream-port 0 --listen-command-port 0",
                    tmp.file("relay.log"));
   zmq::context_t ctx(1);
+  const auto down = wait_for_server(ctx, relay, 30s);
+  ASSERT_TRUE(down);
   std::atomic<bool> stop{false};
   std::thread frames([&] {
     for (uint64_t s = 1; !stop.load(); ++s) {
       v1::Frame f;
       f.set_sequence(s);
       server.publish(wire::Topic::State, f.SerializeAsString());
+      // The next once the server's network thread has sent this one: its
+      // queue of frames drops the oldest when full, and every frame is to
+      // arrive here. The 10 ms between them is the stream's frame rate.
+      wait_until([&] { return published(server, "state") >= s || stop.load(); }, 10s, 1ms);
       std::this_thread::sleep_for(10ms);
     }
   });
-  ASSERT_TRUE(wait_for_server(ctx, down, 10s)) << relay.output();
   std::vector<std::unique_ptr<wire::StreamClient>> viewers;
   std::vector<v1::Snapshot> snaps;
-  wire::CommandClient commands(ctx, at(down));
+  wire::CommandClient commands(ctx, at(*down));
   for (int i = 0; i < 3; ++i) {
-    viewers.push_back(std::make_unique<wire::StreamClient>(ctx, at(down)));
+    viewers.push_back(std::make_unique<wire::StreamClient>(ctx, at(*down)));
     snaps.push_back(viewers.back()->join(commands));
     EXPECT_EQ(snaps.back().header().source(), "synthetic:relayed");
   }

@@ -123,25 +123,17 @@ TEST(VideoCli, AServerKilledMidRunLeavesAPlayableVideo) {
 
 TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
   test::TempDir tmp;
-  const int port = 17900 + int(::getpid() % 500) * 2;
+  // Any free ports, as the server says once it has bound them.
   Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --loop --frames 0 --scene " +
-                        write_scene(tmp) + " --stream-video --video-gop 600 --stream-port " + std::to_string(port) +
-                        " --command-port " + std::to_string(port + 1),
+                        write_scene(tmp) + " --stream-video --video-gop 600 --stream-port 0 --command-port 0",
                     tmp.file("server.log"));
   zmq::context_t ctx(1);
-  wire::ClientOptions o = wire::client_options("127.0.0.1:" + std::to_string(port));
+  const auto listening = test::wait_for_listening(server, 60s);
+  ASSERT_TRUE(listening) << server.output();
+  const wire::ClientOptions o = listening->options();
+  ASSERT_TRUE(test::answers_snapshots(ctx, o, 60s)) << server.output();
   wire::CommandClient commands(ctx, o);
   wire::StreamClient viewer(ctx, o);
-  v1::Command snap;
-  snap.mutable_snapshot();
-  bool up = false;
-  for (int i = 0; i < 120 && !up; ++i) {
-    try {
-      up = commands.request(snap, 500).ok();
-    } catch (const std::runtime_error&) {
-    }
-  }
-  ASSERT_TRUE(up) << server.output();
   viewer.join(commands);
   // With a GOP of 600 pictures the next keyframe is one asked for.
   auto next_video = [&] {
@@ -185,7 +177,7 @@ TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
 #ifdef ARSIM_CLIENT_DIR
   // arsim-view --video asks for a keyframe itself and shows the decoded pictures: the room's camera image.
   std::string out;
-  ASSERT_EQ(test::run_command(std::string(ARSIM_CLIENT_DIR) + "/arsim-view --connect 127.0.0.1:" + std::to_string(port) +
+  ASSERT_EQ(test::run_command(std::string(ARSIM_CLIENT_DIR) + "/arsim-view " + listening->connect() +
                                   " --headless --video --frames 3 --save " + tmp.file("pictures"),
                               out),
             0)
@@ -204,22 +196,27 @@ TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
 
 TEST(VideoCli, AServerWithoutVideoRefusesAKeyframeRequestSayingSo) {
   test::TempDir tmp;
-  const int port = 18950 + int(::getpid() % 500) * 2;
-  Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --loop --frames 0 --stream-port " +
-                        std::to_string(port) + " --command-port " + std::to_string(port + 1),
+  Background server(std::string(ARSIM_SERVER_BINARY) + " " + kSmallRoom + " --loop --frames 0 --stream-port 0 --command-port 0",
                     tmp.file("server.log"));
   zmq::context_t ctx(1);
-  wire::CommandClient commands(ctx, wire::client_options("127.0.0.1:" + std::to_string(port)));
+  const auto listening = test::wait_for_listening(server, 60s);
+  ASSERT_TRUE(listening) << server.output();
+  wire::CommandClient commands(ctx, listening->options());
   v1::Command key;
   key.mutable_request_keyframe();
+  // The pipeline answers between frames: the first reply may take its start-up.
   v1::Reply r;
-  for (int i = 0; i < 120; ++i) {
-    try {
-      r = commands.request(key, 500);
-      break;
-    } catch (const std::runtime_error&) {
-    }
-  }
+  ASSERT_TRUE(test::wait_until(
+      [&] {
+        try {
+          r = commands.request(key, 500);
+          return true;
+        } catch (const std::runtime_error&) {
+          return false;
+        }
+      },
+      60s, 0ms))
+      << server.output();
   EXPECT_FALSE(r.ok());
   EXPECT_TRUE(contains(r.error().message(), "--stream-video")) << r.error().message();
   EXPECT_EQ(r.error().field(), "request_keyframe");
