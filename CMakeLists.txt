@@ -50,7 +50,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
 # libturbojpeg and libfreenect's headers, found without pkg-config so that a
-# bare GPU machine with the .deb files unpacked into a prefix builds too.
+# GPU host with the Debian packages unpacked into a prefix (deploy/offline) builds too.
 find_path(TURBOJPEG_INCLUDE_DIR turbojpeg.h REQUIRED)
 find_library(TURBOJPEG_LIBRARY NAMES turbojpeg libturbojpeg.so.0 REQUIRED)
 add_library(arsim_turbojpeg INTERFACE)
