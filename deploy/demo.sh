@@ -33,7 +33,7 @@ if [ -z "$bin" ]; then
   backend=OFF
   command -v nvcc >/dev/null && nvidia-smi >/dev/null 2>&1 && backend=ON
   cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DARSIM_CUDA=$backend
-  targets=(arsim-server arsim-play)
+  targets=(arsim-server arsim-play arsim-spawn arsim-record arsim-relay arsim-keys)
   cmake --build build --target help | grep -q "arsim-view" && targets+=(arsim-view)
   cmake --build build -j"$(nproc)" --target "${targets[@]}"
   bin=build/bin
