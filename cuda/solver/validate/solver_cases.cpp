@@ -880,7 +880,8 @@ CaseResult degenerate_shapes() {
 }  // namespace
 
 const std::vector<Case>& solver_cases() {
-  static const std::vector<Case> cases = {
+  static const std::vector<Case> cases = [] {
+    std::vector<Case> all = {
       {"free_fall", "validation", free_fall},
       {"two_body_momentum", "validation", two_body_momentum},
       {"incline_11.25", "validation", [] { return incline(11.25); }},
@@ -905,7 +906,10 @@ const std::vector<Case>& solver_cases() {
       {"small_time_step", "stability", [] { return time_steps(1e-4f, "small_time_step"); }},
       {"large_time_step", "stability", [] { return time_steps(0.1f, "large_time_step"); }},
       {"degenerate_shapes", "stability", degenerate_shapes},
-  };
+    };
+    for (Case& c : fused_scene_cases()) all.push_back(std::move(c));
+    return all;
+  }();
   return cases;
 }
 

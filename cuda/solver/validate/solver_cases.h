@@ -44,11 +44,16 @@ struct CaseResult {
 
 struct Case {
   std::string name;
-  std::string group;  // "validation" or "stability"
+  // "validation" and "stability" run against exact fields baked from
+  // analytic scenes; "fused" against the room as fusion made it (fused_room.h).
+  std::string group;
   std::function<CaseResult()> run;
 };
 
+// Every case, the fused-scene ones last.
 const std::vector<Case>& solver_cases();
+// The cases against the fused room (fused_cases.cpp).
+std::vector<Case> fused_scene_cases();
 const Case* find_case(const std::string& name);
 
 }  // namespace arsim::validate

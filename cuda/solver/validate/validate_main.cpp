@@ -13,9 +13,13 @@
 int main(int argc, char** argv) {
   CLI::App app{"arsim-validate: the particle solver's validation and stability cases"};
   bool as_json = false;
-  std::vector<std::string> only;
+  std::vector<std::string> only, groups;
   app.add_flag("--json", as_json, "print the results as JSON");
   app.add_option("--case", only, "run only these cases (repeatable)");
+  app.add_option("--group", groups,
+                 "run only these groups (repeatable): validation and stability (exact scenes), fused (the room as "
+                 "fusion made it, fused once a run)")
+      ->check(CLI::IsMember({"validation", "stability", "fused"}));
   CLI11_PARSE(app, argc, argv);
 
   using namespace arsim::validate;
@@ -31,6 +35,7 @@ int main(int argc, char** argv) {
   if (!as_json) std::printf("backend %s: %s\n", arsim::backend::name(), arsim::backend::device_description().c_str());
   for (const auto& c : solver_cases()) {
     if (!only.empty() && std::find(only.begin(), only.end(), c.name) == only.end()) continue;
+    if (!groups.empty() && std::find(groups.begin(), groups.end(), c.group) == groups.end()) continue;
     const auto t0 = std::chrono::steady_clock::now();
     CaseResult r;
     try {

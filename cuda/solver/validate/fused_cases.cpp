@@ -1,0 +1,317 @@
+// The solver's cases against the room as fusion made it (fused_room.h): what a
+// user's objects meet. Each has the bound of the analytic case it mirrors or
+// the textbook answer it is held to: resting one radius above the floor,
+// sliding to Coulomb's stop whatever the substeps, rolling, cloth that stays
+// out of the bodies it drapes, and water that comes to rest.
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "solver/shapes.h"
+#include "solver/solver.h"
+#include "solver/validate/fused_room.h"
+#include "solver/validate/solver_cases.h"
+
+namespace arsim::validate {
+
+using namespace arsim::solver;
+
+namespace {
+
+constexpr double kG = 9.81;
+constexpr float kFrame = 1.0f / 60.0f;
+constexpr float kDeg = 3.14159265f / 180.0f;
+
+// Places on the fused floor beside the desk, where the first 5 s of the
+// room's camera path have seen it: one it looks down on more steeply, and one
+// it sees at more of a slant (where a distance measured along the camera's
+// rays overstates the distance to the floor most). The floor is seen from
+// x = -1.4 to 1.2 m along z = -0.15, under the desk between its legs too: the
+// lane the sliding and rolling cases run along +x from the slanted place.
+constexpr Vec3 kFloorSeenFromAbove{1.05f, 0.0f, -0.15f};
+constexpr Vec3 kFloorSeenAtASlant{-1.1f, 0.0f, -0.15f};
+constexpr Vec3 kLaneDirection{1.0f, 0.0f, 0.0f};
+
+std::string fmt(double v, int digits = 3) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  return b;
+}
+
+Metric bounded(const std::string& name, double value, double bound, const std::string& unit = "") {
+  return Metric{name, value, bound, true, unit, ""};
+}
+
+std::unique_ptr<ParticleSolver> solver_on_fused_room(const SolverParams& p, int capacity) {
+  auto s = std::make_unique<ParticleSolver>(p, capacity);
+  s->set_scene(fused_room().sdf());
+  return s;
+}
+
+// Height of the fused floor (its zero crossing) under x, z: the TSDF sampled
+// down from 5 cm above the true floor in 1 mm steps to its first change of
+// sign between observed samples, then bisected. NaN where no crossing was
+// observed within 5 cm of the true floor.
+double fused_floor_height(float x, float z) {
+  const fusion::TsdfVolume& v = fused_room().volume();
+  std::vector<Vec3> column;
+  for (int i = 0; i <= 100; ++i) column.push_back(Vec3{x, 0.05f - 0.001f * float(i), z});
+  std::vector<float> d;
+  std::vector<uint8_t> known;
+  v.sample_sdf(column, d, known);
+  for (std::size_t i = 1; i < column.size(); ++i) {
+    if (!known[i - 1] || !known[i] || !(d[i - 1] > 0 && d[i] <= 0)) continue;
+    float hi = column[i - 1].y, lo = column[i].y;
+    for (int k = 0; k < 20; ++k) {
+      const float mid = 0.5f * (lo + hi);
+      std::vector<float> dm;
+      std::vector<uint8_t> km;
+      v.sample_sdf({Vec3{x, mid, z}}, dm, km);
+      if (!km[0]) break;
+      (dm[0] > 0 ? hi : lo) = mid;
+    }
+    return 0.5 * double(lo + hi);
+  }
+  return std::nan("");
+}
+
+double lowest_height_above_fused_floor(const ParticleSnapshot& s, int first, int count) {
+  int lowest = first;
+  for (int i = first; i < first + count; ++i)
+    if (s.positions[std::size_t(i)].y < s.positions[std::size_t(lowest)].y) lowest = i;
+  const Vec3 p = s.positions[std::size_t(lowest)];
+  return double(p.y) - fused_floor_height(p.x, p.z);
+}
+
+// Angle between a body's up axis and the world's, and its turn about the
+// world's up axis from the start.
+double tilt_deg(const Rigid3& pose) {
+  const Vec3 up{pose.R(0, 1), pose.R(1, 1), pose.R(2, 1)};
+  return std::acos(std::clamp(double(up.y), -1.0, 1.0)) / kDeg;
+}
+double yaw_deg(const Rigid3& pose) {
+  const Vec3 ahead{pose.R(0, 0), pose.R(1, 0), pose.R(2, 0)};
+  return std::fabs(std::atan2(double(ahead.z), double(ahead.x))) / kDeg;
+}
+
+Vec3 centre(const ParticleSnapshot& s, int first, int count) {
+  Vec3 c{0, 0, 0};
+  for (int i = first; i < first + count; ++i) c += s.positions[std::size_t(i)];
+  return c / float(count);
+}
+Vec3 mean_velocity(const ParticleSnapshot& s, int first, int count) {
+  Vec3 v{0, 0, 0};
+  for (int i = first; i < first + count; ++i) v += s.velocities[std::size_t(i)];
+  return v / float(count);
+}
+
+// A box or a sphere of 1 cm particles, at rest a little above the floor at
+// `where`, left to settle for 2 s: where do its lowest particles rest?
+CaseResult resting(bool sphere, Vec3 where, const std::string& name, const std::string& place) {
+  SolverParams p;
+  auto s = solver_on_fused_room(p, 1024);
+  RigidDesc d;
+  d.name = sphere ? "ball" : "box";
+  d.local_points = sphere ? sphere_points(0.05f, 2 * p.radius) : box_points(Vec3{0.05f, 0.05f, 0.05f}, 2 * p.radius);
+  d.pose = Rigid3{mat3_identity(), where + Vec3{0, 0.05f + p.radius + 0.01f, 0}};
+  const int object = s->add_rigid(d);
+  for (int f = 0; f < 120; ++f) s->step(kFrame);
+  const ObjectInfo& o = s->objects()[std::size_t(object)];
+  const double height = lowest_height_above_fused_floor(s->snapshot(), o.first, o.count);
+  CaseResult r{name, {}, std::string("a 10 cm ") + (sphere ? "ball" : "box") + " set down on the fused floor " + place +
+                             ", 2 s (the fused floor's zero crossing under it as the floor)"};
+  r.metrics.push_back(bounded("|height of its lowest particle centres - one radius|", std::fabs(height - p.radius),
+                              0.001, "m"));
+  return r;
+}
+
+// A 10 cm box launched along the floor at 1.5 m/s with friction mu on both
+// surfaces, at 4, 6 and 12 substeps: Coulomb's stop is v^2 / (2 mu g) away
+// after v / (mu g), whatever the step, and a cube with mu < 1 slides without
+// tipping or turning.
+CaseResult sliding(float mu) {
+  CaseResult r{"fused_slide_mu" + fmt(mu, 2), {},
+               "a 10 cm box launched at 1.5 m/s along the fused floor seen at a slant, friction " + fmt(mu, 2) +
+                   " on both surfaces, at 4, 6 and 12 substeps"};
+  const double v0 = 1.5, coulomb_distance = v0 * v0 / (2 * mu * kG), coulomb_time = v0 / (mu * kG);
+  std::vector<double> distances;
+  for (int substeps : {4, 6, 12}) {
+    SolverParams p;
+    p.substeps = substeps;
+    p.scene_static_friction = p.scene_dynamic_friction = mu;
+    p.sleep_speed = 0;  // measured to the stop, not to the sleep threshold
+    auto s = solver_on_fused_room(p, 1024);
+    RigidDesc d;
+    d.name = "box";
+    d.local_points = box_points(Vec3{0.05f, 0.05f, 0.05f}, 2 * p.radius);
+    d.material = Material{mu, mu, 500.0f};
+    const Vec3 start = kFloorSeenAtASlant + Vec3{0, 0.04f + 2 * p.radius, 0};
+    d.pose = Rigid3{mat3_identity(), start};
+    d.velocity = kLaneDirection * float(v0);
+    const int object = s->add_rigid(d);
+    const ObjectInfo o = s->objects()[std::size_t(object)];
+    double tilt = 0, yaw = 0, stop_time = -1;
+    Vec3 stop{};
+    for (int f = 0; f < 240 && stop_time < 0; ++f) {
+      s->step(kFrame);
+      const Rigid3 pose = s->rigid_pose(object);
+      tilt = std::max(tilt, tilt_deg(pose));
+      yaw = std::max(yaw, yaw_deg(pose));
+      const ParticleSnapshot snap = s->snapshot();
+      const Vec3 v = mean_velocity(snap, o.first, o.count);
+      if (std::hypot(v.x, v.z) < 0.01) stop_time = (f + 1) * kFrame, stop = centre(snap, o.first, o.count);
+    }
+    const std::string at = " at " + std::to_string(substeps) + " substeps";
+    if (stop_time < 0) {
+      r.metrics.push_back(Metric{"came to a stop within 4 s" + at, 0.0, 1.0, false, "", ""});
+      continue;
+    }
+    const double distance = std::hypot(double(stop.x - start.x), double(stop.z - start.z));
+    distances.push_back(distance);
+    r.metrics.push_back(bounded("|distance / Coulomb's - 1|" + at + " (" + fmt(distance, 3) + " m against " +
+                                    fmt(coulomb_distance, 3) + ")",
+                                std::fabs(distance / coulomb_distance - 1), 0.05));
+    r.metrics.push_back(bounded("|time to stop / Coulomb's - 1|" + at, std::fabs(stop_time / coulomb_time - 1), 0.05));
+    r.metrics.push_back(bounded("largest tilt" + at, tilt, 2.0, "deg"));
+    r.metrics.push_back(bounded("largest yaw" + at, yaw, 5.0, "deg"));
+  }
+  if (distances.size() > 1) {
+    const auto [lo, hi] = std::minmax_element(distances.begin(), distances.end());
+    r.metrics.push_back(bounded("spread of the stopping distances over the substeps, relative", (*hi - *lo) / *lo, 0.05));
+  }
+  return r;
+}
+
+// A 5 cm ball thrown along the floor at 2 m/s: a solid sphere rolls on with
+// 5/7 of its speed once friction has spun it up.
+CaseResult rolling() {
+  SolverParams p;
+  auto s = solver_on_fused_room(p, 1024);
+  RigidDesc d;
+  d.name = "ball";
+  d.local_points = sphere_points(0.05f, 2 * p.radius);
+  d.pose = Rigid3{mat3_identity(), kFloorSeenAtASlant + Vec3{0, 0.05f + p.radius + 0.02f, 0}};
+  d.velocity = kLaneDirection * 2.0f;
+  const int object = s->add_rigid(d);
+  const ObjectInfo o = s->objects()[std::size_t(object)];
+  for (int f = 0; f < 24; ++f) s->step(kFrame);  // 0.4 s: landed and spun up, still on the floor seen
+  const Vec3 v = mean_velocity(s->snapshot(), o.first, o.count);
+  CaseResult r{"fused_rolling_ball", {}, "a 5 cm ball thrown along the fused floor at 2 m/s, after 0.4 s"};
+  r.metrics.push_back(Metric{"horizontal speed kept (5/7 for a solid sphere)", std::hypot(v.x, v.z) / 2.0, 0.6, false,
+                             "", ""});
+  return r;
+}
+
+// How far a point lies outside a rigid body, from the body's outer particles'
+// reach (the lattice's bounds plus a radius for a box; the sphere's radius
+// plus one for a ball): negative inside.
+struct BodyShape {
+  bool sphere;
+  Vec3 half;  // box: half extents of where its particles reach; sphere: x is the radius
+};
+double outside(const BodyShape& b, const Rigid3& pose, Vec3 p) {
+  const Vec3 q = transpose(pose.R) * (p - pose.t);
+  if (b.sphere) return double(norm(q)) - b.half.x;
+  const Vec3 e{std::fabs(q.x) - b.half.x, std::fabs(q.y) - b.half.y, std::fabs(q.z) - b.half.z};
+  const Vec3 out{std::max(e.x, 0.0f), std::max(e.y, 0.0f), std::max(e.z, 0.0f)};
+  return double(norm(out)) + std::min(0.0, double(std::max({e.x, e.y, e.z})));
+}
+
+// A 40 cm sheet dropped on a body resting on the fused floor: no cloth
+// particle may ever come closer to the body's surface than its radius less
+// 1 mm (the two touching surfaces).
+CaseResult draped(bool sphere) {
+  SolverParams p;
+  auto s = solver_on_fused_room(p, 2048);
+  RigidDesc body;
+  body.name = sphere ? "ball" : "box";
+  body.local_points = sphere ? sphere_points(0.08f, 2 * p.radius) : box_points(Vec3{0.08f, 0.08f, 0.08f}, 2 * p.radius);
+  Vec3 reach{0, 0, 0};
+  for (const Vec3& q : body.local_points)
+    reach = Vec3{std::max(reach.x, std::fabs(q.x)), std::max(reach.y, std::fabs(q.y)), std::max(reach.z, std::fabs(q.z))};
+  const BodyShape shape{sphere, sphere ? Vec3{reach.x + p.radius, 0, 0} : reach + Vec3{p.radius, p.radius, p.radius}};
+  const float rest = (sphere ? reach.x : reach.y) + p.radius;
+  const Vec3 where = kFloorSeenAtASlant + Vec3{0.2f, 0, 0};  // the sheet's fall stays on the floor seen
+  body.pose = Rigid3{mat3_identity(), where + Vec3{0, rest + 0.005f, 0}};
+  const int b = s->add_rigid(body);
+  for (int f = 0; f < 30; ++f) s->step(kFrame);  // the body settles first
+  ClothDesc c;
+  c.name = "sheet";
+  c.nu = c.nv = 21;
+  c.origin = where + Vec3{-0.2f, 2 * rest + 0.1f, -0.2f};
+  c.edge_u = Vec3{0.4f, 0, 0};
+  c.edge_v = Vec3{0, 0, 0.4f};
+  const int cloth = s->add_cloth(c);
+  const ObjectInfo co = s->objects()[std::size_t(cloth)];
+  double closest = 1e9;
+  for (int f = 0; f < 180; ++f) {
+    s->step(kFrame);
+    const Rigid3 pose = s->rigid_pose(b);
+    const ParticleSnapshot snap = s->snapshot();
+    for (int i = co.first; i < co.first + co.count; ++i)
+      closest = std::min(closest, outside(shape, pose, snap.positions[std::size_t(i)]));
+  }
+  CaseResult r{sphere ? "fused_cloth_over_ball" : "fused_cloth_over_box", {},
+               std::string("a 40 cm sheet dropped on a ") + (sphere ? "16 cm ball" : "16 cm box") +
+                   " resting on the fused floor, 3 s"};
+  r.metrics.push_back(Metric{"closest any cloth particle came to the body's surface, every frame", closest,
+                             double(p.radius) - 0.001, false, "m", ""});
+  return r;
+}
+
+// A 10 cm block of water dropped 20 cm onto the fused floor: it must come to
+// rest as a puddle, and nothing in it may move faster than the fall gives.
+CaseResult puddle() {
+  SolverParams p;
+  auto s = solver_on_fused_room(p, 4096);
+  const float spacing = fluid_spacing(p);
+  FluidDesc f;
+  f.name = "water";
+  const Vec3 lo = kFloorSeenAtASlant + Vec3{0.05f, 0.2f, -0.05f};  // room to spread on the floor seen
+  f.positions = fluid_block_points(lo, lo + Vec3{0.1f, 0.1f, 0.1f}, spacing);
+  s->add_fluid(f);
+  const double fall_speed = std::sqrt(2 * kG * (lo.y + 0.1));
+  double fastest = 0, rms = 0;
+  int below = 0;
+  for (int frame = 0; frame < 180; ++frame) {
+    s->step(kFrame);
+    const ParticleSnapshot snap = s->snapshot();
+    double v2 = 0;
+    for (const Vec3& v : snap.velocities) fastest = std::max(fastest, double(norm(v))), v2 += double(dot(v, v));
+    rms = std::sqrt(v2 / double(snap.velocities.size()));
+    below = int(std::count_if(snap.positions.begin(), snap.positions.end(), [](Vec3 q) { return q.y < -0.05f; }));
+  }
+  CaseResult r{"fused_puddle", {},
+               "a 10 cm block of water (" + std::to_string(f.positions.size()) + " particles) dropped 20 cm onto the "
+               "fused floor, 3 s"};
+  r.metrics.push_back(bounded("particles that left the floor (5 cm below it) after 3 s", below, 0));
+  r.metrics.push_back(bounded("rms speed after 3 s", rms, 0.01, "m/s"));
+  r.metrics.push_back(bounded("fastest particle / the fall's speed (" + fmt(fall_speed, 3) + " m/s)",
+                              fastest / fall_speed, 1.2));
+  return r;
+}
+
+}  // namespace
+
+std::vector<Case> fused_scene_cases() {
+  return {
+      {"fused_resting_box", "fused",
+       [] { return resting(false, kFloorSeenAtASlant, "fused_resting_box", "where it is seen at a slant"); }},
+      {"fused_resting_box_seen_from_above", "fused",
+       [] { return resting(false, kFloorSeenFromAbove, "fused_resting_box_seen_from_above", "where it is seen from above"); }},
+      {"fused_resting_ball", "fused",
+       [] { return resting(true, kFloorSeenAtASlant, "fused_resting_ball", "where it is seen at a slant"); }},
+      {"fused_slide_mu0.2", "fused", [] { return sliding(0.2f); }},
+      {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f); }},
+      {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f); }},
+      {"fused_rolling_ball", "fused", rolling},
+      {"fused_cloth_over_box", "fused", [] { return draped(false); }},
+      {"fused_cloth_over_ball", "fused", [] { return draped(true); }},
+      {"fused_puddle", "fused", puddle},
+  };
+}
+
+}  // namespace arsim::validate
