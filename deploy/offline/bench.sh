@@ -11,7 +11,8 @@
 #                     in a 4.096 m volume; TUM fr2/desk (50 frames) at 512^3, with and
 #                     without the raycast's brick skipping, when that recording is there
 #            solver   arsim-bench-solver (workloads and scaling to 1M particles, the
-#                     sweep), arsim-validate, the solver's tests, and the neighbour-loop
+#                     sweep), arsim-validate (the exact scenes, then the fused room),
+#                     the solver's tests, and the neighbour-loop
 #                     kernels' DRAM bandwidth by Nsight Compute (bandwidth.sh)
 #            render   arsim-bench-render (plain, with NVIDIA's threaded GL, with NVENC),
 #                     test_render, test_video, arsim-server with --video on two scenes
@@ -181,8 +182,10 @@ if want solver; then
   show "$logs/bench_solver.log"
   step bench_sweep 120 "$bin/arsim-bench-solver" --sweep --json "$out/bench_sweep.json"
   show "$logs/bench_sweep.log"
-  step validate 180 "$bin/arsim-validate"
+  step validate 180 "$bin/arsim-validate" --group validation --group stability
   show_grep "^(ok|FAIL)|<--" validate
+  step validate_fused 240 "$bin/arsim-validate" --group fused
+  show_grep "^(ok|FAIL)|<--" validate_fused
   for t in test_solver_unit test_solver_validation test_solver_stability; do
     step "$t" 300 "$tests/$t"
     show_grep "$gtest_lines" "$t"
