@@ -73,7 +73,8 @@ arsim_test(test_kernels unit
 arsim_test(test_solver_unit unit
   unit/test_pbd.cpp
   unit/test_solver.cpp
-  unit/test_neighbours.cpp)
+  unit/test_neighbours.cpp
+  unit/test_scene_sdf.cpp)
 target_link_libraries(test_solver_unit PRIVATE arsim_solver)
 arsim_test(test_host unit
   unit/test_io.cpp
@@ -90,6 +91,9 @@ target_link_libraries(test_solver_validation PRIVATE arsim_validate)
 arsim_test(test_solver_stability stability
   validation/test_solver_stability.cpp)
 target_link_libraries(test_solver_stability PRIVATE arsim_validate)
+arsim_test(test_solver_fused validation
+  validation/test_solver_fused.cpp)
+target_link_libraries(test_solver_fused PRIVATE arsim_validate)
 arsim_test(test_fusion_acceptance validation
   validation/test_fusion_acceptance.cpp)
 

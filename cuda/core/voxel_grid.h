@@ -69,21 +69,26 @@ struct DenseGridView {
     return true;
   }
 
-  // TSDF gradient (unnormalised) by central differences of trilinear samples
-  // one voxel apart; where the observed band is too thin for that stencil,
-  // the analytic gradient of the trilinear cell containing p.
+  // TSDF gradient in TSDF units (the truncation distance) per metre, by
+  // central differences of trilinear samples one voxel apart; where the
+  // observed band is too thin for that stencil, the analytic gradient of the
+  // trilinear cell containing p. Times the truncation distance it is the
+  // gradient of the distance itself: 1 for a metric distance field.
   ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
     const float h = voxel_size;
     float xp, xm, yp, ym, zp, zm;
     if (trilinear(p + Vec3{h, 0, 0}, xp) && trilinear(p - Vec3{h, 0, 0}, xm) &&
         trilinear(p + Vec3{0, h, 0}, yp) && trilinear(p - Vec3{0, h, 0}, ym) &&
         trilinear(p + Vec3{0, 0, h}, zp) && trilinear(p - Vec3{0, 0, h}, zm)) {
-      g = Vec3{xp - xm, yp - ym, zp - zm};
+      g = Vec3{xp - xm, yp - ym, zp - zm} / (2.0f * h);
       return true;
     }
-    return cell_gradient(p, g);
+    if (!cell_gradient(p, g)) return false;
+    g = g / h;
+    return true;
   }
 
+  // Per voxel (the blend's derivatives along its cell's unit axes).
   ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
     const Vec3 q = to_grid(p);
     const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));

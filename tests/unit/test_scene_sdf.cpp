@@ -1,0 +1,73 @@
+// What the solver reads of the scene (scene/scene_sdf.h) against fields of
+// known shape: a fused TSDF stores distances along the camera's rays, which
+// overstate the distance to a floor seen at incidence theta by 1 / cos(theta);
+// the query gives the metric distance back from the field's gradient.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "core/voxel_grid.h"
+#include "scene/scene_sdf.h"
+
+using namespace arsim;
+
+namespace {
+
+constexpr float kVoxel = 0.01f, kTruncation = 0.03f, kFloor = 0.1f;
+
+// A floor at y = kFloor whose distances were measured along rays at
+// incidence theta: stored = (y - floor) / cos(theta), truncated.
+struct SlantedFloor {
+  std::vector<Voxel> voxels;
+  scene::SceneSdf sdf;
+  explicit SlantedFloor(float cos_incidence) {
+    const Int3 dims{24, 24, 24};
+    voxels.resize(std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z));
+    DenseGridView g{voxels.data(), nullptr, dims, kVoxel, Vec3{0, 0, 0}};
+    for (int z = 0; z < dims.z; ++z)
+      for (int y = 0; y < dims.y; ++y)
+        for (int x = 0; x < dims.x; ++x) {
+          const float stored = (g.center(x, y, z).y - kFloor) / cos_incidence;
+          const float t = std::fmax(-1.0f, std::fmin(1.0f, stored / kTruncation));
+          voxels[std::size_t(g.index(x, y, z))] = Voxel{int16_t(std::lrint(t * kTsdfScale)), 1};
+        }
+    sdf = scene::SceneSdf{g, kTruncation, true};
+  }
+};
+
+}  // namespace
+
+TEST(SceneSdf, AFloorSeenAtSixtyDegreesGivesItsMetricDistance) {
+  // cos 60 deg = 0.5: 1 cm above the floor is stored as 2 cm.
+  SlantedFloor floor(0.5f);
+  float d = 0;
+  Vec3 n{};
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.01f, 0.12f}, 0.015f, d, n));
+  EXPECT_NEAR(d, 0.01f, 2e-4f);
+  EXPECT_NEAR(n.y, 1.0f, 1e-4f);
+  // 2 cm up is beyond a 1.5 cm reach, though its stored 4 cm would be too.
+  EXPECT_FALSE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.02f, 0.12f}, 0.015f, d, n));
+  // Below the floor the distance is negative, and metric too.
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor - 0.005f, 0.12f}, 0.015f, d, n));
+  EXPECT_NEAR(d, -0.005f, 2e-4f);
+}
+
+TEST(SceneSdf, AMetricFieldIsLeftAsItIs) {
+  SlantedFloor floor(1.0f);
+  float d = 0;
+  Vec3 n{};
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.012f, 0.12f}, 0.02f, d, n));
+  EXPECT_NEAR(d, 0.012f, 2e-4f);
+  // Where the band saturates (the field flat above 3 cm), no contact is reported.
+  EXPECT_FALSE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.05f, 0.12f}, 0.1f, d, n));
+}
+
+TEST(SceneSdf, StretchesBeyondTheTrustedOneAreCorrectedOnlyThatFar) {
+  // cos = 0.2 (78 deg): 1 cm is stored as 5 cm; the query divides by at most kMaxStretch.
+  SlantedFloor floor(0.2f);
+  float d = 0;
+  Vec3 n{};
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.004f, 0.12f}, 0.01f, d, n));
+  EXPECT_NEAR(d, 0.004f * 5.0f / scene::SceneSdf::kMaxStretch, 3e-4f);
+}
