@@ -1,8 +1,8 @@
 #pragma once
 // What physics sees of the real scene: a signed distance (metres, positive in
 // free space) and its gradient at any point, by trilinear lookup in the fused
-// TSDF grid, corrected to a metric distance where fusion measured it along
-// slanted rays. The solver reads the scene only through this view, never the
+// TSDF grid, measured to the field's zero crossing (a metric distance where
+// fusion measured it along slanted rays). The solver reads the scene only through this view, never the
 // volume's storage; a sparse volume would hand out its own view of this shape.
 #include "core/hd.h"
 #include "core/math.h"
@@ -17,11 +17,17 @@ struct SceneSdf {
 
   // A fused TSDF stores distances measured along the camera's rays (the
   // projective distance of KinectFusion), which overstate the distance to a
-  // surface seen at incidence theta by 1 / cos(theta): the field's gradient
-  // has that magnitude there, so the distance divided by it is the metric
-  // distance. Queries trust stretches up to kMaxStretch: a standing camera
-  // (1.5 m up) sees the floor at its sensor's 4 m range at 70 degrees, a
-  // stretch of 2.9; what only grazing rays saw is not corrected further.
+  // surface seen at incidence theta by 1 / cos(theta); and away from its
+  // zero crossing the field is only as good as the rays that ended near
+  // there, so on a floor whose crossing is flat to 0.3 mm the value 1 cm
+  // above it wanders by 3 mm, bumps a sliding body feels. What fusion
+  // averages best is the crossing itself, so a query measures the distance
+  // to it: from p down the field's normal to where the field is zero
+  // (Newton steps against the field's slope, which is 1 / cos(theta) in
+  // TSDF units per truncation distance). Queries start only where the stored
+  // distance is under kMaxStretch times their reach: a standing camera (1.5 m
+  // up) sees the floor at its sensor's 4 m range at 70 degrees, a stretch of
+  // 2.9; what only grazing rays saw is found that much later.
   static constexpr float kMaxStretch = 3.0f;
 
   // Metric distance and outward unit normal at p; false where the scene is
@@ -41,17 +47,42 @@ struct SceneSdf {
     const float len = norm(g);
     if (!(len > 1e-6f)) return false;
     normal = g / len;
-    distance = stored / stretch_along(p, t, normal, len);
+    // Along the normal is the distance to a plane; towards a concave corner
+    // (a floor meeting a wall) the normal leads to the corner, farther than
+    // either face, and there the stored value is the nearer one: a distance
+    // measured along rays is never shorter than the metric one, on either
+    // side of the surface.
+    const float along_normal = distance_to_crossing(p, t, normal, len);
+    distance = stored >= 0.0f ? fminf(along_normal, stored) : fmaxf(along_normal, stored);
     return distance < reach;
   }
 
+  // The distance from p along -n to the field's zero crossing (negative
+  // behind the surface). The first step divides the stored distance by the
+  // field's slope at p; the next ones use the slope between the last two
+  // samples (secant steps), which near the crossing is the crossing's own.
+  // Where a sample leaves the observed band, the last estimate stands.
+  ARSIM_HD float distance_to_crossing(Vec3 p, float t, Vec3 n, float gradient_len) const {
+    float s0 = 0.0f, f0 = t;
+    float slope = fminf(fmaxf(stretch_along(p, t, n, gradient_len), 1.0f), kMaxStretch) / truncation_m;
+    float s1 = t / slope;
+    for (int step = 0; step < 3; ++step) {
+      float f1;
+      if (!grid.trilinear(p - n * s1, f1) || fabsf(f1) >= 0.999f) break;
+      if (fabsf(f1) * truncation_m < 1e-5f) break;  // within 10 microns of the crossing
+      if (fabsf(f0) < 0.999f && f0 != f1) {
+        const float secant = (f0 - f1) / (s1 - s0);
+        if (secant > 0.5f / truncation_m && secant < 2.0f * kMaxStretch / truncation_m) slope = secant;
+      }
+      s0 = s1, f0 = f1;
+      s1 = s1 + f1 / slope;
+    }
+    return s1;
+  }
+
   // How much the field overstates distance at p along the normal n: its
-  // slope there times the truncation distance. The slope comes from samples
-  // half a voxel either side, a stencil that stays where the field is still
-  // linear (a slanted floor's stored distance saturates at truncation
-  // distance times cos(theta) above it), one-sided where a sample has
-  // saturated. A stretch below 1 (a field flattening into saturation) leaves
-  // the stored distance as it is.
+  // slope there times the truncation distance, from samples half a voxel
+  // either side (one-sided where one has saturated), else the gradient's.
   ARSIM_HD float stretch_along(Vec3 p, float t, Vec3 n, float gradient_len) const {
     const float h = 0.5f * grid.voxel_size;
     float above = 0.0f, below = 0.0f;
@@ -61,7 +92,7 @@ struct SceneSdf {
                         : up       ? (above - t) / h
                         : down     ? (t - below) / h
                                    : gradient_len;
-    return fminf(fmaxf(slope * truncation_m, 1.0f), kMaxStretch);
+    return slope * truncation_m;
   }
 };
 

@@ -170,6 +170,88 @@ ARSIM_HD inline bool scene_contact_correction(Vec3 p, Vec3 x, float distance, Ve
   return true;
 }
 
+// --- Dynamic friction of a rigid body on the scene --------------------------
+// Sliding friction is applied to the body's velocity after the position solve,
+// as in Mueller, Macklin et al. 2020 ("Detailed rigid body simulation with
+// extended position based dynamics", 3.6; the "Small steps" scheme of Macklin
+// et al. 2019): an impulse against the contact point's tangential velocity,
+// limited by mu times the normal impulse the contacts gave the body in that
+// substep. Limited by the impulse, not by a penetration depth, the friction
+// is Coulomb's whatever the substep; applied once, at the contact point, to
+// the body as a whole, it turns the body only as the contact's lever arm
+// does (a rolling ball spins up; a sliding box is not rocked by the
+// particles it happens to touch with).
+//
+// The inverse of a symmetric 3x3 matrix (an inertia tensor); false where it
+// is singular (a flat or collinear body turns freely about some axis).
+ARSIM_HD inline bool inverse_symmetric(const Mat3& a, Mat3& inv) {
+  const float c00 = a.m[4] * a.m[8] - a.m[5] * a.m[7], c01 = a.m[5] * a.m[6] - a.m[3] * a.m[8],
+              c02 = a.m[3] * a.m[7] - a.m[4] * a.m[6];
+  const float det = a.m[0] * c00 + a.m[1] * c01 + a.m[2] * c02;
+  const float scale = a.m[0] + a.m[4] + a.m[8];
+  if (!(fabsf(det) > 1e-6f * scale * scale * scale)) return false;
+  const float d = 1.0f / det;
+  inv = Mat3{{c00 * d, (a.m[2] * a.m[7] - a.m[1] * a.m[8]) * d, (a.m[1] * a.m[5] - a.m[2] * a.m[4]) * d,  //
+              c01 * d, (a.m[0] * a.m[8] - a.m[2] * a.m[6]) * d, (a.m[2] * a.m[3] - a.m[0] * a.m[5]) * d,  //
+              c02 * d, (a.m[1] * a.m[6] - a.m[0] * a.m[7]) * d, (a.m[0] * a.m[4] - a.m[1] * a.m[3]) * d}};
+  return true;
+}
+
+// The tangential velocity of a body's contact point r (from its centre of
+// mass) on a surface of normal n.
+ARSIM_HD inline Vec3 contact_slip(Vec3 v, Vec3 w, Vec3 r, Vec3 n) {
+  const Vec3 vc = v + cross(w, r);
+  return vc - n * dot(vc, n);
+}
+
+// The friction impulse on a body of inverse mass inv_mass and world inverse
+// inertia inv_inertia moving at v, w, touching at r (from its centre of mass)
+// a surface of normal n, whose contacts changed its centre's velocity along n
+// by normal_dv this substep: the impulse that stops the contact point's
+// slip if that is within mu times the normal impulse (normal_dv / inv_mass),
+// else mu times the normal impulse against the slip. Returns the body's
+// changes of velocity and angular velocity.
+//
+// Friction below the centre tips a body forward; a body standing on a patch
+// of contacts is held upright by its normal forces moving forward under it,
+// as far as the patch reaches ahead of the point under its centre (support,
+// along the slip, or behind it where the torque tips the body backward): a
+// cube slides upright below mu = 1. Only the tipping torque beyond what the
+// patch holds turns the body (all of it for a ball, which touches at a
+// point and so spins up to roll). Without that, the contacts would stop the
+// tipping by pinning the body's lowest particles, turning its spin into a
+// loss of speed: a box slid 1.2 times as far short of Coulomb's stop as its
+// friction alone would take it.
+ARSIM_HD inline bool contact_friction_impulse(Vec3 v, Vec3 w, float inv_mass, const Mat3& inv_inertia, Vec3 r, Vec3 n,
+                                              float normal_dv, float mu, float support_ahead, float support_behind,
+                                              Vec3& dv, Vec3& dw) {
+  if (!(normal_dv > 0.0f) || !(inv_mass > 0.0f)) return false;
+  const Vec3 slip = contact_slip(v, w, r, n);
+  const float speed = norm(slip);
+  if (!(speed > 0.0f)) return false;
+  const Vec3 t = slip / speed;
+  const float normal_impulse = normal_dv / inv_mass;
+  // Torque per unit friction impulse, and its tipping part about n x t (the
+  // lever's component along -n times the impulse), of which the normal
+  // forces hold up to the support times the normal impulse.
+  Vec3 torque = cross(t, r);  // r x (-t)
+  const Vec3 pitch_axis = cross(n, t);
+  const float pitch = dot(torque, pitch_axis);  // > 0: tips forward
+  const float support = pitch > 0.0f ? support_ahead : support_behind;
+  const float mu_normal = mu * normal_impulse;
+  // Held: the part of the pitch that support * N / J covers, J the impulse
+  // (at most mu N, so at least support / mu of lever is held).
+  const float held = fminf(fabsf(pitch), mu > 0.0f ? fmaxf(support, 0.0f) / mu : 0.0f);
+  torque = torque - pitch_axis * (pitch > 0.0f ? held : -held);
+  const Vec3 turn = inv_inertia * torque;
+  // The contact point's response along t to a unit impulse.
+  const float k = fmaxf(inv_mass - dot(turn, cross(r, t)), inv_mass);
+  const float impulse = fminf(mu_normal, speed / k);
+  dv = t * (-impulse * inv_mass);
+  dw = turn * impulse;
+  return true;
+}
+
 // --- Distance constraint (Mueller et al. 2007, eq. 10-11) --------------------
 // C = |p_i - p_j| - rest; the correction of p_i (p_j gets the mirror image
 // scaled by its own inverse mass).

@@ -231,6 +231,9 @@ struct ParticleSolver::Impl {
   std::vector<Vec3> body_com_local;  // centre of mass in the description's body frame
   std::vector<int> object_body;      // object -> body index (-1 if not rigid)
   DeviceBuffer<RigidBody> d_bodies, start_bodies;
+  // Per body: its centre's displacement over the substep as predicted, before
+  // any constraint (the velocity its contacts' impulses are measured from).
+  DeviceBuffer<Vec3> body_predicted_step;
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
 
@@ -412,7 +415,8 @@ struct ParticleSolver::Impl {
   void predict(float h);
   void build_grid(bool sort, bool rigid_frames);
   void scene_contacts(bool stabilise, int iteration = 0, bool fluid_only = false);
-  void rigid_scene_friction();
+  void rigid_scene_stick();
+  void rigid_scene_sliding_friction(float h);
   // Returns, when stabilising, how many particles the pass moved.
   int particle_contacts(bool stabilise = false);
   FluidNeighbours fluid_neighbours();  // valid until sp is swapped
@@ -601,12 +605,15 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   });
 }
 
-// Coulomb friction of rigid bodies against the scene, per body: the body
-// sticks if the mean tangential motion of its new contacts is below mu_s
-// times their mean push, else each contact slides with mu_k times its own
-// push. Deciding per particle would let the most-pressed corner of a sliding
-// box stick and anchor the rest.
-void ParticleSolver::Impl::rigid_scene_friction() {
+// Static friction of rigid bodies against the scene, per body, at the
+// position level (where a velocity-level one would let a box creep down a
+// ramp by gravity's displacement every substep): the body sticks if the mean
+// tangential motion of its new contacts is below mu_s times their mean push,
+// and then its contacts' tangential motion is cancelled. Deciding per
+// particle would let the most-pressed corner of a sliding box stick and
+// anchor the rest. A body that slides meets its friction at the velocity
+// level, after the substep (rigid_scene_sliding_friction).
+void ParticleSolver::Impl::rigid_scene_stick() {
   Vec3* SP = sp.data();
   const Vec3* SX = sx.data();
   float* PUSH = scene_push.data();
@@ -618,7 +625,7 @@ void ParticleSolver::Impl::rigid_scene_friction() {
   const uint8_t* ASLEEP = object_asleep.data();
   const RigidBody* B = d_bodies.data();
   const Material scene_material = scene_surface();
-  kernel("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  kernel("rigid_scene_stick", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
     const RigidBody body = B[b];
     if (ASLEEP[body.object]) return;
     Vec3 t_sum{0, 0, 0};
@@ -634,14 +641,127 @@ void ParticleSolver::Impl::rigid_scene_friction() {
     }
     if (contacts == 0) return;
     const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
-    const float mu_s = mu.mu_s, mu_k = mu.mu_k;
-    const bool sticks = norm(t_sum) < mu_s * depth_sum;
+    const bool sticks = norm(t_sum) < mu.mu_s * depth_sum;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
       if (PUSH[k] != kUndecided) continue;
-      const Vec3 rel = SP[k] - SX[k], nrm = NRM[k];
-      SP[k] = SP[k] - friction_correction(rel, nrm, DEPTH[k], sticks ? 1e30f : 0.0f, mu_k);
+      if (sticks) {
+        const Vec3 rel = SP[k] - SX[k], nrm = NRM[k];
+        SP[k] = SP[k] - (rel - nrm * dot(rel, nrm));
+      }
       PUSH[k] = sticks ? 1.0f : -1.0f;
+    }
+  });
+}
+
+// Sliding friction of rigid bodies against the scene (pbd.h,
+// contact_friction_impulse), once a substep after the velocity update: along
+// the mean normal of the body's sliding contacts, from the change of its
+// centre's velocity along that normal since the prediction (the contacts'
+// normal impulse; a push that only resolved penetration present at the start
+// of the substep moved the start as well, and is no impulse).
+void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
+  const Vec3* SP = sp.data();
+  Vec3* SV = sv.data();
+  const float* PUSH = scene_push.data();
+  const Vec3* NRM = contact_normal.data();
+  const int* RK = rank.data();
+  const int* SM = smat.data();
+  const float* W = w.data();
+  const Material* MAT = d_materials.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const RigidBody* B = d_bodies.data();
+  const Vec3* PREDICTED = body_predicted_step.data();
+  const Material scene_material = scene_surface();
+  const float radius = params.radius + params.collision_margin;
+  const float cell_inertia = (2.0f * params.radius) * (2.0f * params.radius) / 6.0f;  // a lattice cube's own, per mass
+  const float inv_h = 1.0f / h;
+  kernel("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    if (ASLEEP[body.object]) return;
+    Vec3 normal_sum{0, 0, 0}, point_sum{0, 0, 0}, momentum{0, 0, 0}, moment{0, 0, 0};
+    float mass = 0.0f;
+    int sliding = 0;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PUSH[k] > 0.0f) return;  // the body sticks: its contacts held it at the position level
+      const float m = 1.0f / W[i];
+      mass += m;
+      momentum += SV[k] * m;
+      moment += SP[k] * m;
+      if (PUSH[k] < 0.0f) {
+        normal_sum += NRM[k];
+        point_sum += SP[k] - NRM[k] * radius;
+        ++sliding;
+      }
+    }
+    if (sliding == 0) return;
+    const float len = norm(normal_sum);
+    if (!(len > 0.0f)) return;
+    const Vec3 n = normal_sum / len;
+    const Vec3 v = momentum / mass, c = moment / mass;
+    const float normal_dv = dot(v - PREDICTED[b] * inv_h, n);
+    // Angular momentum and inertia about the centre, from the particles
+    // (each a lattice cube of its own inertia).
+    Vec3 angular{0, 0, 0};
+    Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      const float m = 1.0f / W[i];
+      const Vec3 q = SP[k] - c;
+      angular += cross(q, SV[k] - v) * m;
+      const float q2 = dot(q, q) + cell_inertia;
+      inertia.m[0] += m * (q2 - q.x * q.x), inertia.m[4] += m * (q2 - q.y * q.y), inertia.m[8] += m * (q2 - q.z * q.z);
+      inertia.m[1] -= m * q.x * q.y, inertia.m[2] -= m * q.x * q.z, inertia.m[5] -= m * q.y * q.z;
+    }
+    inertia.m[3] = inertia.m[1], inertia.m[6] = inertia.m[2], inertia.m[7] = inertia.m[5];
+    Mat3 inv_inertia;
+    if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    const Vec3 w_body = inv_inertia * angular;
+    // The friction acts at the point of the contact plane under the centre:
+    // at the contacts' mean point instead, a lopsided set of contacts (the
+    // few a noisy floor happens to touch) would spin the body about the
+    // normal, and one point has no torsional friction to stop the spin.
+    const Vec3 r = n * dot(point_sum / float(sliding) - c, n);
+    // How far the contacts reach ahead of and behind the point under the
+    // centre, along the slip.
+    const Vec3 slip = contact_slip(v, w_body, r, n);
+    const float slip_speed = norm(slip);
+    if (!(slip_speed > 0.0f)) return;
+    const Vec3 t = slip / slip_speed;
+    float ahead = 0.0f, behind = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PUSH[k] >= 0.0f) continue;
+      const float along = dot(SP[k] - c, t);
+      ahead = fmaxf(ahead, along), behind = fmaxf(behind, -along);
+    }
+    const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
+    Vec3 dv, dw;
+    if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, ahead, behind, dv,
+                                  dw))
+      return;
+    // Torsional friction: the spin about the normal slows by what mu times
+    // the normal impulse, acting at the contacts' mean distance from the
+    // point under the centre, can take out of it.
+    float arm = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PUSH[k] >= 0.0f) continue;
+      const Vec3 q = SP[k] - c;
+      arm += norm(q - n * dot(q, n));
+    }
+    arm /= float(sliding);
+    const Vec3 w_after = w_body + dw;
+    const float spin = dot(w_after, n);
+    const float spin_inertia = dot(n, inertia * n);
+    if (spin_inertia > 0.0f && mass * normal_dv > 0.0f) {
+      const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
+      dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
+    }
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      SV[k] = SV[k] + dv + cross(dw, SP[k] - c);
     }
   });
 }
@@ -729,9 +849,10 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
     const Vec3 t = rel - nrm * dot(rel, nrm);
     if (state == 0.0f) {
       if (depth > 0.0f && rigid_friction && (SPH[k] & kPhaseRigid)) {
-        // A rigid body sticks or slides as a whole: rigid_scene_friction()
+        // A rigid body sticks or slides as a whole: rigid_scene_stick()
         // decides from all the contacts of the first iteration together; a
-        // contact that only appears later gets its push and no friction.
+        // contact that only appears later gets its push, and friction only
+        // if the body slides (rigid_scene_sliding_friction, after the step).
         pk = pk + nrm * depth;
         PUSH[k] = first_iteration ? kUndecided : -1.0f;
         DEPTH[k] = depth;
@@ -1232,9 +1353,23 @@ void ParticleSolver::Impl::shape_matching(bool on_start) {
   const int* RK = rank.data();
   const uint8_t* ASLEEP = object_asleep.data();
   const float* STICK = on_start ? MOVED : scene_push.data();
+  if (on_start) body_predicted_step.resize(bodies.size());
+  Vec3* PREDICTED = body_predicted_step.data();
   kernel(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
     RigidBody body = BIN[b];
     if (ASLEEP[body.object]) return;
+    if (on_start) {
+      // The centre's predicted step (every stabilisation moves a start and
+      // its prediction together, so it stays what the prediction made it).
+      Vec3 step{0, 0, 0};
+      float mass = 0.0f;
+      for (int i = body.first; i < body.first + body.count; ++i) {
+        const float m = 1.0f / W[i];
+        step += (PRED[RK[i]] - SP[RK[i]]) * m;
+        mass += m;
+      }
+      PREDICTED[b] = step / mass;
+    }
     // Particles touching the scene count as much heavier in the match: the
     // body then moves and turns to satisfy its contacts (their push and their
     // friction) instead of diluting them by the average over all its
@@ -1585,7 +1720,7 @@ void ParticleSolver::Impl::step(float dt) {
       for (int it = 0; it < params.iterations; ++it) {
         if (scene.present) stage("scene_contacts", [&] {
             scene_contacts(false, it);
-            if (rigid && it == 0) rigid_scene_friction();
+            if (rigid && it == 0) rigid_scene_stick();
           });
         if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
         if (fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
@@ -1600,6 +1735,7 @@ void ParticleSolver::Impl::step(float dt) {
       // constraints, which a last push would break.
       if (fluid && scene.present) stage("fluid_scene_contacts", [&] { scene_contacts(false, params.iterations, true); });
       stage("velocity_update", [&] { velocity_update(h); });
+      if (rigid && scene.present) stage("rigid_scene_friction", [&] { rigid_scene_sliding_friction(h); });
       if (fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
         stage("fluid_velocity", [&] { fluid_velocity_passes(h); });

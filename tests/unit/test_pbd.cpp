@@ -31,6 +31,56 @@ TEST(Pbd, FrictionSticksBelowStaticLimitAndSlidesAbove) {
   EXPECT_NEAR(c.x, 0.003f, 1e-7f);
 }
 
+// A solid ball of mass 1 and radius 1 (I = 2/5) sliding at 1 m/s without
+// spin on a floor: friction at its lowest point is limited by mu times the
+// normal impulse, and the impulse that makes it roll, (1 - 5/7) m v, leaves
+// it at 5/7 of its speed spinning at v / R: no more, whatever mu.
+TEST(Pbd, FrictionImpulseSpinsABallUpToRollingAtFiveSevenths) {
+  const Mat3 inv_inertia{{2.5f, 0, 0, 0, 2.5f, 0, 0, 0, 2.5f}};
+  const Vec3 v{1, 0, 0}, w{0, 0, 0}, r{0, -1, 0}, n{0, 1, 0};
+  Vec3 dv, dw;
+  // mu 0.1, normal impulse 0.5: 0.05 of impulse, all of it turning the ball
+  // (a ball's support is a point).
+  ASSERT_TRUE(contact_friction_impulse(v, w, 1.0f, inv_inertia, r, n, 0.5f, 0.1f, 0.0f, 0.0f, dv, dw));
+  EXPECT_NEAR(dv.x, -0.05f, 1e-6f);
+  EXPECT_NEAR(dw.z, -0.05f * 2.5f, 1e-6f);  // r x (-0.05 x) = -0.05 z, times 1 / I
+  // Enough friction to stop the slip: the rolling state.
+  ASSERT_TRUE(contact_friction_impulse(v, w, 1.0f, inv_inertia, r, n, 10.0f, 1.0f, 0.0f, 0.0f, dv, dw));
+  EXPECT_NEAR(1.0f + dv.x, 5.0f / 7.0f, 1e-5f);
+  EXPECT_NEAR(dw.z, -5.0f / 7.0f, 1e-5f);
+  const Vec3 slip = contact_slip(v + dv, w + dw, r, n);
+  EXPECT_NEAR(norm(slip), 0.0f, 1e-5f);
+  // No normal impulse, no friction.
+  EXPECT_FALSE(contact_friction_impulse(v, w, 1.0f, inv_inertia, r, n, 0.0f, 1.0f, 0.0f, 0.0f, dv, dw));
+}
+
+// A cube of side 2 and mass 1 (I = 2/3) sliding on its face: the normal
+// forces move forward under it and hold the tipping torque as far as its
+// face reaches (1 ahead of its centre), i.e. up to mu = support / height = 1.
+TEST(Pbd, FrictionImpulseLeavesASlidingCubeUprightBelowMuOne) {
+  const Mat3 inv_inertia{{1.5f, 0, 0, 0, 1.5f, 0, 0, 0, 1.5f}};
+  const Vec3 v{2, 0, 0}, w{0, 0, 0}, r{0, -1, 0}, n{0, 1, 0};
+  Vec3 dv, dw;
+  ASSERT_TRUE(contact_friction_impulse(v, w, 1.0f, inv_inertia, r, n, 0.1f, 0.5f, 1.0f, 1.0f, dv, dw));
+  EXPECT_NEAR(dv.x, -0.05f, 1e-6f);  // Coulomb's mu * normal impulse / m
+  EXPECT_NEAR(norm(dw), 0.0f, 1e-6f);
+  // At mu = 2 the face holds half the lever: the rest tips it forward
+  // (about -z for motion along +x), by (2 - 1) / 2 of the full torque.
+  ASSERT_TRUE(contact_friction_impulse(v, w, 1.0f, inv_inertia, r, n, 0.1f, 2.0f, 1.0f, 1.0f, dv, dw));
+  EXPECT_NEAR(dv.x, -0.2f, 1e-6f);
+  EXPECT_NEAR(dw.z, -0.2f * 0.5f * 1.5f, 1e-6f);
+}
+
+TEST(Pbd, InverseOfAnInertiaTensorAndOfASingularOne) {
+  const Mat3 a{{2, 0.5f, 0, 0.5f, 3, 0.25f, 0, 0.25f, 1}};
+  Mat3 inv;
+  ASSERT_TRUE(inverse_symmetric(a, inv));
+  const Mat3 id = a * inv;
+  EXPECT_LT(max_abs_diff(id, mat3_identity()), 1e-5f);
+  // A rod along x turns freely about x: no inverse.
+  EXPECT_FALSE(inverse_symmetric(Mat3{{0, 0, 0, 0, 1, 0, 0, 0, 1}}, inv));
+}
+
 TEST(Pbd, ContactFrictionIsTheMeanExceptFluidAgainstASolid) {
   const Material rough{0.6f, 0.4f, 500.0f}, smooth{0.2f, 0.1f, 500.0f}, scene{0.8f, 0.7f, 0.0f};
   const Material water{0.0f, 0.0f, 1000.0f}, sticky{0.1f, 0.05f, 1000.0f}, sheet{0.8f, 0.6f, 0.2f};

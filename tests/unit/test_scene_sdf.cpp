@@ -63,11 +63,33 @@ TEST(SceneSdf, AMetricFieldIsLeftAsItIs) {
   EXPECT_FALSE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.05f, 0.12f}, 0.1f, d, n));
 }
 
-TEST(SceneSdf, StretchesBeyondTheTrustedOneAreCorrectedOnlyThatFar) {
-  // cos = 0.2 (78 deg): 1 cm is stored as 5 cm; the query divides by at most kMaxStretch.
+TEST(SceneSdf, AFloorOnlyGrazingRaysSawIsFoundLaterButAtItsMetricDistance) {
+  // cos = 0.2 (78 deg): 1 cm is stored as 5 cm, beyond kMaxStretch times a
+  // 1.1 cm reach, so no contact is reported there yet; at 4 mm (stored
+  // 2 cm) the query finds the crossing and measures to it.
   SlantedFloor floor(0.2f);
   float d = 0;
   Vec3 n{};
-  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.004f, 0.12f}, 0.01f, d, n));
-  EXPECT_NEAR(d, 0.004f * 5.0f / scene::SceneSdf::kMaxStretch, 3e-4f);
+  EXPECT_FALSE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.01f, 0.12f}, 0.011f, d, n));
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.004f, 0.12f}, 0.011f, d, n));
+  EXPECT_NEAR(d, 0.004f, 2e-4f);
+}
+
+TEST(SceneSdf, TheDistanceIsToTheZeroCrossingNotToWhereTheBandIsNoisy) {
+  // A metric floor whose band above 5 mm was raised by 2 mm (rays that ended
+  // elsewhere): the crossing is where it was, and so is the distance.
+  SlantedFloor floor(1.0f);
+  DenseGridView& g = floor.sdf.grid;
+  for (int z = 0; z < g.dims.z; ++z)
+    for (int y = 0; y < g.dims.y; ++y)
+      for (int x = 0; x < g.dims.x; ++x) {
+        const float above = g.center(x, y, z).y - kFloor;
+        if (above < 0.005f) continue;
+        const float t = std::fmin(1.0f, (above + 0.002f) / kTruncation);
+        floor.voxels[std::size_t(g.index(x, y, z))] = Voxel{int16_t(std::lrint(t * kTsdfScale)), 1};
+      }
+  float d = 0;
+  Vec3 n{};
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.01f, 0.12f}, 0.02f, d, n));
+  EXPECT_NEAR(d, 0.01f, 3e-4f);
 }

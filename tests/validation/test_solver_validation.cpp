@@ -9,6 +9,10 @@ TEST(SolverValidation, IsolatedCollisionConservesMomentum) { expect_solver_case(
 TEST(SolverValidation, BoxStaysOnARampBelowTheFrictionAngle) { expect_solver_case("incline_11.25"); }
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt22Degrees) { expect_solver_case("incline_22.5"); }
 TEST(SolverValidation, BoxSlidesWithCoulombAccelerationAt34Degrees) { expect_solver_case("incline_33.75"); }
+TEST(SolverValidation, BoxLaunchedAlongAFloorStopsWhereCoulombSaysWhateverTheSubsteps) {
+  expect_solver_case("slide_mu0.2");
+  expect_solver_case("slide_mu0.5");
+}
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_solver_case("cloth_hang"); }
 TEST(SolverValidation, WaterAtRestInATankKeepsRestDensityAndItsMotionDoesNotGrow) { expect_solver_case("fluid_tank"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_solver_case("dam_break"); }

@@ -10,10 +10,12 @@
 #include <string>
 #include <vector>
 
+#include "scene/sdf_grid.h"
 #include "solver/shapes.h"
 #include "solver/solver.h"
 #include "solver/validate/fused_room.h"
 #include "solver/validate/solver_cases.h"
+#include "synthetic/room.h"
 
 namespace arsim::validate {
 
@@ -128,14 +130,47 @@ CaseResult resting(bool sphere, Vec3 where, const std::string& name, const std::
   return r;
 }
 
-// A 10 cm box launched along the floor at 1.5 m/s with friction mu on both
-// surfaces, at 4, 6 and 12 substeps: Coulomb's stop is v^2 / (2 mu g) away
-// after v / (mu g), whatever the step, and a cube with mu < 1 slides without
-// tipping or turning.
-CaseResult sliding(float mu) {
-  CaseResult r{"fused_slide_mu" + fmt(mu, 2), {},
-               "a 10 cm box launched at 1.5 m/s along the fused floor seen at a slant, friction " + fmt(mu, 2) +
-                   " on both surfaces, at 4, 6 and 12 substeps"};
+// A floor to slide on: the fused room's, or the exact one of the reference
+// cases (a plane baked into a distance field), with where the lane starts.
+struct Floor {
+  std::string prefix;  // of the case names: "fused_" or ""
+  std::string where;   // for the report
+  Vec3 start;
+  std::unique_ptr<scene::SdfGrid> exact;  // the exact floor's field (the fused room keeps its own)
+  std::unique_ptr<ParticleSolver> solver(const SolverParams& p, int capacity) const {
+    if (!exact) return solver_on_fused_room(p, capacity);
+    auto s = std::make_unique<ParticleSolver>(p, capacity);
+    s->set_scene(exact->view());
+    return s;
+  }
+};
+
+Floor fused_floor() { return Floor{"fused_", "the fused floor seen at a slant", kFloorSeenAtASlant, nullptr}; }
+
+Floor exact_floor() {
+  synthetic::SceneBuilder b;
+  const int m = b.material(Vec3{0.5f, 0.5f, 0.5f});
+  b.begin_group();
+  b.add(synthetic::Shape::Box, Vec3{0, -0.5f, 0}, Vec3{5, 0.5f, 5}, m);
+  b.end_group(false);
+  const float voxel = 0.01f;
+  const Vec3 lo{-1.3f, -0.1f, -0.4f}, hi{0.5f, 0.2f, 0.1f};
+  const Int3 dims{int(std::ceil((hi.x - lo.x) / voxel)), int(std::ceil((hi.y - lo.y) / voxel)),
+                  int(std::ceil((hi.z - lo.z) / voxel))};
+  return Floor{"", "an exact floor", kFloorSeenAtASlant,
+               std::make_unique<scene::SdfGrid>(b.scene(), dims, voxel, lo, 3.0f * voxel)};
+}
+
+// A 10 cm box set down on the floor with friction mu on both surfaces, left
+// to settle, then launched along it at 1.5 m/s, at 4, 6 and 12 substeps:
+// Coulomb's stop is v^2 / (2 mu g) away after v / (mu g), whatever the step,
+// and a cube with mu < 1 slides without tipping or turning. Launched from
+// rest on the floor, not dropped onto it: a landing's impact takes its own
+// share of the speed (mu times the speed of the fall, Coulomb's impulse).
+CaseResult sliding(float mu, const Floor& floor) {
+  CaseResult r{floor.prefix + "slide_mu" + fmt(mu, 2), {},
+               "a 10 cm box settled on " + floor.where + ", then launched along it at 1.5 m/s, friction " +
+                   fmt(mu, 2) + " on both surfaces, at 4, 6 and 12 substeps"};
   const double v0 = 1.5, coulomb_distance = v0 * v0 / (2 * mu * kG), coulomb_time = v0 / (mu * kG);
   std::vector<double> distances;
   for (int substeps : {4, 6, 12}) {
@@ -143,26 +178,40 @@ CaseResult sliding(float mu) {
     p.substeps = substeps;
     p.scene_static_friction = p.scene_dynamic_friction = mu;
     p.sleep_speed = 0;  // measured to the stop, not to the sleep threshold
-    auto s = solver_on_fused_room(p, 1024);
+    auto s = floor.solver(p, 1024);
     RigidDesc d;
     d.name = "box";
     d.local_points = box_points(Vec3{0.05f, 0.05f, 0.05f}, 2 * p.radius);
     d.material = Material{mu, mu, 500.0f};
-    const Vec3 start = kFloorSeenAtASlant + Vec3{0, 0.04f + 2 * p.radius, 0};
-    d.pose = Rigid3{mat3_identity(), start};
+    d.pose = Rigid3{mat3_identity(), floor.start + Vec3{0, 0.05f + 0.002f, 0}};
+    const int settling = s->add_rigid(d);
+    for (int f = 0; f < 30; ++f) s->step(kFrame);
+    d.pose = s->rigid_pose(settling);
+    s->remove(settling);
     d.velocity = kLaneDirection * float(v0);
     const int object = s->add_rigid(d);
     const ObjectInfo o = s->objects()[std::size_t(object)];
+    const Vec3 start = centre(s->snapshot(), o.first, o.count);
+    const double tilt0 = tilt_deg(d.pose), yaw0 = yaw_deg(d.pose);
     double tilt = 0, yaw = 0, stop_time = -1;
+    // The stop falls between two frames: the time it comes is extrapolated
+    // from the last two frames' speeds (the deceleration is constant).
+    double speed_before = v0, speed_last = v0;
     Vec3 stop{};
     for (int f = 0; f < 240 && stop_time < 0; ++f) {
       s->step(kFrame);
       const Rigid3 pose = s->rigid_pose(object);
-      tilt = std::max(tilt, tilt_deg(pose));
-      yaw = std::max(yaw, yaw_deg(pose));
+      tilt = std::max(tilt, std::fabs(tilt_deg(pose) - tilt0));
+      yaw = std::max(yaw, std::fabs(yaw_deg(pose) - yaw0));
       const ParticleSnapshot snap = s->snapshot();
       const Vec3 v = mean_velocity(snap, o.first, o.count);
-      if (std::hypot(v.x, v.z) < 0.01) stop_time = (f + 1) * kFrame, stop = centre(snap, o.first, o.count);
+      const double speed = std::hypot(v.x, v.z);
+      if (speed < 0.01) {
+        const double decel = (speed_before - speed_last) / kFrame;
+        stop_time = f * kFrame + (decel > 0 ? std::min(speed_last / decel, double(kFrame)) : double(kFrame));
+        stop = centre(snap, o.first, o.count);
+      }
+      speed_before = speed_last, speed_last = speed;
     }
     const std::string at = " at " + std::to_string(substeps) + " substeps";
     if (stop_time < 0) {
@@ -174,9 +223,11 @@ CaseResult sliding(float mu) {
     r.metrics.push_back(bounded("|distance / Coulomb's - 1|" + at + " (" + fmt(distance, 3) + " m against " +
                                     fmt(coulomb_distance, 3) + ")",
                                 std::fabs(distance / coulomb_distance - 1), 0.05));
-    r.metrics.push_back(bounded("|time to stop / Coulomb's - 1|" + at, std::fabs(stop_time / coulomb_time - 1), 0.05));
-    r.metrics.push_back(bounded("largest tilt" + at, tilt, 2.0, "deg"));
-    r.metrics.push_back(bounded("largest yaw" + at, yaw, 5.0, "deg"));
+    r.metrics.push_back(bounded("|time to stop / Coulomb's - 1|" + at + " (" + fmt(stop_time, 3) + " s against " +
+                                    fmt(coulomb_time, 3) + ")",
+                                std::fabs(stop_time / coulomb_time - 1), 0.05));
+    r.metrics.push_back(bounded("largest tilt while sliding" + at, tilt, 2.0, "deg"));
+    r.metrics.push_back(bounded("largest yaw while sliding" + at, yaw, 5.0, "deg"));
   }
   if (distances.size() > 1) {
     const auto [lo, hi] = std::minmax_element(distances.begin(), distances.end());
@@ -296,6 +347,13 @@ CaseResult puddle() {
 
 }  // namespace
 
+std::vector<Case> exact_floor_cases() {
+  return {
+      {"slide_mu0.2", "validation", [] { return sliding(0.2f, exact_floor()); }},
+      {"slide_mu0.5", "validation", [] { return sliding(0.5f, exact_floor()); }},
+  };
+}
+
 std::vector<Case> fused_scene_cases() {
   return {
       {"fused_resting_box", "fused",
@@ -304,9 +362,9 @@ std::vector<Case> fused_scene_cases() {
        [] { return resting(false, kFloorSeenFromAbove, "fused_resting_box_seen_from_above", "where it is seen from above"); }},
       {"fused_resting_ball", "fused",
        [] { return resting(true, kFloorSeenAtASlant, "fused_resting_ball", "where it is seen at a slant"); }},
-      {"fused_slide_mu0.2", "fused", [] { return sliding(0.2f); }},
-      {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f); }},
-      {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f); }},
+      {"fused_slide_mu0.2", "fused", [] { return sliding(0.2f, fused_floor()); }},
+      {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f, fused_floor()); }},
+      {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f, fused_floor()); }},
       {"fused_rolling_ball", "fused", rolling},
       {"fused_cloth_over_box", "fused", [] { return draped(false); }},
       {"fused_cloth_over_ball", "fused", [] { return draped(true); }},

@@ -907,6 +907,10 @@ const std::vector<Case>& solver_cases() {
       {"large_time_step", "stability", [] { return time_steps(0.1f, "large_time_step"); }},
       {"degenerate_shapes", "stability", degenerate_shapes},
     };
+    std::vector<Case> exact_floor = exact_floor_cases();
+    const auto after_inclines =
+        std::find_if(all.begin(), all.end(), [](const Case& c) { return c.name == "incline_33.75"; }) + 1;
+    all.insert(after_inclines, exact_floor.begin(), exact_floor.end());
     for (Case& c : fused_scene_cases()) all.push_back(std::move(c));
     return all;
   }();

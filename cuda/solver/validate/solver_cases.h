@@ -52,8 +52,10 @@ struct Case {
 
 // Every case, the fused-scene ones last.
 const std::vector<Case>& solver_cases();
-// The cases against the fused room (fused_cases.cpp).
+// The cases against the fused room, and the exact-floor references of those
+// that have one (fused_cases.cpp).
 std::vector<Case> fused_scene_cases();
+std::vector<Case> exact_floor_cases();
 const Case* find_case(const std::string& name);
 
 }  // namespace arsim::validate
