@@ -724,18 +724,22 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     // normal, and one point has no torsional friction to stop the spin.
     const Vec3 r = n * dot(point_sum / float(sliding) - c, n);
     // How far the contacts reach ahead of and behind the point under the
-    // centre, along the slip.
+    // centre, along the slip, and their mean distance from it (the arm of
+    // torsional friction, below).
     const Vec3 slip = contact_slip(v, w_body, r, n);
     const float slip_speed = norm(slip);
     if (!(slip_speed > 0.0f)) return;
     const Vec3 t = slip / slip_speed;
-    float ahead = 0.0f, behind = 0.0f;
+    float ahead = 0.0f, behind = 0.0f, arm = 0.0f;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
       if (PUSH[k] >= 0.0f) continue;
-      const float along = dot(SP[k] - c, t);
+      const Vec3 q = SP[k] - c;
+      const float along = dot(q, t);
       ahead = fmaxf(ahead, along), behind = fmaxf(behind, -along);
+      arm += norm(q - n * dot(q, n));
     }
+    arm /= float(sliding);
     const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
     Vec3 dv, dw;
     if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, ahead, behind, dv,
@@ -744,14 +748,6 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     // Torsional friction: the spin about the normal slows by what mu times
     // the normal impulse, acting at the contacts' mean distance from the
     // point under the centre, can take out of it.
-    float arm = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
-      const int k = RK[i];
-      if (PUSH[k] >= 0.0f) continue;
-      const Vec3 q = SP[k] - c;
-      arm += norm(q - n * dot(q, n));
-    }
-    arm /= float(sliding);
     const Vec3 w_after = w_body + dw;
     const float spin = dot(w_after, n);
     const float spin_inertia = dot(n, inertia * n);

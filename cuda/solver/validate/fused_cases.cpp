@@ -10,12 +10,10 @@
 #include <string>
 #include <vector>
 
-#include "scene/sdf_grid.h"
 #include "solver/shapes.h"
 #include "solver/solver.h"
 #include "solver/validate/fused_room.h"
 #include "solver/validate/solver_cases.h"
-#include "synthetic/room.h"
 
 namespace arsim::validate {
 
@@ -148,17 +146,7 @@ struct Floor {
 Floor fused_floor() { return Floor{"fused_", "the fused floor seen at a slant", kFloorSeenAtASlant, nullptr}; }
 
 Floor exact_floor() {
-  synthetic::SceneBuilder b;
-  const int m = b.material(Vec3{0.5f, 0.5f, 0.5f});
-  b.begin_group();
-  b.add(synthetic::Shape::Box, Vec3{0, -0.5f, 0}, Vec3{5, 0.5f, 5}, m);
-  b.end_group(false);
-  const float voxel = 0.01f;
-  const Vec3 lo{-1.3f, -0.1f, -0.4f}, hi{0.5f, 0.2f, 0.1f};
-  const Int3 dims{int(std::ceil((hi.x - lo.x) / voxel)), int(std::ceil((hi.y - lo.y) / voxel)),
-                  int(std::ceil((hi.z - lo.z) / voxel))};
-  return Floor{"", "an exact floor", kFloorSeenAtASlant,
-               std::make_unique<scene::SdfGrid>(b.scene(), dims, voxel, lo, 3.0f * voxel)};
+  return Floor{"", "an exact floor", kFloorSeenAtASlant, exact_floor_field(Vec3{-1.3f, -0.1f, -0.4f}, Vec3{0.5f, 0.2f, 0.1f})};
 }
 
 // A 10 cm box set down on the floor with friction mu on both surfaces, left

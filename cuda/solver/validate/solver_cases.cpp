@@ -43,15 +43,20 @@ struct World {
   std::unique_ptr<ParticleSolver> solver;
 };
 
+// The scene's exact distance field over [lo, hi], truncated at 3 voxels.
+std::unique_ptr<scene::SdfGrid> bake(const synthetic::SceneDesc& scene, Vec3 lo, Vec3 hi, float voxel) {
+  const Vec3 ext = hi - lo;
+  const Int3 dims{int(std::ceil(ext.x / voxel)), int(std::ceil(ext.y / voxel)), int(std::ceil(ext.z / voxel))};
+  return std::make_unique<scene::SdfGrid>(scene, dims, voxel, lo, 3.0f * voxel);
+}
+
 World make_world(const SolverParams& p, int capacity, const std::vector<SceneBox>& boxes = {}, Vec3 lo = {},
                  Vec3 hi = {}, float voxel = 0.01f) {
   World w;
   w.solver = std::make_unique<ParticleSolver>(p, capacity);
   if (!boxes.empty()) {
     w.scene = scene_of(boxes);
-    const Vec3 ext = hi - lo;
-    const Int3 dims{int(std::ceil(ext.x / voxel)), int(std::ceil(ext.y / voxel)), int(std::ceil(ext.z / voxel))};
-    w.grid = std::make_unique<scene::SdfGrid>(*w.scene, dims, voxel, lo, 3.0f * voxel);
+    w.grid = bake(*w.scene, lo, hi, voxel);
     w.solver->set_scene(w.grid->view());
   }
   return w;
@@ -878,6 +883,10 @@ CaseResult degenerate_shapes() {
 }
 
 }  // namespace
+
+std::unique_ptr<scene::SdfGrid> exact_floor_field(Vec3 lo, Vec3 hi, float voxel_m) {
+  return bake(scene_of({floor_box()}), lo, hi, voxel_m);
+}
 
 const std::vector<Case>& solver_cases() {
   static const std::vector<Case> cases = [] {

@@ -10,9 +10,13 @@
 // gale's work on it is not known), the metric is reported as not measured,
 // with the reason, instead of a value.
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "core/math.h"
+#include "scene/sdf_grid.h"
 
 namespace arsim::validate {
 
@@ -57,5 +61,9 @@ const std::vector<Case>& solver_cases();
 std::vector<Case> fused_scene_cases();
 std::vector<Case> exact_floor_cases();
 const Case* find_case(const std::string& name);
+
+// The reference cases' floor (the top of a slab at y = 0), its exact distance
+// field baked over [lo, hi].
+std::unique_ptr<scene::SdfGrid> exact_floor_field(Vec3 lo, Vec3 hi, float voxel_m = 0.01f);
 
 }  // namespace arsim::validate
