@@ -69,7 +69,8 @@ json to_json(const ServerConfig& c) {
                  {"max_depth_m", v.integration.max_depth_m},
                  {"perpendicular_sdf", v.integration.perpendicular_sdf},
                  {"min_incidence_cos", v.integration.min_incidence_cos},
-                 {"skip_free_bricks", v.skip_free_bricks}};
+                 {"skip_free_bricks", v.skip_free_bricks},
+                 {"smooth_collision_field", v.smooth_collision_field}};
   j["bilateral"] = {{"sigma_space_px", f.bilateral.sigma_space_px},
                     {"sigma_depth_m", f.bilateral.sigma_depth_m},
                     {"radius_px", f.bilateral.radius_px}};
@@ -131,7 +132,7 @@ void apply_json(ServerConfig& c, const json& j) {
     const json& v = j["volume"];
     check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight",
                              "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos",
-                             "skip_free_bricks"});
+                             "skip_free_bricks", "smooth_collision_field"});
     auto& vc = f.volume;
     if (v.contains("dims")) {
       const json& d = v["dims"];
@@ -155,6 +156,8 @@ void apply_json(ServerConfig& c, const json& j) {
     if (v.contains("min_incidence_cos"))
       vc.integration.min_incidence_cos = get<float>(v["min_incidence_cos"], "volume.min_incidence_cos");
     if (v.contains("skip_free_bricks")) vc.skip_free_bricks = get<bool>(v["skip_free_bricks"], "volume.skip_free_bricks");
+    if (v.contains("smooth_collision_field"))
+      vc.smooth_collision_field = get<bool>(v["smooth_collision_field"], "volume.smooth_collision_field");
   }
   if (j.contains("bilateral")) {
     const json& b = j["bilateral"];

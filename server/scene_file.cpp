@@ -166,6 +166,7 @@ void rigid_shape(const json& o, const std::string& where, float spacing, const s
       const float radius = get<float>(o["radius"], where + ".radius");
       d.local_points = solver::sphere_points(radius, spacing);
       d.surface = solver::sphere_surface(Vec3{0, 0, 0}, radius);
+      d.collision_radius = radius;  // it meets the scene as the ball it draws, and rolls
       return;
     }
     if (shape == "mesh") {

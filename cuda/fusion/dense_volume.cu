@@ -8,6 +8,7 @@
 #include <string>
 
 #include "core/parallel.h"
+#include "fusion/collision_field.h"
 #include "fusion/dense_grid.h"
 #include "fusion/marching_cubes_table.h"
 #include "fusion/surface_bricks.h"
@@ -70,6 +71,7 @@ class DenseTsdfVolume final : public TsdfVolume {
     colors_.resize(n);
     const Int3 bd = SurfaceBricks::dims_for(d), cd = SurfaceBricks::dims_for(d, SurfaceBricks::kChunkShift);
     brick_flags_.resize(std::size_t(bd.x) * bd.y * bd.z);
+    if (c.smooth_collision_field) collision_.resize(n);
     chunk_flags_.resize(std::size_t(cd.x) * cd.y * cd.z);
     const McTable& t = marching_cubes_table();
     std::vector<int8_t> tri(256 * 3 * kMcMaxTriangles);
@@ -90,13 +92,14 @@ class DenseTsdfVolume final : public TsdfVolume {
   }
   float voxel_size() const override { return config_.voxel_size_m; }
   std::size_t memory_bytes() const override {
-    return voxels_.bytes() + colors_.bytes() + brick_flags_.bytes() + chunk_flags_.bytes();
+    return voxels_.bytes() + colors_.bytes() + collision_.bytes() + brick_flags_.bytes() + chunk_flags_.bytes();
   }
   const IntegrationParams& params() const override { return config_.integration; }
 
   void reset() override {
     voxels_.fill_zero();
     colors_.fill_zero();
+    if (config_.smooth_collision_field) collision_.fill_zero();
     brick_flags_.fill_zero();
     chunk_flags_.fill_zero();
   }
@@ -108,9 +111,14 @@ class DenseTsdfVolume final : public TsdfVolume {
   Mesh extract_mesh() const override;
   void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
                   std::vector<uint8_t>& known) const override;
+  // Refilters the collision field where the voxels of `changed` can reach it.
+  // Public only because nvcc refuses device lambdas in private member functions.
+  void update_collision_field(VoxelRange changed);
+
   scene::SceneSdf scene_sdf() const override {
     scene::SceneSdf s;
     s.grid = view();
+    if (config_.smooth_collision_field) s.grid.voxels = const_cast<Voxel*>(collision_.data());
     s.truncation_m = config_.integration.truncation_m;
     s.present = true;
     return s;
@@ -131,6 +139,7 @@ class DenseTsdfVolume final : public TsdfVolume {
   DenseVolumeConfig config_;
   DeviceBuffer<Voxel> voxels_;
   DeviceBuffer<Rgba8> colors_;
+  DeviceBuffer<Voxel> collision_;  // the TSDF filtered for physics (fusion/collision_field.h)
   DeviceBuffer<uint8_t> brick_flags_, chunk_flags_;
   DeviceBuffer<int8_t> mc_triangles_;
   DeviceBuffer<uint8_t> mc_counts_;
@@ -272,6 +281,50 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
         o.a = uint8_t(o.a < 255 ? o.a + 1 : 255);
         g.colors[idx] = o;
       }
+    }
+  });
+  if (config_.smooth_collision_field) update_collision_field(r);
+}
+
+// The filter reaches two voxels, so the voxels within two of the integrated
+// range are the ones whose filtered value can have changed. Only bricks that
+// hold or border a surface (SurfaceBricks' marks, which cover every voxel
+// that has left the free-space value and one voxel around it) are filtered:
+// elsewhere every observed voxel is free space, and filtering free space gives
+// free space, less an error of 1% where a surface lies two voxels away.
+// One thread per column walks z with the five planes' partial sums in a ring.
+void DenseTsdfVolume::update_collision_field(VoxelRange changed) {
+  constexpr int reach = CollisionFilter::kRadius;
+  const auto& d = config_.dims;
+  const Int3 lo{std::max(changed.lo.x - reach, 0), std::max(changed.lo.y - reach, 0), std::max(changed.lo.z - reach, 0)};
+  const Int3 hi{std::min(changed.hi.x + reach, d.x), std::min(changed.hi.y + reach, d.y),
+                std::min(changed.hi.z + reach, d.z)};
+  const DenseGridView g = view();
+  Voxel* out = collision_.data();
+  const SurfaceBricks bricks = this->bricks();
+  parallel_for_2d("collision_field", hi.x - lo.x, hi.y - lo.y, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
+    const int x = lo.x + cx, y = lo.y + cy;
+    const int bx = x >> SurfaceBricks::kShift, by = y >> SurfaceBricks::kShift;
+    auto marked = [&](int z) {
+      return z >= 0 && z < g.dims.z && bricks.flags[bricks.index(bx, by, z >> SurfaceBricks::kShift)] != 0;
+    };
+    CollisionFilter::Partial planes[2 * reach + 1];
+    // planes[k] holds z + k - reach once the walk reaches z; those of
+    // unmarked stretches are not needed and stay empty.
+    for (int k = 0; k < 2 * reach; ++k) {
+      const int zk = lo.z + k - reach;
+      planes[k + 1] = marked(zk - reach) || marked(zk) || marked(zk + reach) ? CollisionFilter::plane(g, x, y, zk)
+                                                                             : CollisionFilter::Partial{};
+    }
+    for (int z = lo.z; z < hi.z; ++z) {
+      for (int k = 0; k < 2 * reach; ++k) planes[k] = planes[k + 1];
+      const int zn = z + reach;
+      planes[2 * reach] = marked(zn - reach) || marked(zn) || marked(zn + reach)
+                              ? CollisionFilter::plane(g, x, y, zn)
+                              : CollisionFilter::Partial{};
+      const int idx = g.index(x, y, z);
+      const Voxel raw = g.voxels[idx];
+      out[idx] = marked(z) ? CollisionFilter::filtered(raw, planes) : raw;
     }
   });
 }

@@ -82,6 +82,11 @@ struct DenseVolumeConfig {
   // Rays cross bricks that hold no surface in one step (fusion/surface_bricks.h);
   // off only to measure what that saves.
   bool skip_free_bricks = true;
+  // The scene view physics collides with reads the TSDF low-passed at the
+  // grid's resolution (fusion/collision_field.h), kept beside it (4 bytes a
+  // voxel more) and updated where each frame is fused; false collides with
+  // the TSDF itself.
+  bool smooth_collision_field = true;
 };
 
 std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config);

@@ -158,6 +158,22 @@ ARSIM_HD inline bool fluid_rigid_contact(Vec3 d, const Mat3& R, uint32_t open, V
   return depth > 0.0f;
 }
 
+// --- A particle against a ball ------------------------------------------------
+// A body with a collision radius (a ball) meets particles of other objects as
+// that ball, not as its lattice: a particle of radius r at p stays r outside
+// the sphere of radius R about the centre c. Returns false if apart (or at the
+// centre, with no direction); else n (the way the particle moves) and the
+// penetration.
+ARSIM_HD inline bool ball_contact(Vec3 p, Vec3 c, float ball_radius, float radius, Vec3& n, float& depth) {
+  const Vec3 d = p - c;
+  const float reach = ball_radius + radius, len2 = dot(d, d);
+  if (len2 >= reach * reach || len2 < 1e-20f) return false;
+  const float len = sqrtf(len2);
+  n = d / len;
+  depth = reach - len;
+  return true;
+}
+
 // --- Contact with the real scene --------------------------------------------
 // A particle of radius r at p whose centre is `distance` in front of the scene
 // surface (normal n) is pushed out to r, with friction against the static
@@ -410,6 +426,34 @@ ARSIM_HD inline Mat3 quat_to_mat(Quat q) {
                2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}};
 }
 ARSIM_HD inline Vec3 column(const Mat3& m, int c) { return Vec3{m.m[c], m.m[3 + c], m.m[6 + c]}; }
+ARSIM_HD inline Quat quat_conjugate(Quat q) { return Quat{q.w, -q.x, -q.y, -q.z}; }
+
+// The rotation vector (unit axis times angle, the angle in [0, pi]) of a unit
+// quaternion: the angular velocity times the time of the turn.
+ARSIM_HD inline Vec3 quat_rotation_vector(Quat q) {
+  if (q.w < 0.0f) q = Quat{-q.w, -q.x, -q.y, -q.z};
+  const Vec3 v{q.x, q.y, q.z};
+  const float s = norm(v);
+  if (!(s > 1e-12f)) return v * 2.0f;
+  return v * (2.0f * atan2f(s, q.w) / s);
+}
+
+// Adds a point mass m at q (from the centre) to an inertia tensor.
+ARSIM_HD inline void add_point_inertia(Mat3& inertia, Vec3 q, float m) {
+  const float q2 = dot(q, q);
+  inertia.m[0] += m * (q2 - q.x * q.x), inertia.m[4] += m * (q2 - q.y * q.y), inertia.m[8] += m * (q2 - q.z * q.z);
+  inertia.m[1] -= m * q.x * q.y, inertia.m[2] -= m * q.x * q.z, inertia.m[5] -= m * q.y * q.z;
+  inertia.m[3] -= m * q.x * q.y, inertia.m[6] -= m * q.x * q.z, inertia.m[7] -= m * q.y * q.z;
+}
+
+// q turned by the rotation vector r (Rodrigues' formula).
+ARSIM_HD inline Vec3 rotate_by(Vec3 r, Vec3 q) {
+  const float angle = norm(r);
+  if (!(angle > 1e-12f)) return q + cross(r, q);
+  const Vec3 a = r / angle;
+  const float c = cosf(angle), s = sinf(angle);
+  return q * c + cross(a, q) * s + a * (dot(a, q) * (1.0f - c));
+}
 
 // The rotation of a deformation A (the polar decomposition's R): the R that
 // maximises tr(R^T A), found from a guess q (last step's rotation) by

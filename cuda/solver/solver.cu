@@ -36,6 +36,8 @@ struct RigidBody {
   Quat rotation = quat_identity();
   float stiffness = 1.0f;
   int object = 0;
+  float collision_radius = 0.0f;  // > 0: meets the scene, fluid and cloth as a ball (RigidDesc)
+  float inverse_mass = 0.0f;
 };
 
 struct DistanceConstraint {
@@ -234,6 +236,18 @@ struct ParticleSolver::Impl {
   // Per body: its centre's displacement over the substep as predicted, before
   // any constraint (the velocity its contacts' impulses are measured from).
   DeviceBuffer<Vec3> body_predicted_step;
+  // Per ball (a body with a collision radius): the scene's normal at its
+  // contact this substep, and whether it touched (rigid_ball_scene).
+  // Per body at the start of a substep (rigid_motion): its centre, the
+  // velocity of the centre and its angular velocity, from its particles.
+  DeviceBuffer<Vec3> body_centroid, body_velocity, body_spin;
+  DeviceBuffer<Vec3> ball_contact_normal;
+  DeviceBuffer<uint8_t> ball_touched;
+  std::vector<int> ball_list_host;  // the bodies that are balls
+  DeviceBuffer<int> ball_list;
+  DeviceBuffer<Vec3> ball_reaction;  // per ball in the list: the particles' push back, this iteration
+  bool any_ball = false;
+  bool rigid_awake = false;  // this step: a rigid body is awake (predict turns bodies)
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
 
@@ -416,9 +430,13 @@ struct ParticleSolver::Impl {
   void build_grid(bool sort, bool rigid_frames);
   void scene_contacts(bool stabilise, int iteration = 0, bool fluid_only = false);
   void rigid_scene_stick();
+  void rigid_ball_scene(bool on_start);
+  void ball_particle_contacts(bool cloth_only = false);
+  void rigid_motion();
+  void rigid_velocity(float h);
   void rigid_scene_sliding_friction(float h);
   // Returns, when stabilising, how many particles the pass moved.
-  int particle_contacts(bool stabilise = false);
+  int particle_contacts(bool stabilise = false, bool cloth_only = false);
   FluidNeighbours fluid_neighbours();  // valid until sp is swapped
   GridView grid_view() const { return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()}; }
   void fluid_density(bool find_neighbours);
@@ -481,6 +499,95 @@ void ParticleSolver::Impl::emit(float dt) {
   }
 }
 
+// A rigid body's motion at the start of a substep, from its particles'
+// velocities (which rigid_velocity left those of a rigid motion): its centre's
+// velocity, and its angular velocity, the angular momentum over the
+// particles' inertia. predict() turns the particles with it.
+void ParticleSolver::Impl::rigid_motion() {
+  body_centroid.resize(bodies.size());
+  body_velocity.resize(bodies.size());
+  body_spin.resize(bodies.size());
+  start_bodies.resize(bodies.size());
+  const Vec3* X = x.data();
+  const Vec3* V = v.data();
+  const float* W = w.data();
+  const uint32_t* PH = phase.data();
+  const RigidBody* B = d_bodies.data();
+  RigidBody* START = start_bodies.data();
+  Vec3* BC = body_centroid.data();
+  Vec3* BV = body_velocity.data();
+  Vec3* BW = body_spin.data();
+  kernel("rigid_motion", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    // Where the step starts from unless a stabilisation moves the start
+    // (rigid_match_start then writes its own).
+    START[b] = body;
+    if (PH[body.first] & (kPhaseRetired | kPhaseAsleep)) return;
+    Vec3 off{0, 0, 0}, momentum{0, 0, 0};
+    float mass = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const float m = W[i] > 0.0f ? 1.0f / W[i] : 0.0f;
+      off += (X[i] - body.center) * m;
+      momentum += V[i] * m;
+      mass += m;
+    }
+    if (!(mass > 0.0f)) return;
+    const Vec3 c = body.center + off / mass, vc = momentum / mass;
+    Vec3 angular{0, 0, 0};
+    Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const float m = W[i] > 0.0f ? 1.0f / W[i] : 0.0f;
+      const Vec3 q = X[i] - c;
+      angular += cross(q, V[i] - vc) * m;
+      add_point_inertia(inertia, q, m);
+    }
+    Mat3 inv;
+    // A body of collinear particles has no inertia about its line: it turns
+    // about the others only.
+    const bool solid = inverse_symmetric(inertia, inv);
+    BC[b] = c;
+    BV[b] = vc;
+    BW[b] = solid ? inv * angular : Vec3{0, 0, 0};
+  });
+}
+
+// The velocities a rigid body's particles leave the substep with: the motion
+// that carries the body from where the substep started (start_bodies) to where
+// its constraints put it, its centre's displacement over h and its turn's
+// rotation vector over h, not each particle's chord, which is short of the arc
+// by (w h)^2 / 6 of the turn in every substep. Deformable bodies (stiffness
+// under 1) keep their particles' own.
+void ParticleSolver::Impl::rigid_velocity(float h) {
+  const Vec3* SP = sp.data();
+  Vec3* SV = sv.data();
+  const int* RK = rank.data();
+  const float* W = w.data();
+  const uint32_t* SPH = sphase.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const RigidBody* B = d_bodies.data();
+  const RigidBody* START = start_bodies.data();
+  const float inv_h = 1.0f / h;
+  kernel("rigid_velocity", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    if (body.stiffness < 1.0f || ASLEEP[body.object] || (SPH[RK[body.first]] & kPhaseRetired)) return;
+    Vec3 off{0, 0, 0}, momentum{0, 0, 0};
+    float mass = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      const float m = 1.0f / W[i];
+      off += (SP[k] - body.center) * m;
+      momentum += SV[k] * m;
+      mass += m;
+    }
+    const Vec3 c = body.center + off / mass, vc = momentum / mass;
+    const Vec3 spin = quat_rotation_vector(quat_normalized(body.rotation * quat_conjugate(START[b].rotation))) * inv_h;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      SV[k] = vc + cross(spin, SP[k] - c);
+    }
+  });
+}
+
 void ParticleSolver::Impl::predict(float h) {
   Vec3* X = x.data();
   Vec3* V = v.data();
@@ -493,6 +600,10 @@ void ParticleSolver::Impl::predict(float h) {
   const Vec3 lo = params.bounds_min, hi = params.bounds_max;
   const int* PB = rigid_particle_body.data();
   const RigidBody* B = d_bodies.data();
+  const bool turn = rigid_awake;
+  const Vec3* BC = body_centroid.data();
+  const Vec3* BV = body_velocity.data();
+  const Vec3* BW = body_spin.data();
   kernel("predict", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     const uint32_t ph = PH[i];
     if ((ph & (kPhaseRetired | kPhaseAsleep)) || W[i] <= 0.0f) {
@@ -501,9 +612,23 @@ void ParticleSolver::Impl::predict(float h) {
       return;
     }
     Vec3 vi = (V[i] + g * h) * damp;
+    Vec3 pi = X[i] + vi * h;
+    // A rigid particle turns with its body over the substep, on the arc,
+    // not along its tangent: a straight step matched back onto the body
+    // turns it by atan(w h) instead of w h, and a spinning ball lost a third
+    // of its spin every 60 substeps.
+    const int body = PB[i];
+    if (turn && body >= 0 && B[body].stiffness >= 1.0f) {
+      const Vec3 centre_v = (BV[body] + g * h) * damp;
+      const Vec3 q = X[i] - BC[body];
+      pi = BC[body] + centre_v * h + rotate_by(BW[body] * (h * damp), q);
+      vi = (pi - X[i]) * (1.0f / h);
+    }
     const float s = norm(vi);
-    if (s > vmax) vi = vi * (vmax / s);
-    const Vec3 pi = X[i] + vi * h;
+    if (s > vmax) {
+      vi = vi * (vmax / s);
+      pi = X[i] + vi * h;
+    }
     // A rigid body leaves as a whole, when its centre does.
     const Vec3 q = PB[i] >= 0 ? B[PB[i]].center : pi;
     if (!is_finite(pi) || !is_finite(q) || q.x < lo.x || q.y < lo.y || q.z < lo.z || q.x > hi.x || q.y > hi.y ||
@@ -654,6 +779,138 @@ void ParticleSolver::Impl::rigid_scene_stick() {
   });
 }
 
+// Balls against the scene (RigidDesc::collision_radius). The fused field is
+// known only within its truncation band of a surface, so a ball larger than
+// that cannot ask for the distance at its centre: it asks at the points of its
+// surface along the last contact's normal and the six axes (each query finds
+// a surface within one radius of the point, and its normal), takes the
+// nearest, and measures again from the centre along that surface's normal,
+// twice: for a plane, the point of the ball along the normal is the nearest
+// one. The whole body moves out along the normal. At the start of a substep
+// (on_start) it moves the starts and the predictions together, as the
+// particles' stabilisation does: penetration present before the step adds no
+// velocity. The contact's normal and whether it touched go to the friction
+// after the substep (rigid_scene_sliding_friction).
+void ParticleSolver::Impl::rigid_ball_scene(bool on_start) {
+  Vec3* SP = sp.data();
+  Vec3* SX = sx.data();
+  const int* RK = rank.data();
+  const float* W = w.data();
+  const uint32_t* SPH = sphase.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const RigidBody* B = d_bodies.data();
+  Vec3* NORMAL = ball_contact_normal.data();
+  uint8_t* TOUCHED = ball_touched.data();
+  const scene::SceneSdf sdf = scene;
+  const float margin = params.collision_margin, tolerance = 0.1f * params.radius;
+  const float gl = norm(params.gravity);
+  const Vec3 up = gl > 0.0f ? params.gravity * (-1.0f / gl) : Vec3{0, 1, 0};
+  kernel(on_start ? "ball_scene_stabilise" : "ball_scene_contacts", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    const float radius = body.collision_radius;
+    if (!(radius > 0.0f) || ASLEEP[body.object] || (SPH[RK[body.first]] & kPhaseRetired)) return;
+    Vec3* P = on_start ? SX : SP;
+    Vec3 off{0, 0, 0};
+    float mass = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const float m = 1.0f / W[i];
+      off += (P[RK[i]] - body.center) * m;
+      mass += m;
+    }
+    const Vec3 c = body.center + off / mass;
+    const Vec3 last = NORMAL[b];
+    const Vec3 guesses[7] = {dot(last, last) > 0.25f ? last : up, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
+                             {0, 0, 1}, {0, 0, -1}};
+    float distance = 1e30f;
+    Vec3 normal{0, 0, 0};
+    for (int g = 0; g < 7; ++g) {
+      float d;
+      Vec3 nrm;
+      if (sdf.query_within(c - guesses[g] * radius, radius, d, nrm) && d < distance) distance = d, normal = nrm;
+    }
+    if (!(distance < radius)) {
+      if (on_start) TOUCHED[b] = 0;
+      return;
+    }
+    for (int pass = 0; pass < 2; ++pass) {
+      float d;
+      Vec3 nrm;
+      if (!sdf.query_within(c - normal * radius, radius, d, nrm)) break;
+      distance = d, normal = nrm;
+    }
+    const float depth = margin - distance;
+    if (on_start) TOUCHED[b] = 0;
+    if (depth > -tolerance) TOUCHED[b] = 1, NORMAL[b] = normal;
+    if (depth <= 0.0f) return;
+    const Vec3 push = normal * depth;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      P[k] = P[k] + push;
+      if (on_start) SP[k] = SP[k] + push;
+    }
+  });
+}
+
+// Fluid and cloth against balls: each particle tests every ball (a scene has
+// few; the list is kept on the host), since a ball's lattice lies up to a
+// particle spacing inside its surface, beyond the neighbour grid's reach of
+// the particles that touch the surface. The particle takes its share of the
+// push by the pair's inverse masses (the ball's whole mass), with friction on
+// its motion relative to the ball's centre; the ball's share is summed per
+// ball and moves it as a whole (the normal passes through its centre, so the
+// push does not turn it).
+void ParticleSolver::Impl::ball_particle_contacts(bool cloth_only) {
+  Vec3* SP = sp.data();
+  const Vec3* SX = sx.data();
+  const float* SW = sw.data();
+  const uint32_t* SPH = sphase.data();
+  const int* SM = smat.data();
+  const Material* MAT = d_materials.data();
+  const int* LIST = ball_list.data();
+  const int balls = int(ball_list_host.size());
+  const RigidBody* B = d_bodies.data();
+  const RigidBody* START = start_bodies.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const int* RK = rank.data();
+  Vec3* REACTION = ball_reaction.data();
+  int* WAKE = object_wake.data();
+  ball_reaction.fill_zero();
+  const float cloth_margin = params.radius, fluid_margin = kFluidRigidMargin * fluid_spacing();
+  kernel("ball_particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const uint32_t phk = SPH[k];
+    const float wk = SW[k];
+    if (!(phk & (cloth_only ? kPhaseCloth : kPhaseFluid | kPhaseCloth)) || (phk & kPhaseRetired) || wk <= 0.0f) return;
+    Vec3 pk = SP[k];
+    const Vec3 xk = SX[k];
+    const float margin = (phk & kPhaseFluid) ? fluid_margin : cloth_margin;
+    for (int l = 0; l < balls; ++l) {
+      const RigidBody ball = B[LIST[l]];
+      if (SPH[RK[ball.first]] & kPhaseRetired) continue;  // removed
+      Vec3 nrm;
+      float depth;
+      if (!ball_contact(pk, ball.center, ball.collision_radius, margin, nrm, depth)) continue;
+      // A sleeping ball holds still, and wakes when pressed.
+      const bool asleep = ASLEEP[ball.object] != 0;
+      if (asleep && depth > 0.05f * margin) WAKE[ball.object] = 1;
+      const float wb = asleep ? 0.0f : ball.inverse_mass;
+      const ContactFriction mu = contact_friction(MAT[SM[k]], phk, MAT[SM[RK[ball.first]]], kPhaseRigid);
+      const Vec3 ball_step = asleep ? Vec3{0, 0, 0} : ball.center - START[LIST[l]].center;
+      pk = pk + contact_response(nrm, depth, (pk - xk) - ball_step, wk / (wk + wb), mu.mu_s, mu.mu_k);
+      if (wb > 0.0f) atomic_add(&REACTION[l], nrm * (-depth * wb / (wk + wb)));
+    }
+    SP[k] = pk;
+  });
+  if (cloth_only) return;  // the last pass of a sheet's contacts moves the sheet only
+  const float* W = w.data();
+  kernel("ball_reaction", balls, [=] ARSIM_DEVICE_LAMBDA(int l) {
+    const RigidBody ball = B[LIST[l]];
+    const Vec3 push = REACTION[l];
+    if (dot(push, push) == 0.0f || ASLEEP[ball.object]) return;
+    for (int i = ball.first; i < ball.first + ball.count; ++i)
+      if (W[i] > 0.0f) SP[RK[i]] = SP[RK[i]] + push;
+  });
+}
+
 // Sliding friction of rigid bodies against the scene (pbd.h,
 // contact_friction_impulse), once a substep after the velocity update: along
 // the mean normal of the body's sliding contacts, from the change of its
@@ -672,6 +929,8 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
   const uint8_t* ASLEEP = object_asleep.data();
   const RigidBody* B = d_bodies.data();
   const Vec3* PREDICTED = body_predicted_step.data();
+  const Vec3* BALL_NORMAL = ball_contact_normal.data();
+  const uint8_t* TOUCHED = ball_touched.data();
   const Material scene_material = scene_surface();
   const float radius = params.radius + params.collision_margin;
   const float cell_inertia = (2.0f * params.radius) * (2.0f * params.radius) / 6.0f;  // a lattice cube's own, per mass
@@ -695,53 +954,88 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
         ++sliding;
       }
     }
-    if (sliding == 0) return;
+    const float ball_radius = body.collision_radius;
+    const bool ball = ball_radius > 0.0f;
+    if (ball ? !TOUCHED[b] : sliding == 0) return;
     const float len = norm(normal_sum);
-    if (!(len > 0.0f)) return;
-    const Vec3 n = normal_sum / len;
+    if (!ball && !(len > 0.0f)) return;
+    const Vec3 n = ball ? BALL_NORMAL[b] : normal_sum / len;
     const Vec3 v = momentum / mass, c = moment / mass;
     const float normal_dv = dot(v - PREDICTED[b] * inv_h, n);
-    // Angular momentum and inertia about the centre, from the particles
-    // (each a lattice cube of its own inertia).
+    // Angular momentum about the centre, and the inertia of the particles as
+    // points (what the angular velocity carried by their velocities is
+    // measured against) and as the body's (each particle a lattice cube of
+    // its own inertia besides: what an impulse turns).
     Vec3 angular{0, 0, 0};
-    Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    Mat3 points{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    float cells = 0.0f;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
       const float m = 1.0f / W[i];
       const Vec3 q = SP[k] - c;
       angular += cross(q, SV[k] - v) * m;
-      const float q2 = dot(q, q) + cell_inertia;
-      inertia.m[0] += m * (q2 - q.x * q.x), inertia.m[4] += m * (q2 - q.y * q.y), inertia.m[8] += m * (q2 - q.z * q.z);
-      inertia.m[1] -= m * q.x * q.y, inertia.m[2] -= m * q.x * q.z, inertia.m[5] -= m * q.y * q.z;
+      add_point_inertia(points, q, m);
+      cells += m * cell_inertia;
     }
-    inertia.m[3] = inertia.m[1], inertia.m[6] = inertia.m[2], inertia.m[7] = inertia.m[5];
-    Mat3 inv_inertia;
+    Mat3 inertia = points;
+    inertia.m[0] += cells, inertia.m[4] += cells, inertia.m[8] += cells;
+    // A ball turns as the uniform solid ball of its collision radius
+    // (2/5 m R^2), which a lattice of particles inside it underestimates
+    // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
+    // the speed it landed with, not 0.78.
+    const float ball_inertia = 0.4f * mass * body.collision_radius * body.collision_radius;
+    if (body.collision_radius > 0.0f) inertia = Mat3{{ball_inertia, 0, 0, 0, ball_inertia, 0, 0, 0, ball_inertia}};
+    Mat3 inv_inertia, inv_points;
     if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-    const Vec3 w_body = inv_inertia * angular;
+    const Vec3 w_body = inverse_symmetric(points, inv_points) ? inv_points * angular : inv_inertia * angular;
     // The friction acts at the point of the contact plane under the centre:
     // at the contacts' mean point instead, a lopsided set of contacts (the
     // few a noisy floor happens to touch) would spin the body about the
     // normal, and one point has no torsional friction to stop the spin.
-    const Vec3 r = n * dot(point_sum / float(sliding) - c, n);
-    // How far the contacts reach ahead of and behind the point under the
-    // centre, along the slip, and their mean distance from it (the arm of
-    // torsional friction, below).
+    // A ball touches at the point of its surface along -n, and holds no
+    // tipping torque: the torque of its friction is what makes it roll.
+    const Vec3 r = ball ? n * -ball_radius : n * dot(point_sum / float(sliding) - c, n);
     const Vec3 slip = contact_slip(v, w_body, r, n);
     const float slip_speed = norm(slip);
     if (!(slip_speed > 0.0f)) return;
     const Vec3 t = slip / slip_speed;
-    float ahead = 0.0f, behind = 0.0f, arm = 0.0f;
+    const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
+    Vec3 dv, dw;
+    if (ball) {
+      if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
+        return;
+      for (int i = body.first; i < body.first + body.count; ++i) {
+        const int k = RK[i];
+        SV[k] = SV[k] + dv + cross(dw, SP[k] - c);
+      }
+      return;
+    }
+    // The contacts' mean distance from the point under the centre (the arm
+    // of torsional friction, below), and the lowest of them along n.
+    float arm = 0.0f, lowest = 1e30f;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
       if (PUSH[k] >= 0.0f) continue;
       const Vec3 q = SP[k] - c;
-      const float along = dot(q, t);
-      ahead = fmaxf(ahead, along), behind = fmaxf(behind, -along);
+      lowest = fminf(lowest, dot(q, n));
       arm += norm(q - n * dot(q, n));
     }
     arm /= float(sliding);
-    const ContactFriction mu = contact_friction(MAT[SM[RK[body.first]]], kPhaseRigid, scene_material, 0u);
-    Vec3 dv, dw;
+    // How far the face the body rests on reaches ahead of and behind the
+    // point under the centre, along the slip: its particles within a radius
+    // of the lowest contact, touching or not. The normal force moves along
+    // the face to hold friction's tipping torque. On a fused floor, whose
+    // relief is a fraction of a millimetre, only a few of them touch in any
+    // one substep; the support of those alone left most of the torque
+    // unheld, and the box pitched and lost speed in every substep, more the
+    // more substeps.
+    float ahead = 0.0f, behind = 0.0f;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const Vec3 q = SP[RK[i]] - c;
+      if (dot(q, n) > lowest + radius) continue;
+      const float along = dot(q, t);
+      ahead = fmaxf(ahead, along), behind = fmaxf(behind, -along);
+    }
     if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, ahead, behind, dv,
                                   dw))
       return;
@@ -772,13 +1066,14 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
   const float r = params.radius + params.collision_margin;
   const Material scene_material = scene_surface();
   float* MOVED = stabilised.data();
+  const uint32_t* SPH = sphase.data();
   if (stabilise) {
     // Pre-stabilisation (Macklin 2014, 4.4): penetration already present at
     // the start of the step (a spawn into the scene, the scene moving) is
     // resolved by moving both the start and the predicted position, so the
     // push-out adds no velocity.
     kernel("scene_stabilise", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-      if (SW[k] <= 0.0f) return;
+      if (SW[k] <= 0.0f || (SPH[k] & kPhaseSceneAsBody)) return;
       float d;
       Vec3 nrm;
       if (!sdf.query_within(SX[k], r, d, nrm)) return;
@@ -796,11 +1091,10 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
   float* PUSH = scene_push.data();
   float* DEPTH = contact_depth.data();
   Vec3* NRM = contact_normal.data();
-  const uint32_t* SPH = sphase.data();
   const bool rigid_friction = !bodies.empty();
   const bool first_iteration = iteration == 0;
   kernel("scene_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    if (SW[k] <= 0.0f || (fluid_only && !(SPH[k] & kPhaseFluid))) return;
+    if (SW[k] <= 0.0f || (fluid_only && !(SPH[k] & kPhaseFluid)) || (SPH[k] & kPhaseSceneAsBody)) return;
     Vec3 pk = SP[k];
     const Vec3 xk = SX[k];
     float d;
@@ -857,6 +1151,14 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
         const bool sticks = norm(t) < mu_s * depth;
         pk = pk + nrm * depth - friction_correction(rel, nrm, depth, mu_s, mu_k);
         PUSH[k] = sticks ? 1.0f : -1.0f;
+        // A particle that starts the substep where the camera never looked
+        // (a hole in the fused floor: the shadow of a desk leg) can come out
+        // of it behind a surface, deeper than any step could have taken it
+        // across that surface; pushed out as a velocity, that depth over one
+        // substep shot water up at 4-9 m/s. It is resolved as penetration
+        // present at the start is: the start moves too.
+        float start_tsdf;
+        if (!sdf.grid.trilinear(xk, start_tsdf)) SX[k] = xk + nrm * depth;
       }
     } else if (depth > -0.1f * r) {
       pk = pk + nrm * fmaxf(depth, 0.0f);
@@ -906,17 +1208,26 @@ struct ContactFilter {
       const bool k_ref = rigid_contact_reference(SD[k], SD[j], phase_object(phk), phase_object(phj));
       return rigid_contact_frame(pk, pj, SN[k], SD[k], SN[j], SD[j], k_ref, dist, n, depth);
     }
-    if ((phk & kPhaseFluid) && (phj & kPhaseRigid))
-      return fluid_rigid_contact(pk - pj, quat_to_mat(B[SB[j]].rotation), OPEN[j], SN[j], SD[j], radius,
-                                 fluid_rigid_margin, n, depth);
-    if ((phk & kPhaseRigid) && (phj & kPhaseFluid)) {
-      if (!fluid_rigid_contact(pj - pk, quat_to_mat(B[SB[k]].rotation), OPEN[k], SN[k], SD[k], radius,
-                               fluid_rigid_margin, n, depth))
-        return false;
+    // Fluid and cloth meet a body's faces (its particles' cells), not the
+    // dimples between its particles, where a sheet sank through a box's
+    // lattice. Fluid keeps its margin beyond the faces, cloth its radius
+    // (its half thickness).
+    if ((phk & (kPhaseFluid | kPhaseCloth)) && (phj & kPhaseRigid)) return against_body(phk, pk, j, pj, n, depth);
+    if ((phk & kPhaseRigid) && (phj & (kPhaseFluid | kPhaseCloth))) {
+      if (!against_body(phj, pj, k, pk, n, depth)) return false;
       n = n * -1.0f;
       return true;
     }
     return sphere_contact_frame(pk, pj, dist, n, depth);
+  }
+
+  // A fluid or cloth particle (phase ph, at p) against the rigid particle j:
+  // the way p moves and the penetration.
+  ARSIM_HD bool against_body(uint32_t ph, Vec3 p, int j, Vec3 pj, Vec3& n, float& depth) const {
+    const RigidBody& body = B[SB[j]];
+    if (body.collision_radius > 0.0f) return false;  // a ball meets them as a ball (ball_particle_contacts)
+    const float margin = (ph & kPhaseFluid) ? fluid_rigid_margin : radius;
+    return fluid_rigid_contact(p - pj, quat_to_mat(body.rotation), OPEN[j], SN[j], SD[j], radius, margin, n, depth);
   }
 };
 
@@ -924,7 +1235,7 @@ struct ContactFilter {
 // at the start of the step (objects spawned into each other) is resolved by
 // moving the start and the predicted positions together, so it adds no
 // velocity; without it a half-overlapping spawn leaves at the clamp speed.
-int ParticleSolver::Impl::particle_contacts(bool stabilise) {
+int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   Vec3* SPW = sp.data();
   const Vec3* SP = stabilise ? sx.data() : sp.data();
   Vec3* OUT = sp_next.data();
@@ -971,7 +1282,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
     const Vec3 pk = SP[k];
     const uint32_t phk = SPH[k];
     OUT[k] = pk;
-    if ((phk & kPhaseRetired) || CC[k] == 0) return;
+    if ((phk & kPhaseRetired) || CC[k] == 0 || (cloth_only && !(phk & kPhaseCloth))) return;
     const float wk = SW[k];
     const bool asleep = (phk & kPhaseAsleep) != 0;
     if (wk <= 0.0f && !asleep) return;
@@ -1016,7 +1327,9 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise) {
       float depth;
       if (wk > 0.0f && filter.touch(k, j, phk, pk, pj, dist, nrm, depth)) {
         const Vec3 c = contact_response(nrm, depth, (pk - xk) - (pj - xj), wk_pair / (wk_pair + wj), mu_s, mu_k);
-        const int cj = CC[j];
+        // The last pass of a sheet's contacts moves the sheet alone: each of
+        // its particles averages over its own contacts only.
+        const int cj = cloth_only ? ck : CC[j];
         sum += c * (1.0f / float(ck > cj ? ck : cj));
       }
     });
@@ -1695,12 +2008,15 @@ void ParticleSolver::Impl::step(float dt) {
     // Only the stages that what is present and awake calls for.
     const bool contacts = solids >= 2 || (solids >= 1 && any_fluid) || (cloth && cloth_self_collision);
     const bool grid = contacts || fluid;
+    rigid_awake = rigid;
     const float h = dt / float(params.substeps);
     for (int s = 0; s < params.substeps; ++s) {
+      if (rigid) stage("rigid_motion", [&] { rigid_motion(); });
       stage("predict", [&] { predict(h); });
       stage("grid", [&] { build_grid(grid, contacts && !bodies.empty()); });
       if (scene.present) stage("scene_stabilise", [&] {
           scene_contacts(true);
+          if (rigid && any_ball) rigid_ball_scene(true);
           if (rigid) shape_matching(true);
         });
       // Deep overlap (a spawn into another object) takes passes, each
@@ -1719,9 +2035,11 @@ void ParticleSolver::Impl::step(float dt) {
             if (rigid && it == 0) rigid_scene_stick();
           });
         if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
+        if (any_ball && (fluid || cloth)) stage("ball_particle_contacts", [&] { ball_particle_contacts(); });
         if (fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
         if (cloth) stage("cloth_constraints", [&] { cloth_constraints(); });
         if (rigid) stage("rigid_shape_matching", [&] { shape_matching(); });
+        if (rigid && any_ball && scene.present) stage("ball_scene_contacts", [&] { rigid_ball_scene(false); });
       }
       // The density push of the last iteration can leave fluid inside the
       // scene, and the velocity update would make that a velocity into it
@@ -1730,7 +2048,17 @@ void ParticleSolver::Impl::step(float dt) {
       // Fluid only: bodies and cloth end each iteration on their own
       // constraints, which a last push would break.
       if (fluid && scene.present) stage("fluid_scene_contacts", [&] { scene_contacts(false, params.iterations, true); });
+      // Cloth ends each iteration on its own constraints, which pull a sheet
+      // draped over a body back into it by what the contacts had resolved:
+      // one more pass of its contacts (the sheet's only: a body then ends on
+      // its match, and a sheet is too light to move it) leaves the sheet
+      // outside every body.
+      if (cloth && !bodies.empty() && (contacts || any_ball)) stage("cloth_contacts", [&] {
+          if (contacts) particle_contacts(false, true);
+          if (any_ball) ball_particle_contacts(true);
+        });
       stage("velocity_update", [&] { velocity_update(h); });
+      if (rigid) stage("rigid_velocity", [&] { rigid_velocity(h); });
       if (rigid && scene.present) stage("rigid_scene_friction", [&] { rigid_scene_sliding_friction(h); });
       if (fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
@@ -1795,6 +2123,8 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   const std::string what = "rigid '" + d.name + "'";
   validate(d.material, what + ".material");
   require(std::isfinite(d.stiffness) && d.stiffness > 0.0f && d.stiffness <= 1.0f, what + ".stiffness: (0, 1]");
+  require(std::isfinite(d.collision_radius) && d.collision_radius >= 0.0f,
+          what + ".collision_radius: must be finite and >= 0 (0: the particles collide)");
   require(finite3(d.pose.t) && finite3(d.velocity) && finite3(d.angular_velocity),
           what + ": pose and velocities must be finite");
   for (float m : d.pose.R.m) require(std::isfinite(m), what + ".pose: rotation must be finite");
@@ -1817,7 +2147,7 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   for (const Vec3& q : d.local_points) {
     const Vec3 xw = d.pose * q;
     const Vec3 vw = d.velocity + cross(d.angular_velocity, xw - c);
-    hp.push(xw, vw, q - com, w, uint32_t(obj) | kPhaseRigid, mat);
+    hp.push(xw, vw, q - com, w, uint32_t(obj) | kPhaseRigid | (d.collision_radius > 0.0f ? kPhaseSceneAsBody : 0u), mat);
   }
   RigidBody b;
   b.first = s.n;
@@ -1826,6 +2156,8 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   b.rotation = quat_from_matrix(d.pose.R);
   b.stiffness = d.stiffness;
   b.object = obj;
+  b.collision_radius = d.collision_radius;
+  b.inverse_mass = w / float(hp.size());
   const int body = int(s.bodies.size());
   s.append(hp);
   for (int i = b.first; i < b.first + b.count; ++i) s.rigid_particle_body_host[std::size_t(i)] = body;
@@ -1833,6 +2165,20 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   s.body_com_local.push_back(com);
   s.object_body[std::size_t(obj)] = body;
   s.d_bodies.upload(s.bodies);
+  s.any_ball = s.any_ball || d.collision_radius > 0.0f;
+  s.start_bodies.resize(s.bodies.size());  // written by the next substep's rigid_motion, before any read
+  if (d.collision_radius > 0.0f) {
+    s.ball_list_host.push_back(body);
+    s.ball_list.upload(s.ball_list_host);
+    s.ball_reaction.resize(s.ball_list_host.size());
+  }
+  if (s.any_ball) {
+    // Every ball forgets its last contact normal; the next substep finds it again.
+    s.ball_contact_normal.resize(s.bodies.size());
+    s.ball_contact_normal.fill_zero();
+    s.ball_touched.resize(s.bodies.size());
+    s.ball_touched.fill_zero();
+  }
   backend::copy_to_device(s.rigid_particle_body.data() + b.first, s.rigid_particle_body_host.data() + b.first,
                           sizeof(int) * std::size_t(b.count));
   backend::copy_to_device(s.surface_normal.data() + b.first, normals.data(), sizeof(Vec3) * normals.size());

@@ -27,6 +27,11 @@ struct RigidDesc {
   Vec3 angular_velocity{0, 0, 0};
   Material material;
   float stiffness = 1.0f;  // shape-matching stiffness in (0, 1]; 1 is rigid
+  // > 0: the body meets the real scene as a ball of this radius about its
+  // centre of mass, not as its particles (a lattice sphere is a polyhedron
+  // that lands on a facet and cannot roll). Contacts with other objects stay
+  // between particles. 0: its particles collide with the scene.
+  float collision_radius = 0.0f;
   TriangleSurface surface;  // its outside in the same body frame, for drawing (may be empty)
 };
 

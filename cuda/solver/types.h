@@ -18,6 +18,9 @@ constexpr uint32_t kPhaseCloth = 1u << 26;
 constexpr uint32_t kPhaseSelfCollide = 1u << 27;  // cloth: collide with particles of the same object
 constexpr uint32_t kPhaseAsleep = 1u << 28;       // treated as fixed until woken
 constexpr uint32_t kPhaseRetired = 1u << 29;      // left the bounds: no longer simulated
+// A rigid body's particle whose body meets the real scene as a whole (a ball
+// of its collision radius): the particle itself takes no scene contact.
+constexpr uint32_t kPhaseSceneAsBody = 1u << 30;
 
 ARSIM_HD inline uint32_t phase_object(uint32_t phase) { return phase & kPhaseObjectMask; }
 

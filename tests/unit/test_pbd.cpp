@@ -79,6 +79,51 @@ TEST(Pbd, InverseOfAnInertiaTensorAndOfASingularOne) {
   EXPECT_LT(max_abs_diff(id, mat3_identity()), 1e-5f);
   // A rod along x turns freely about x: no inverse.
   EXPECT_FALSE(inverse_symmetric(Mat3{{0, 0, 0, 0, 1, 0, 0, 0, 1}}, inv));
+  // Point masses: 2 kg at x = 1 and 1 kg at (0, 1, 1) about the origin.
+  Mat3 points{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+  add_point_inertia(points, Vec3{1, 0, 0}, 2.0f);
+  add_point_inertia(points, Vec3{0, 1, 1}, 1.0f);
+  EXPECT_LT(max_abs_diff(points, Mat3{{2, 0, 0, 0, 3, -1, 0, -1, 3}}), 1e-6f);
+}
+
+TEST(Pbd, RotationVectorOfAQuaternionAndRodriguesTurnAreInverse) {
+  const Vec3 axis = normalized(Vec3{1, 2, -2});
+  for (float angle : {1e-4f, 0.1f, 1.0f, 3.0f}) {
+    const Vec3 r = quat_rotation_vector(quat_axis_angle(axis, angle));
+    EXPECT_NEAR(norm(r), angle, 1e-5f * (1.0f + angle));
+    EXPECT_NEAR(dot(r, axis), angle, 1e-5f * (1.0f + angle));
+    // Turning a point by r is what the quaternion's matrix does.
+    const Vec3 q{0.3f, -0.1f, 0.2f};
+    const Vec3 expected = quat_to_mat(quat_axis_angle(axis, angle)) * q, turned = rotate_by(r, q);
+    EXPECT_NEAR(turned.x, expected.x, 1e-6f);
+    EXPECT_NEAR(turned.y, expected.y, 1e-6f);
+    EXPECT_NEAR(turned.z, expected.z, 1e-6f);
+  }
+  // q and -q are one rotation: the shorter way round.
+  const Quat q = quat_axis_angle(axis, 0.5f);
+  const Vec3 r = quat_rotation_vector(Quat{-q.w, -q.x, -q.y, -q.z});
+  EXPECT_NEAR(norm(r), 0.5f, 1e-6f);
+  EXPECT_NEAR(norm(quat_rotation_vector(quat_identity())), 0.0f, 1e-9f);
+  // The turn between two orientations: b = turn * a.
+  const Quat a = quat_axis_angle(normalized(Vec3{0, 0, 1}), 0.7f), b = quat_axis_angle(normalized(Vec3{0, 0, 1}), 0.9f);
+  const Vec3 turn = quat_rotation_vector(b * quat_conjugate(a));
+  EXPECT_NEAR(turn.z, 0.2f, 1e-6f);
+}
+
+TEST(Pbd, AParticleMeetsABallAtItsRadiusAlongTheLineFromItsCentre) {
+  const Vec3 c{1, 2, 3};
+  Vec3 n;
+  float depth = 0;
+  // 5 cm ball, 1 cm particle 5.5 cm above the centre: 0.5 cm in.
+  ASSERT_TRUE(ball_contact(c + Vec3{0, 0.055f, 0}, c, 0.05f, 0.01f, n, depth));
+  EXPECT_NEAR(depth, 0.005f, 1e-6f);
+  EXPECT_NEAR(n.y, 1.0f, 1e-6f);
+  ASSERT_TRUE(ball_contact(c + Vec3{0.03f, 0, -0.04f}, c, 0.05f, 0.01f, n, depth));
+  EXPECT_NEAR(depth, 0.01f, 1e-6f);
+  EXPECT_NEAR(n.x, 0.6f, 1e-6f);
+  EXPECT_NEAR(n.z, -0.8f, 1e-6f);
+  EXPECT_FALSE(ball_contact(c + Vec3{0, 0.0601f, 0}, c, 0.05f, 0.01f, n, depth));
+  EXPECT_FALSE(ball_contact(c, c, 0.05f, 0.01f, n, depth));  // at the centre: no way out
 }
 
 TEST(Pbd, ContactFrictionIsTheMeanExceptFluidAgainstASolid) {

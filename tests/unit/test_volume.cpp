@@ -1,5 +1,6 @@
 // The dense TSDF volume: integration against the known signed distance,
-// raycasting and marching cubes of an observed sphere.
+// raycasting and marching cubes of an observed sphere, and the filter of the
+// field physics collides with.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,6 +8,7 @@
 #include <map>
 #include <random>
 
+#include "fusion/collision_field.h"
 #include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 #include "synthetic/room.h"
@@ -151,6 +153,90 @@ struct HostBricks {
 };
 
 }  // namespace
+
+namespace {
+
+// A 16^3 grid of TSDF values from f(x, y, z) (voxel indices), truncated to
+// [-1, 1]; weight 0 where observed(x, y, z) is false.
+template <class F, class O>
+std::vector<Voxel> grid_of(Int3 dims, F f, O observed) {
+  std::vector<Voxel> v(std::size_t(dims.x) * dims.y * dims.z);
+  for (int z = 0; z < dims.z; ++z)
+    for (int y = 0; y < dims.y; ++y)
+      for (int x = 0; x < dims.x; ++x) {
+        const float t = std::fmax(-1.0f, std::fmin(1.0f, f(x, y, z)));
+        v[std::size_t(x + dims.x * (y + dims.y * z))] =
+            Voxel{int16_t(std::lrint(t * kTsdfScale)), uint16_t(observed(x, y, z) ? 1 : 0)};
+      }
+  return v;
+}
+
+// The filtered voxel at (x, y, z), as update_collision_field computes it.
+Voxel filtered_at(const DenseGridView& g, int x, int y, int z) {
+  CollisionFilter::Partial planes[2 * CollisionFilter::kRadius + 1];
+  for (int k = 0; k <= 2 * CollisionFilter::kRadius; ++k)
+    planes[k] = CollisionFilter::plane(g, x, y, z + k - CollisionFilter::kRadius);
+  return CollisionFilter::filtered(g.voxels[g.index(x, y, z)], planes);
+}
+
+float tsdf(Voxel v) { return DenseGridView::tsdf_of(v); }
+
+}  // namespace
+
+TEST(CollisionFilter, TapsAreTheBinomialOfFiveAndSumToOne) {
+  float sum = 0.0f;
+  for (int i = -2; i <= 2; ++i) sum += CollisionFilter::tap(i);
+  EXPECT_FLOAT_EQ(sum, 1.0f);
+  EXPECT_FLOAT_EQ(CollisionFilter::tap(0), 6.0f / 16.0f);
+  EXPECT_FLOAT_EQ(CollisionFilter::tap(-1), 4.0f / 16.0f);
+  EXPECT_FLOAT_EQ(CollisionFilter::tap(2), 1.0f / 16.0f);
+}
+
+TEST(CollisionFilter, LeavesATiltedPlaneWhereItIs) {
+  // A plane through the grid at a slant, in the band (|t| < 1 everywhere the
+  // filter reads): a symmetric filter of a linear field is the field.
+  const Int3 dims{16, 16, 16};
+  auto plane = [](int x, int y, int z) { return 0.03f * (x - 8) + 0.05f * (y - 8) - 0.02f * (z - 8); };
+  std::vector<Voxel> v = grid_of(dims, plane, [](int, int, int) { return true; });
+  const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+  for (int z = 2; z < 14; ++z)
+    for (int y = 2; y < 14; ++y)
+      for (int x = 2; x < 14; ++x) EXPECT_NEAR(tsdf(filtered_at(g, x, y, z)), plane(x, y, z), 2e-4f);
+}
+
+TEST(CollisionFilter, CancelsReliefOfTwoVoxelsAndQuartersOneOfFour) {
+  // A floor (t = (y - 8) / 4) with relief along x of amplitude 0.1: at a
+  // wavelength of two voxels the filter's response is cos^4(pi / 2) = 0, at
+  // four voxels cos^4(pi / 4) = 1 / 4.
+  const Int3 dims{16, 16, 16};
+  for (int wavelength : {2, 4}) {
+    auto floor = [&](int x, int y, int) {
+      return 0.25f * (y - 8) + 0.1f * std::cos(2.0f * 3.14159265f * x / float(wavelength));
+    };
+    std::vector<Voxel> v = grid_of(dims, floor, [](int, int, int) { return true; });
+    const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+    const float kept = wavelength == 2 ? 0.0f : 0.25f;
+    for (int x = 2; x < 14; ++x) {
+      const float relief = tsdf(filtered_at(g, x, 8, 8));  // the floor's own part is 0 at y = 8
+      EXPECT_NEAR(relief, kept * 0.1f * std::cos(2.0f * 3.14159265f * x / float(wavelength)), 2e-4f)
+          << wavelength << " " << x;
+    }
+  }
+}
+
+TEST(CollisionFilter, ReadsOnlyWhatWasObservedAndKeepsTheUnobservedUnknown) {
+  // Half the grid unobserved (x >= 8): a plane in y beside it keeps its value
+  // up to the edge (the taps renormalise over the observed half), and the
+  // unobserved voxels stay unobserved.
+  const Int3 dims{16, 16, 16};
+  auto plane = [](int, int y, int) { return 0.25f * (y - 8); };
+  std::vector<Voxel> v = grid_of(dims, plane, [](int x, int, int) { return x < 8; });
+  const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+  for (int x = 2; x < 8; ++x) EXPECT_NEAR(tsdf(filtered_at(g, x, 7, 8)), plane(x, 7, 8), 2e-4f) << x;
+  EXPECT_EQ(filtered_at(g, 9, 7, 8).weight, 0);
+  // At the grid's border the same holds (taps outside the grid take no part).
+  EXPECT_NEAR(tsdf(filtered_at(g, 0, 7, 0)), plane(0, 7, 0), 2e-4f);
+}
 
 TEST(SurfaceBricks, MarksEveryBrickWithinOneVoxel) {
   HostBricks b(Int3{72, 24, 24});  // 9 x 3 x 3 bricks, 2 x 1 x 1 chunks

@@ -13,6 +13,8 @@ TEST(SolverValidation, BoxLaunchedAlongAFloorStopsWhereCoulombSaysWhateverTheSub
   expect_solver_case("slide_mu0.2");
   expect_solver_case("slide_mu0.5");
 }
+TEST(SolverValidation, BallThrownAlongAFloorRollsOnAtFiveSevenths) { expect_solver_case("rolling_ball"); }
+TEST(SolverValidation, FreelySpinningBallKeepsItsAngularVelocity) { expect_solver_case("free_spin"); }
 TEST(SolverValidation, ClothPinnedAtTwoCornersHangsWithoutStretching) { expect_solver_case("cloth_hang"); }
 TEST(SolverValidation, WaterAtRestInATankKeepsRestDensityAndItsMotionDoesNotGrow) { expect_solver_case("fluid_tank"); }
 TEST(SolverValidation, DamBreakFrontFollowsMartinAndMoyce) { expect_solver_case("dam_break"); }

@@ -4,6 +4,7 @@
 // sliding to Coulomb's stop whatever the substeps, rolling, cloth that stays
 // out of the bodies it drapes, and water that comes to rest.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <memory>
@@ -108,23 +109,34 @@ Vec3 mean_velocity(const ParticleSnapshot& s, int first, int count) {
   return v / float(count);
 }
 
-// A box or a sphere of 1 cm particles, at rest a little above the floor at
-// `where`, left to settle for 2 s: where do its lowest particles rest?
-CaseResult resting(bool sphere, Vec3 where, const std::string& name, const std::string& place) {
+// A box of 1 cm particles or a ball (its particles inside, its collision
+// radius the scene's, as scene files make spheres), at rest a little above
+// the floor at `where`, left to settle for 2 s: where do its lowest particles
+// rest (a box), or its lowest point (a ball, which meets the scene as a ball
+// of its radius)?
+CaseResult resting(bool ball, Vec3 where, const std::string& name, const std::string& place) {
   SolverParams p;
   auto s = solver_on_fused_room(p, 1024);
   RigidDesc d;
-  d.name = sphere ? "ball" : "box";
-  d.local_points = sphere ? sphere_points(0.05f, 2 * p.radius) : box_points(Vec3{0.05f, 0.05f, 0.05f}, 2 * p.radius);
+  d.name = ball ? "ball" : "box";
+  d.local_points = ball ? sphere_points(0.05f, 2 * p.radius) : box_points(Vec3{0.05f, 0.05f, 0.05f}, 2 * p.radius);
+  if (ball) d.collision_radius = 0.05f;
   d.pose = Rigid3{mat3_identity(), where + Vec3{0, 0.05f + p.radius + 0.01f, 0}};
   const int object = s->add_rigid(d);
   for (int f = 0; f < 120; ++f) s->step(kFrame);
   const ObjectInfo& o = s->objects()[std::size_t(object)];
-  const double height = lowest_height_above_fused_floor(s->snapshot(), o.first, o.count);
-  CaseResult r{name, {}, std::string("a 10 cm ") + (sphere ? "ball" : "box") + " set down on the fused floor " + place +
+  const ParticleSnapshot snap = s->snapshot();
+  CaseResult r{name, {}, std::string("a 10 cm ") + (ball ? "ball" : "box") + " set down on the fused floor " + place +
                              ", 2 s (the fused floor's zero crossing under it as the floor)"};
-  r.metrics.push_back(bounded("|height of its lowest particle centres - one radius|", std::fabs(height - p.radius),
-                              0.001, "m"));
+  if (ball) {
+    const Vec3 c = centre(snap, o.first, o.count);
+    const double lowest = double(c.y) - 0.05 - fused_floor_height(c.x, c.z);
+    r.metrics.push_back(bounded("|height of its lowest point (centre - its radius)|", std::fabs(lowest), 0.001, "m"));
+  } else {
+    const double height = lowest_height_above_fused_floor(snap, o.first, o.count);
+    r.metrics.push_back(bounded("|height of its lowest particle centres - one radius|", std::fabs(height - p.radius),
+                                0.001, "m"));
+  }
   return r;
 }
 
@@ -224,63 +236,133 @@ CaseResult sliding(float mu, const Floor& floor) {
   return r;
 }
 
-// A 5 cm ball thrown along the floor at 2 m/s: a solid sphere rolls on with
-// 5/7 of its speed once friction has spun it up.
-CaseResult rolling() {
+// A ball of 5 cm radius thrown along the floor at 2 m/s: a solid sphere
+// rolls on with 5/7 of its speed once friction has spun it up, whatever the
+// friction (which sets only how soon). On the exact floor that is held to 3%;
+// on the fused one to at least 60% of the throw.
+CaseResult rolling(const Floor& floor) {
   SolverParams p;
-  auto s = solver_on_fused_room(p, 1024);
+  auto s = floor.solver(p, 1024);
   RigidDesc d;
   d.name = "ball";
   d.local_points = sphere_points(0.05f, 2 * p.radius);
-  d.pose = Rigid3{mat3_identity(), kFloorSeenAtASlant + Vec3{0, 0.05f + p.radius + 0.02f, 0}};
+  d.collision_radius = 0.05f;
+  d.pose = Rigid3{mat3_identity(), floor.start + Vec3{0, 0.05f + 0.02f, 0}};
   d.velocity = kLaneDirection * 2.0f;
   const int object = s->add_rigid(d);
   const ObjectInfo o = s->objects()[std::size_t(object)];
   for (int f = 0; f < 24; ++f) s->step(kFrame);  // 0.4 s: landed and spun up, still on the floor seen
   const Vec3 v = mean_velocity(s->snapshot(), o.first, o.count);
-  CaseResult r{"fused_rolling_ball", {}, "a 5 cm ball thrown along the fused floor at 2 m/s, after 0.4 s"};
-  r.metrics.push_back(Metric{"horizontal speed kept (5/7 for a solid sphere)", std::hypot(v.x, v.z) / 2.0, 0.6, false,
-                             "", ""});
+  const double kept = std::hypot(v.x, v.z) / 2.0;
+  CaseResult r{floor.prefix + "rolling_ball", {},
+               "a ball of 5 cm radius thrown along " + floor.where + " at 2 m/s, after 0.4 s"};
+  if (floor.exact)
+    r.metrics.push_back(bounded("|horizontal speed kept / (5/7) - 1| (kept " + fmt(kept, 3) + ")",
+                                std::fabs(kept / (5.0 / 7.0) - 1), 0.03));
+  else
+    r.metrics.push_back(Metric{"horizontal speed kept (5/7 for a solid sphere)", kept, 0.6, false, "", ""});
   return r;
 }
 
-// How far a point lies outside a rigid body, from the body's outer particles'
-// reach (the lattice's bounds plus a radius for a box; the sphere's radius
-// plus one for a ball): negative inside.
+// A ball spinning at 40 rad/s with nothing to touch, for 1 s at 6 substeps
+// (a ninth of a radian a substep): its angular momentum is conserved.
+CaseResult free_spin() {
+  SolverParams p;
+  p.gravity = Vec3{0, 0, 0};
+  p.sleep_speed = 0;
+  ParticleSolver s(p, 1024);
+  RigidDesc d;
+  d.name = "ball";
+  d.local_points = sphere_points(0.05f, 2 * p.radius);
+  d.collision_radius = 0.05f;
+  d.pose = Rigid3{mat3_identity(), Vec3{0, 1, 0}};
+  const float spin = 40.0f;
+  d.angular_velocity = Vec3{0.6f, 0.0f, 0.8f} * spin;
+  const int object = s.add_rigid(d);
+  const ObjectInfo o = s.objects()[std::size_t(object)];
+  for (int f = 0; f < 60; ++f) s.step(kFrame);
+  const ParticleSnapshot snap = s.snapshot();
+  const Vec3 c = centre(snap, o.first, o.count), vc = mean_velocity(snap, o.first, o.count);
+  // The angular velocity that carries the particles' angular momentum.
+  Vec3 angular{0, 0, 0};
+  Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+  for (int i = o.first; i < o.first + o.count; ++i) {
+    const Vec3 q = snap.positions[std::size_t(i)] - c;
+    angular += cross(q, snap.velocities[std::size_t(i)] - vc);
+    add_point_inertia(inertia, q, 1.0f);
+  }
+  Mat3 inv;
+  const Vec3 w = inverse_symmetric(inertia, inv) ? inv * angular : Vec3{0, 0, 0};
+  CaseResult r{"free_spin", {}, "a ball of 5 cm radius spinning at 40 rad/s with nothing to touch, 1 s at 6 substeps"};
+  r.metrics.push_back(bounded("|angular velocity after 1 s - at the start| / at the start",
+                              double(norm(w - d.angular_velocity)) / spin, 0.01));
+  return r;
+}
+
+// How far a point lies outside a rigid body: for a ball, outside its
+// collision radius; for a box or a mesh, outside the union of its particles'
+// cells (the cubes of one lattice spacing the particles tile the shape with,
+// which are the faces fluid and cloth meet). Negative inside.
 struct BodyShape {
-  bool sphere;
-  Vec3 half;  // box: half extents of where its particles reach; sphere: x is the radius
+  float ball_radius = 0.0f;    // > 0: a ball
+  std::vector<Vec3> cells;     // their centres, body frame
+  float half = 0.0f;           // half a cell's side
 };
 double outside(const BodyShape& b, const Rigid3& pose, Vec3 p) {
   const Vec3 q = transpose(pose.R) * (p - pose.t);
-  if (b.sphere) return double(norm(q)) - b.half.x;
-  const Vec3 e{std::fabs(q.x) - b.half.x, std::fabs(q.y) - b.half.y, std::fabs(q.z) - b.half.z};
-  const Vec3 out{std::max(e.x, 0.0f), std::max(e.y, 0.0f), std::max(e.z, 0.0f)};
-  return double(norm(out)) + std::min(0.0, double(std::max({e.x, e.y, e.z})));
+  if (b.ball_radius > 0.0f) return double(norm(q)) - b.ball_radius;
+  double nearest = 1e30;
+  for (const Vec3& c : b.cells) {
+    const Vec3 e{std::fabs(q.x - c.x) - b.half, std::fabs(q.y - c.y) - b.half, std::fabs(q.z - c.z) - b.half};
+    const Vec3 out{std::max(e.x, 0.0f), std::max(e.y, 0.0f), std::max(e.z, 0.0f)};
+    nearest = std::min(nearest, double(norm(out)) + std::min(0.0, double(std::max({e.x, e.y, e.z}))));
+  }
+  return nearest;
+}
+
+enum class Drapee { Box, Ball, Mesh };
+
+// A tent of 20 x 12 x 20 cm: a closed triangle mesh, a prism with a ridge
+// along z, standing on its base (the body frame's y = 0).
+std::vector<Vec3> tent_points(float spacing) {
+  const float w = 0.1f, h = 0.12f, l = 0.1f;
+  const std::vector<Vec3> v{{-w, 0, -l}, {w, 0, -l}, {0, h, -l}, {-w, 0, l}, {w, 0, l}, {0, h, l}};
+  const std::vector<std::array<int, 3>> t{{0, 2, 1}, {3, 4, 5}, {1, 2, 5}, {1, 5, 4},
+                                          {0, 3, 5}, {0, 5, 2}, {0, 1, 4}, {0, 4, 3}};
+  return mesh_points(v, t, spacing);
 }
 
 // A 40 cm sheet dropped on a body resting on the fused floor: no cloth
 // particle may ever come closer to the body's surface than its radius less
 // 1 mm (the two touching surfaces).
-CaseResult draped(bool sphere) {
+CaseResult draped(Drapee kind) {
   SolverParams p;
   auto s = solver_on_fused_room(p, 2048);
   RigidDesc body;
-  body.name = sphere ? "ball" : "box";
-  body.local_points = sphere ? sphere_points(0.08f, 2 * p.radius) : box_points(Vec3{0.08f, 0.08f, 0.08f}, 2 * p.radius);
-  Vec3 reach{0, 0, 0};
-  for (const Vec3& q : body.local_points)
-    reach = Vec3{std::max(reach.x, std::fabs(q.x)), std::max(reach.y, std::fabs(q.y)), std::max(reach.z, std::fabs(q.z))};
-  const BodyShape shape{sphere, sphere ? Vec3{reach.x + p.radius, 0, 0} : reach + Vec3{p.radius, p.radius, p.radius}};
-  const float rest = (sphere ? reach.x : reach.y) + p.radius;
+  const float spacing = 2 * p.radius;
+  BodyShape shape;
+  float base = 0.0f, top = 0.0f;  // the body frame's lowest and highest reach above its origin
+  if (kind == Drapee::Ball) {
+    body.name = "ball";
+    body.local_points = sphere_points(0.08f, spacing);
+    body.collision_radius = shape.ball_radius = 0.08f;
+    base = -0.08f, top = 0.08f;
+  } else {
+    body.name = kind == Drapee::Box ? "box" : "tent";
+    body.local_points = kind == Drapee::Box ? box_points(Vec3{0.08f, 0.08f, 0.08f}, spacing) : tent_points(spacing);
+    shape.cells = body.local_points;
+    shape.half = p.radius;
+    base = 1e9f, top = -1e9f;
+    for (const Vec3& q : body.local_points) base = std::min(base, q.y - p.radius), top = std::max(top, q.y + p.radius);
+  }
   const Vec3 where = kFloorSeenAtASlant + Vec3{0.2f, 0, 0};  // the sheet's fall stays on the floor seen
-  body.pose = Rigid3{mat3_identity(), where + Vec3{0, rest + 0.005f, 0}};
+  body.pose = Rigid3{mat3_identity(), where + Vec3{0, 0.005f - base, 0}};
   const int b = s->add_rigid(body);
   for (int f = 0; f < 30; ++f) s->step(kFrame);  // the body settles first
   ClothDesc c;
   c.name = "sheet";
   c.nu = c.nv = 21;
-  c.origin = where + Vec3{-0.2f, 2 * rest + 0.1f, -0.2f};
+  c.origin = where + Vec3{-0.2f, top - base + 0.1f, -0.2f};
   c.edge_u = Vec3{0.4f, 0, 0};
   c.edge_v = Vec3{0, 0, 0.4f};
   const int cloth = s->add_cloth(c);
@@ -293,9 +375,10 @@ CaseResult draped(bool sphere) {
     for (int i = co.first; i < co.first + co.count; ++i)
       closest = std::min(closest, outside(shape, pose, snap.positions[std::size_t(i)]));
   }
-  CaseResult r{sphere ? "fused_cloth_over_ball" : "fused_cloth_over_box", {},
-               std::string("a 40 cm sheet dropped on a ") + (sphere ? "16 cm ball" : "16 cm box") +
-                   " resting on the fused floor, 3 s"};
+  const char* names[] = {"fused_cloth_over_box", "fused_cloth_over_ball", "fused_cloth_over_mesh"};
+  const char* bodies[] = {"16 cm box", "ball of 8 cm radius", "20 x 12 x 20 cm tent (a closed triangle mesh)"};
+  CaseResult r{names[int(kind)], {},
+               std::string("a 40 cm sheet dropped on a ") + bodies[int(kind)] + " resting on the fused floor, 3 s"};
   r.metrics.push_back(Metric{"closest any cloth particle came to the body's surface, every frame", closest,
                              double(p.radius) - 0.001, false, "m", ""});
   return r;
@@ -339,6 +422,8 @@ std::vector<Case> exact_floor_cases() {
   return {
       {"slide_mu0.2", "validation", [] { return sliding(0.2f, exact_floor()); }},
       {"slide_mu0.5", "validation", [] { return sliding(0.5f, exact_floor()); }},
+      {"rolling_ball", "validation", [] { return rolling(exact_floor()); }},
+      {"free_spin", "validation", free_spin},
   };
 }
 
@@ -353,9 +438,10 @@ std::vector<Case> fused_scene_cases() {
       {"fused_slide_mu0.2", "fused", [] { return sliding(0.2f, fused_floor()); }},
       {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f, fused_floor()); }},
       {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f, fused_floor()); }},
-      {"fused_rolling_ball", "fused", rolling},
-      {"fused_cloth_over_box", "fused", [] { return draped(false); }},
-      {"fused_cloth_over_ball", "fused", [] { return draped(true); }},
+      {"fused_rolling_ball", "fused", [] { return rolling(fused_floor()); }},
+      {"fused_cloth_over_box", "fused", [] { return draped(Drapee::Box); }},
+      {"fused_cloth_over_ball", "fused", [] { return draped(Drapee::Ball); }},
+      {"fused_cloth_over_mesh", "fused", [] { return draped(Drapee::Mesh); }},
       {"fused_puddle", "fused", puddle},
   };
 }
