@@ -102,7 +102,7 @@ void parse_solver_section(const json& j, solver::SolverParams& p, int* capacity)
     const json& fl = j["fluid"];
     check_keys(fl, "solver.fluid", {"rest_density", "rest_distance_ratio", "relaxation", "artificial_pressure_k",
                                     "artificial_pressure_dq", "artificial_pressure_n", "viscosity", "vorticity",
-                                    "cohesion", "surface_tension"});
+                                    "cohesion", "surface_tension", "scene_friction"});
     auto ff = [&](const char* key, float& v) {
       if (fl.contains(key)) v = get<float>(fl[key], std::string("solver.fluid.") + key);
     };
@@ -117,6 +117,7 @@ void parse_solver_section(const json& j, solver::SolverParams& p, int* capacity)
     ff("vorticity", p.fluid.vorticity);
     ff("cohesion", p.fluid.cohesion);
     ff("surface_tension", p.fluid.surface_tension);
+    ff("scene_friction", p.fluid.scene_friction);
   }
 }
 

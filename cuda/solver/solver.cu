@@ -185,6 +185,7 @@ void validate(const SolverParams& p) {
   require(std::isfinite(f.vorticity) && f.vorticity >= 0.0f, "fluid.vorticity: must be >= 0");
   require(std::isfinite(f.cohesion) && f.cohesion >= 0.0f, "fluid.cohesion: must be >= 0");
   require(std::isfinite(f.surface_tension) && f.surface_tension >= 0.0f, "fluid.surface_tension: must be >= 0");
+  require(std::isfinite(f.scene_friction) && f.scene_friction >= 0.0f, "fluid.scene_friction: must be >= 0");
 }
 
 struct FluidNeighbours;
@@ -446,6 +447,7 @@ struct ParticleSolver::Impl {
   void shape_matching(bool on_start = false);
   void velocity_update(float h);
   void fluid_velocity_passes(float h);
+  void fluid_scene_friction(float h);
   void write_back();
   void cloth_aerodynamics(float h);
   void update_sleep();
@@ -1743,6 +1745,41 @@ void ParticleSolver::Impl::velocity_update(float h) {
   });
 }
 
+// Contact-line friction of fluid against the scene, after the velocity
+// update: a fluid particle touching the scene at the fluid's edge (below its
+// rest density: a thin sheet, a puddle's rim) loses tangential speed as
+// Coulomb's friction of its own weight's load on the surface would take it,
+// mu g cos(slope) h a substep. Fluid in the bulk (at rest density, or pressed:
+// a film under a sinking body, a dam break's surge) slides free; the edge's
+// friction fades in linearly as the density falls to half its rest value.
+void ParticleSolver::Impl::fluid_scene_friction(float h) {
+  const Vec3* SP = sp.data();
+  Vec3* SV = sv.data();
+  const uint32_t* SPH = sphase.data();
+  const float* SW = sw.data();
+  const float* D = density.data();
+  const scene::SceneSdf sdf = scene;
+  const float reach = 1.1f * (params.radius + params.collision_margin);
+  const float mu = params.fluid.scene_friction;
+  const Vec3 g = params.gravity;
+  kernel("fluid_scene_friction", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (!is_live_fluid(SPH[k]) || SW[k] <= 0.0f) return;
+    const float edge = fminf(fmaxf(2.0f * (1.0f - D[k]), 0.0f), 1.0f);
+    if (!(edge > 0.0f)) return;
+    float d;
+    Vec3 nrm;
+    if (!sdf.query_within(SP[k], reach, d, nrm)) return;
+    const float load = -dot(g, nrm);  // the weight's component into the surface
+    if (!(load > 0.0f)) return;
+    const Vec3 v = SV[k];
+    const Vec3 vt = v - nrm * dot(v, nrm);
+    const float speed = norm(vt);
+    if (!(speed > 0.0f)) return;
+    const float dv = fminf(speed, mu * edge * load * h);
+    SV[k] = v - vt * (dv / speed);
+  });
+}
+
 void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const Vec3* SP = sp.data();
   const uint32_t* SPH = sphase.data();
@@ -2060,6 +2097,8 @@ void ParticleSolver::Impl::step(float dt) {
       stage("velocity_update", [&] { velocity_update(h); });
       if (rigid) stage("rigid_velocity", [&] { rigid_velocity(h); });
       if (rigid && scene.present) stage("rigid_scene_friction", [&] { rigid_scene_sliding_friction(h); });
+      if (fluid && scene.present && params.fluid.scene_friction > 0.0f)
+        stage("fluid_scene_friction", [&] { fluid_scene_friction(h); });
       if (fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
         stage("fluid_velocity", [&] { fluid_velocity_passes(h); });

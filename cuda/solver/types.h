@@ -44,6 +44,12 @@ struct FluidParams {
   float vorticity = 0.0f;      // vorticity confinement epsilon
   float cohesion = 0.0f;       // Akinci 2013 cohesion gamma
   float surface_tension = 0.0f;  // Akinci 2013 curvature (surface-area minimisation) gamma
+  // Friction of the fluid's edge against the real scene (a Coulomb
+  // coefficient on its weight): it stands in for the dissipation where the
+  // water's edge moves over a surface (contact-line friction), which brings a
+  // spreading puddle to rest at a thickness particles of a centimetre cannot
+  // resolve. 0: none.
+  float scene_friction = 1.0f;
 };
 
 struct SolverParams {

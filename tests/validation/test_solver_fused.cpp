@@ -6,7 +6,7 @@
 
 using arsim::test::expect_solver_case;
 
-TEST(SolverOnTheFusedRoom, BodiesRestSlideRollAndCarryClothAsOnARealFloor) {
+TEST(SolverOnTheFusedRoom, BodiesRestSlideRollCarryClothAndWaterSettlesAsOnARealFloor) {
   // Resting one radius above the fused floor.
   expect_solver_case("fused_resting_box");
   expect_solver_case("fused_resting_box_seen_from_above");
@@ -21,4 +21,6 @@ TEST(SolverOnTheFusedRoom, BodiesRestSlideRollAndCarryClothAsOnARealFloor) {
   expect_solver_case("fused_cloth_over_box");
   expect_solver_case("fused_cloth_over_ball");
   expect_solver_case("fused_cloth_over_mesh");
+  // Water comes to rest as a puddle, nothing shot out of the scene's corners.
+  expect_solver_case("fused_puddle");
 }
