@@ -157,8 +157,9 @@ struct Floor {
 
 Floor fused_floor() { return Floor{"fused_", "the fused floor seen at a slant", kFloorSeenAtASlant, nullptr}; }
 
+// The exact floor's field spans the lane, and a metre up for the stack.
 Floor exact_floor() {
-  return Floor{"", "an exact floor", kFloorSeenAtASlant, exact_floor_field(Vec3{-1.3f, -0.1f, -0.4f}, Vec3{0.5f, 0.2f, 0.1f})};
+  return Floor{"", "an exact floor", kFloorSeenAtASlant, exact_floor_field(Vec3{-1.3f, -0.1f, -0.4f}, Vec3{0.5f, 1.0f, 0.1f})};
 }
 
 // A 10 cm box set down on the floor with friction mu on both surfaces, left
@@ -233,6 +234,45 @@ CaseResult sliding(float mu, const Floor& floor) {
     const auto [lo, hi] = std::minmax_element(distances.begin(), distances.end());
     r.metrics.push_back(bounded("spread of the stopping distances over the substeps, relative", (*hi - *lo) / *lo, 0.05));
   }
+  return r;
+}
+
+// Ten 8 cm boxes stacked on the floor for 10 s: after settling into contact
+// (sinking less than a radius) no box may drift by half a radius.
+CaseResult stacked(const Floor& floor) {
+  SolverParams p;
+  auto s = floor.solver(p, 1024);
+  const Vec3 base = floor.start + Vec3{0, floor.exact ? 0.0f : float(fused_floor_height(floor.start.x, floor.start.z)), 0};
+  std::vector<int> ids;
+  const int n_boxes = 10;
+  for (int i = 0; i < n_boxes; ++i) {
+    RigidDesc d;
+    d.name = "box" + std::to_string(i);
+    d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+    d.pose = Rigid3{mat3_identity(), base + Vec3{0, 0.04f + 0.08f * float(i), 0}};
+    ids.push_back(s->add_rigid(d));
+  }
+  auto centres = [&] {
+    std::vector<Vec3> c;
+    for (int id : ids) c.push_back(s->rigid_pose(id).t);
+    return c;
+  };
+  for (int f = 0; f < 30; ++f) s->step(kFrame);  // 0.5 s to settle into contact
+  const std::vector<Vec3> settled = centres();
+  double sink = 0;
+  for (int i = 0; i < n_boxes; ++i)
+    sink = std::max(sink, double(base.y + 0.04f + 0.08f * float(i) - settled[std::size_t(i)].y));
+  double drift = 0;
+  for (int f = 0; f < 570; ++f) {
+    s->step(kFrame);
+    if (f % 30 == 29) {
+      const auto c = centres();
+      for (int i = 0; i < n_boxes; ++i) drift = std::max(drift, double(norm(c[std::size_t(i)] - settled[std::size_t(i)])));
+    }
+  }
+  CaseResult r{floor.prefix + "box_stack", {}, "10 boxes of 4x4x4 particles stacked on " + floor.where + " for 10 s"};
+  r.metrics.push_back(bounded("drift of any box after settling", drift, 0.5 * p.radius, "m"));
+  r.metrics.push_back(bounded("sink while settling", sink, p.radius, "m"));
   return r;
 }
 
@@ -423,6 +463,7 @@ std::vector<Case> exact_floor_cases() {
       {"slide_mu0.2", "validation", [] { return sliding(0.2f, exact_floor()); }},
       {"slide_mu0.5", "validation", [] { return sliding(0.5f, exact_floor()); }},
       {"rolling_ball", "validation", [] { return rolling(exact_floor()); }},
+      {"box_stack", "validation", [] { return stacked(exact_floor()); }},
       {"free_spin", "validation", free_spin},
   };
 }
@@ -439,6 +480,7 @@ std::vector<Case> fused_scene_cases() {
       {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f, fused_floor()); }},
       {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f, fused_floor()); }},
       {"fused_rolling_ball", "fused", [] { return rolling(fused_floor()); }},
+      {"fused_box_stack", "fused", [] { return stacked(fused_floor()); }},
       {"fused_cloth_over_box", "fused", [] { return draped(Drapee::Box); }},
       {"fused_cloth_over_ball", "fused", [] { return draped(Drapee::Ball); }},
       {"fused_cloth_over_mesh", "fused", [] { return draped(Drapee::Mesh); }},

@@ -198,41 +198,6 @@ CaseResult incline(double degrees) {
   return r;
 }
 
-CaseResult box_stack() {
-  SolverParams p;
-  World w = make_world(p, 1024, {floor_box()}, Vec3{-0.3f, -0.1f, -0.3f}, Vec3{0.3f, 1.0f, 0.3f});
-  std::vector<int> ids;
-  const int n_boxes = 10;
-  for (int i = 0; i < n_boxes; ++i) {
-    RigidDesc d;
-    d.name = "box" + std::to_string(i);
-    d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
-    d.pose = at(Vec3{0, 0.04f + 0.08f * float(i), 0});
-    ids.push_back(w.solver->add_rigid(d));
-  }
-  auto centres = [&] {
-    std::vector<Vec3> c;
-    for (int id : ids) c.push_back(w.solver->rigid_pose(id).t);
-    return c;
-  };
-  for (int f = 0; f < 30; ++f) w.solver->step(kFrame);  // 0.5 s to settle into contact
-  const std::vector<Vec3> settled = centres();
-  double sink = 0;
-  for (int i = 0; i < n_boxes; ++i) sink = std::max(sink, double(0.04f + 0.08f * i - settled[std::size_t(i)].y));
-  double drift = 0;
-  for (int f = 0; f < 570; ++f) {
-    w.solver->step(kFrame);
-    if (f % 30 == 29) {
-      const auto c = centres();
-      for (int i = 0; i < n_boxes; ++i) drift = std::max(drift, double(norm(c[std::size_t(i)] - settled[std::size_t(i)])));
-    }
-  }
-  CaseResult r{"box_stack", {}, "10 boxes of 4x4x4 particles stacked on the floor for 10 s"};
-  r.metrics.push_back({"drift of any box after settling", drift, 0.5 * p.radius, true, "m"});
-  r.metrics.push_back({"sink while settling", sink, p.radius, true, "m"});
-  return r;
-}
-
 // A box released at rest on one edge, tilted 0.3 rad, its centre of mass 2 cm
 // beside the edge: gravity's torque must tip it back onto its face. (Before
 // the shape match's rotation step was Newton's, it balanced on the edge.)
@@ -896,7 +861,6 @@ const std::vector<Case>& solver_cases() {
       {"incline_11.25", "validation", [] { return incline(11.25); }},
       {"incline_22.5", "validation", [] { return incline(22.5); }},
       {"incline_33.75", "validation", [] { return incline(33.75); }},
-      {"box_stack", "validation", box_stack},
       {"box_on_edge", "validation", box_on_edge},
       {"cloth_hang", "validation", cloth_hang},
       {"fluid_tank", "validation", fluid_tank},
