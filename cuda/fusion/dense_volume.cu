@@ -100,6 +100,7 @@ class DenseTsdfVolume final : public TsdfVolume {
     voxels_.fill_zero();
     colors_.fill_zero();
     if (config_.smooth_collision_field) collision_.fill_zero();
+    collision_current_ = true;  // both empty
     brick_flags_.fill_zero();
     chunk_flags_.fill_zero();
   }
@@ -113,12 +114,20 @@ class DenseTsdfVolume final : public TsdfVolume {
                   std::vector<uint8_t>& known) const override;
   // Refilters the collision field where the voxels of `changed` can reach it.
   // Public only because nvcc refuses device lambdas in private member functions.
-  void update_collision_field(VoxelRange changed);
+  void update_collision_field(VoxelRange changed) const;
 
+  // The first request for the scene view starts the collision field's upkeep
+  // (filtering what was fused so far at once, then each frame's change): a
+  // volume that only tracks and renders pays nothing for it.
   scene::SceneSdf scene_sdf() const override {
     scene::SceneSdf s;
     s.grid = view();
-    if (config_.smooth_collision_field) s.grid.voxels = const_cast<Voxel*>(collision_.data());
+    if (config_.smooth_collision_field) {
+      collision_wanted_ = true;
+      if (!collision_current_) update_collision_field(VoxelRange{Int3{0, 0, 0}, config_.dims});
+      collision_current_ = true;
+      s.grid.voxels = const_cast<Voxel*>(collision_.data());
+    }
     s.truncation_m = config_.integration.truncation_m;
     s.present = true;
     return s;
@@ -139,7 +148,10 @@ class DenseTsdfVolume final : public TsdfVolume {
   DenseVolumeConfig config_;
   DeviceBuffer<Voxel> voxels_;
   DeviceBuffer<Rgba8> colors_;
-  DeviceBuffer<Voxel> collision_;  // the TSDF filtered for physics (fusion/collision_field.h)
+  // The TSDF filtered for physics (fusion/collision_field.h), kept up to date
+  // once someone has asked for it; current: it matches the TSDF.
+  mutable DeviceBuffer<Voxel> collision_;
+  mutable bool collision_wanted_ = false, collision_current_ = true;
   DeviceBuffer<uint8_t> brick_flags_, chunk_flags_;
   DeviceBuffer<int8_t> mc_triangles_;
   DeviceBuffer<uint8_t> mc_counts_;
@@ -283,7 +295,10 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       }
     }
   });
-  if (config_.smooth_collision_field) update_collision_field(r);
+  if (config_.smooth_collision_field) {
+    if (collision_wanted_) update_collision_field(r);
+    else collision_current_ = false;
+  }
 }
 
 // The filter reaches two voxels, so the voxels within two of the integrated
@@ -293,7 +308,7 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
 // elsewhere every observed voxel is free space, and filtering free space gives
 // free space, less an error of 1% where a surface lies two voxels away.
 // One thread per column walks z with the five planes' partial sums in a ring.
-void DenseTsdfVolume::update_collision_field(VoxelRange changed) {
+void DenseTsdfVolume::update_collision_field(VoxelRange changed) const {
   constexpr int reach = CollisionFilter::kRadius;
   const auto& d = config_.dims;
   const Int3 lo{std::max(changed.lo.x - reach, 0), std::max(changed.lo.y - reach, 0), std::max(changed.lo.z - reach, 0)};

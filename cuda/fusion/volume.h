@@ -84,8 +84,8 @@ struct DenseVolumeConfig {
   bool skip_free_bricks = true;
   // The scene view physics collides with reads the TSDF low-passed at the
   // grid's resolution (fusion/collision_field.h), kept beside it (4 bytes a
-  // voxel more) and updated where each frame is fused; false collides with
-  // the TSDF itself.
+  // voxel more) and, once scene_sdf() has been asked for, updated where each
+  // frame is fused; false collides with the TSDF itself.
   bool smooth_collision_field = true;
 };
 
