@@ -40,6 +40,24 @@ struct RigidBody {
   float inverse_mass = 0.0f;
 };
 
+// A body's centre of mass and its particles' mean velocity (if V is not
+// null), its particle i read at index(i). The sums are of offsets from its
+// last centre: a centroid of positions ~1 m from the origin rounds to ~1e-7 m.
+template <class Index>
+ARSIM_HD inline void body_centre(const RigidBody& body, const Vec3* P, const Vec3* V, const float* W, Index index,
+                                 Vec3& centre, Vec3& velocity) {
+  Vec3 off{0, 0, 0}, momentum{0, 0, 0};
+  float mass = 0.0f;
+  for (int i = body.first; i < body.first + body.count; ++i) {
+    const float m = 1.0f / W[i];
+    off += (P[index(i)] - body.center) * m;
+    if (V) momentum += V[index(i)] * m;
+    mass += m;
+  }
+  centre = body.center + off / mass;
+  velocity = momentum / mass;
+}
+
 struct DistanceConstraint {
   int i, j;
   float rest, stiffness;
@@ -247,7 +265,7 @@ struct ParticleSolver::Impl {
   std::vector<int> ball_list_host;  // the bodies that are balls
   DeviceBuffer<int> ball_list;
   DeviceBuffer<Vec3> ball_reaction;  // per ball in the list: the particles' push back, this iteration
-  bool any_ball = false;
+  bool any_ball() const { return !ball_list_host.empty(); }
   bool rigid_awake = false;  // this step: a rigid body is awake (predict turns bodies)
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
@@ -525,20 +543,12 @@ void ParticleSolver::Impl::rigid_motion() {
     // (rigid_match_start then writes its own).
     START[b] = body;
     if (PH[body.first] & (kPhaseRetired | kPhaseAsleep)) return;
-    Vec3 off{0, 0, 0}, momentum{0, 0, 0};
-    float mass = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
-      const float m = W[i] > 0.0f ? 1.0f / W[i] : 0.0f;
-      off += (X[i] - body.center) * m;
-      momentum += V[i] * m;
-      mass += m;
-    }
-    if (!(mass > 0.0f)) return;
-    const Vec3 c = body.center + off / mass, vc = momentum / mass;
+    Vec3 c, vc;
+    body_centre(body, X, V, W, [](int i) { return i; }, c, vc);
     Vec3 angular{0, 0, 0};
     Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
     for (int i = body.first; i < body.first + body.count; ++i) {
-      const float m = W[i] > 0.0f ? 1.0f / W[i] : 0.0f;
+      const float m = 1.0f / W[i];
       const Vec3 q = X[i] - c;
       angular += cross(q, V[i] - vc) * m;
       add_point_inertia(inertia, q, m);
@@ -572,16 +582,8 @@ void ParticleSolver::Impl::rigid_velocity(float h) {
   kernel("rigid_velocity", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
     const RigidBody body = B[b];
     if (body.stiffness < 1.0f || ASLEEP[body.object] || (SPH[RK[body.first]] & kPhaseRetired)) return;
-    Vec3 off{0, 0, 0}, momentum{0, 0, 0};
-    float mass = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
-      const int k = RK[i];
-      const float m = 1.0f / W[i];
-      off += (SP[k] - body.center) * m;
-      momentum += SV[k] * m;
-      mass += m;
-    }
-    const Vec3 c = body.center + off / mass, vc = momentum / mass;
+    Vec3 c, vc;
+    body_centre(body, SP, SV, W, [=](int i) { return RK[i]; }, c, vc);
     const Vec3 spin = quat_rotation_vector(quat_normalized(body.rotation * quat_conjugate(START[b].rotation))) * inv_h;
     for (int i = body.first; i < body.first + body.count; ++i) {
       const int k = RK[i];
@@ -811,15 +813,10 @@ void ParticleSolver::Impl::rigid_ball_scene(bool on_start) {
     const RigidBody body = B[b];
     const float radius = body.collision_radius;
     if (!(radius > 0.0f) || ASLEEP[body.object] || (SPH[RK[body.first]] & kPhaseRetired)) return;
+    if (on_start) TOUCHED[b] = 0;
     Vec3* P = on_start ? SX : SP;
-    Vec3 off{0, 0, 0};
-    float mass = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
-      const float m = 1.0f / W[i];
-      off += (P[RK[i]] - body.center) * m;
-      mass += m;
-    }
-    const Vec3 c = body.center + off / mass;
+    Vec3 c, unused;
+    body_centre(body, P, nullptr, W, [=](int i) { return RK[i]; }, c, unused);
     const Vec3 last = NORMAL[b];
     const Vec3 guesses[7] = {dot(last, last) > 0.25f ? last : up, {1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0},
                              {0, 0, 1}, {0, 0, -1}};
@@ -830,10 +827,7 @@ void ParticleSolver::Impl::rigid_ball_scene(bool on_start) {
       Vec3 nrm;
       if (sdf.query_within(c - guesses[g] * radius, radius, d, nrm) && d < distance) distance = d, normal = nrm;
     }
-    if (!(distance < radius)) {
-      if (on_start) TOUCHED[b] = 0;
-      return;
-    }
+    if (!(distance < radius)) return;
     for (int pass = 0; pass < 2; ++pass) {
       float d;
       Vec3 nrm;
@@ -841,7 +835,6 @@ void ParticleSolver::Impl::rigid_ball_scene(bool on_start) {
       distance = d, normal = nrm;
     }
     const float depth = margin - distance;
-    if (on_start) TOUCHED[b] = 0;
     if (depth > -tolerance) TOUCHED[b] = 1, NORMAL[b] = normal;
     if (depth <= 0.0f) return;
     const Vec3 push = normal * depth;
@@ -1331,8 +1324,8 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
         const Vec3 c = contact_response(nrm, depth, (pk - xk) - (pj - xj), wk_pair / (wk_pair + wj), mu_s, mu_k);
         // The last pass of a sheet's contacts moves the sheet alone: each of
         // its particles averages over its own contacts only.
-        const int cj = cloth_only ? ck : CC[j];
-        sum += c * (1.0f / float(ck > cj ? ck : cj));
+        const int pair_count = cloth_only ? ck : (ck > CC[j] ? ck : CC[j]);
+        sum += c * (1.0f / float(pair_count));
       }
     });
     if (woken) WAKE[phase_object(phk)] = 1;
@@ -2053,7 +2046,7 @@ void ParticleSolver::Impl::step(float dt) {
       stage("grid", [&] { build_grid(grid, contacts && !bodies.empty()); });
       if (scene.present) stage("scene_stabilise", [&] {
           scene_contacts(true);
-          if (rigid && any_ball) rigid_ball_scene(true);
+          if (rigid && any_ball()) rigid_ball_scene(true);
           if (rigid) shape_matching(true);
         });
       // Deep overlap (a spawn into another object) takes passes, each
@@ -2072,11 +2065,11 @@ void ParticleSolver::Impl::step(float dt) {
             if (rigid && it == 0) rigid_scene_stick();
           });
         if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
-        if (any_ball && (fluid || cloth)) stage("ball_particle_contacts", [&] { ball_particle_contacts(); });
+        if (any_ball() && (fluid || cloth)) stage("ball_particle_contacts", [&] { ball_particle_contacts(); });
         if (fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
         if (cloth) stage("cloth_constraints", [&] { cloth_constraints(); });
         if (rigid) stage("rigid_shape_matching", [&] { shape_matching(); });
-        if (rigid && any_ball && scene.present) stage("ball_scene_contacts", [&] { rigid_ball_scene(false); });
+        if (rigid && any_ball() && scene.present) stage("ball_scene_contacts", [&] { rigid_ball_scene(false); });
       }
       // The density push of the last iteration can leave fluid inside the
       // scene, and the velocity update would make that a velocity into it
@@ -2090,9 +2083,9 @@ void ParticleSolver::Impl::step(float dt) {
       // one more pass of its contacts (the sheet's only: a body then ends on
       // its match, and a sheet is too light to move it) leaves the sheet
       // outside every body.
-      if (cloth && !bodies.empty() && (contacts || any_ball)) stage("cloth_contacts", [&] {
+      if (cloth && !bodies.empty() && (contacts || any_ball())) stage("cloth_contacts", [&] {
           if (contacts) particle_contacts(false, true);
-          if (any_ball) ball_particle_contacts(true);
+          if (any_ball()) ball_particle_contacts(true);
         });
       stage("velocity_update", [&] { velocity_update(h); });
       if (rigid) stage("rigid_velocity", [&] { rigid_velocity(h); });
@@ -2204,14 +2197,12 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   s.body_com_local.push_back(com);
   s.object_body[std::size_t(obj)] = body;
   s.d_bodies.upload(s.bodies);
-  s.any_ball = s.any_ball || d.collision_radius > 0.0f;
-  s.start_bodies.resize(s.bodies.size());  // written by the next substep's rigid_motion, before any read
   if (d.collision_radius > 0.0f) {
     s.ball_list_host.push_back(body);
     s.ball_list.upload(s.ball_list_host);
     s.ball_reaction.resize(s.ball_list_host.size());
   }
-  if (s.any_ball) {
+  if (s.any_ball()) {
     // Every ball forgets its last contact normal; the next substep finds it again.
     s.ball_contact_normal.resize(s.bodies.size());
     s.ball_contact_normal.fill_zero();
