@@ -179,6 +179,9 @@ TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
   SolverParams no_stretch;
   no_stretch.cloth_stretch_passes = 0;
   expect_refused([&] { ParticleSolver s(no_stretch, 10); }, "cloth_stretch_passes");
+  SolverParams negative_fluid_friction;
+  negative_fluid_friction.fluid.scene_friction = -0.5f;
+  expect_refused([&] { ParticleSolver s(negative_fluid_friction, 10); }, "fluid.scene_friction");
 
   ParticleSolver s(SolverParams{}, 100);
   RigidDesc negative_mass = box_at(Vec3{0, 1, 0}, 0.01f);
@@ -190,6 +193,9 @@ TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
   RigidDesc too_big = box_at(Vec3{0, 1, 0}, 0.01f);
   too_big.local_points = box_points(Vec3{0.1f, 0.1f, 0.1f}, 0.02f);  // 1000 particles into a capacity of 100
   expect_refused([&] { s.add_rigid(too_big); }, "capacity");
+  RigidDesc nan_ball = box_at(Vec3{0, 1, 0}, 0.01f);
+  nan_ball.collision_radius = std::numeric_limits<float>::quiet_NaN();
+  expect_refused([&] { s.add_rigid(nan_ball); }, "collision_radius");
   ClothDesc bad_pin;
   bad_pin.pinned = {10000};
   expect_refused([&] { s.add_cloth(bad_pin); }, "pinned");
