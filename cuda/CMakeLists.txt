@@ -24,7 +24,7 @@ target_link_libraries(arsim_solver PUBLIC arsim_kernels)
 
 # The solver's validation suite: cases with textbook answers and stability
 # cases, each with its bound, run by arsim-validate and asserted by the tests.
-add_library(arsim_validate STATIC solver/validate/solver_cases.cpp solver/validate/fused_room.cpp
+add_library(arsim_validate STATIC solver/validate/solver_cases.cpp solver/validate/fused_scenes.cpp
   solver/validate/fused_cases.cpp)
 target_link_libraries(arsim_validate PUBLIC arsim_solver arsim_fusion)
 

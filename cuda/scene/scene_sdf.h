@@ -52,7 +52,26 @@ struct SceneSdf {
     // either face, and there the stored value is the nearer one: a distance
     // measured along rays is never shorter than the metric one, on either
     // side of the surface.
-    const float along_normal = distance_to_crossing(p, t, normal, len);
+    float along_normal = distance_to_crossing(p, t, normal, len);
+    // Beyond half the band the field's direction is its weakest: there the
+    // frames that saw the surface at a slant had clamped their samples at
+    // the truncation, and the mean of clamped and unclamped values bends it
+    // (on a tank floor fused at 5 mm, 12 to 18 degrees 2.5 to 3 cm up, where
+    // water's share of the scene in its density is still read, and the water
+    // never came to rest). The normal is taken again where p's way to the
+    // surface meets it, where fusion measured best, and the distance is
+    // p's height above that tangent plane.
+    if (fabsf(t) > 0.5f) {
+      const Vec3 foot = p - normal * along_normal;
+      Vec3 g_foot;
+      if (grid.gradient(foot, g_foot)) {
+        const float len_foot = norm(g_foot);
+        if (len_foot > 1e-6f && dot(g_foot, normal) > 0.0f) {
+          normal = g_foot / len_foot;
+          along_normal = dot(p - foot, normal);
+        }
+      }
+    }
     distance = stored >= 0.0f ? fminf(along_normal, stored) : fmaxf(along_normal, stored);
     return distance < reach;
   }

@@ -82,6 +82,8 @@ ARSIM_HD inline bool sphere_contact_frame(Vec3 pi, Vec3 pj, float distance, Vec3
 // that body's outer layer; if it is on the outer layer, the pair direction is
 // used but reflected so that it never points into the reference's body
 // (which is what stops particles catching on the edges of the other shape).
+// Surfaces that face each other meet at their faces first (rigid_face_contact,
+// below).
 // n_i, depth_i: i's world normal and depth; j likewise. Returns false if the
 // pair does not touch; else n (the direction i moves) and the penetration.
 // Which of a pair of rigid particles is the reference: one inside its body
@@ -132,7 +134,7 @@ ARSIM_HD inline bool rigid_contact_frame(Vec3 pi, Vec3 pj, Vec3 ni, float depth_
 // body's rotation; n_world its particle's normal in the world. Returns
 // false if they do not touch; else n (the way the fluid moves, world) and
 // the penetration. The cube reaches r + margin along each body axis.
-ARSIM_HD inline bool fluid_rigid_contact(Vec3 d, const Mat3& R, uint32_t open, Vec3 n_world, float depth_rigid,
+ARSIM_HD inline bool body_cell_contact(Vec3 d, const Mat3& R, uint32_t open, Vec3 n_world, float depth_rigid,
                                          float radius, float margin, Vec3& n, float& depth) {
   const Vec3 u = transpose(R) * d;
   const float c[3] = {u.x, u.y, u.z};
@@ -156,6 +158,37 @@ ARSIM_HD inline bool fluid_rigid_contact(Vec3 d, const Mat3& R, uint32_t open, V
   depth = depth_rigid + radius + margin - dot(d, n_world);
   n = n_world;
   return depth > 0.0f;
+}
+
+// --- Two bodies' faces ------------------------------------------------------
+// Two lattices offset sideways by half a spacing nest into each other's
+// dimples as spheres (by (2 - sqrt 2) r = 5.9 mm a layer for 1 cm particles:
+// a stack on a floor seen at a slight tilt sank that much at every box), so
+// where two surfaces face each other they meet at their flat faces instead:
+// the other particle against the reference's cell grown by one radius on
+// its open faces (body_cell_contact with a margin of r). It must be beyond
+// the reference's centre on that face (a face depth under 2r) and its own
+// way out (n_other) must face the face (cosine under -0.5). Outside the cell
+// but facing, another cell of the reference owns the place (Apart). Anything
+// else (deep overlap from a spawn, an edge reaching round a corner) is not a
+// face contact: pushed out by faces there, pairs make couples that spin
+// bodies apart, and rigid_contact_frame decides. d = p_other - p_reference
+// (world); R, open and n_reference the reference's body rotation, open faces
+// and world normal. On Touch, n is the way the other particle moves.
+enum class FaceContact { Touch, Apart, NotFacing };
+ARSIM_HD inline FaceContact rigid_face_contact(Vec3 d, const Mat3& R, uint32_t open, Vec3 n_reference, Vec3 n_other,
+                                               float radius, Vec3& n, float& depth) {
+  Vec3 face;
+  float face_depth;
+  if (body_cell_contact(d, R, open, n_reference, 0.0f, radius, radius, face, face_depth)) {
+    if (face_depth < 2.0f * radius && dot(face, n_other) < -0.5f) {
+      n = face;
+      depth = face_depth;
+      return FaceContact::Touch;
+    }
+    return FaceContact::NotFacing;
+  }
+  return dot(n_reference, n_other) < -0.5f ? FaceContact::Apart : FaceContact::NotFacing;
 }
 
 // --- A particle against a ball ------------------------------------------------

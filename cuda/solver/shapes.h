@@ -36,7 +36,7 @@ std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing);
 // `open_faces` marks the faces of the particle's lattice cell (the cube of
 // one spacing around it) that have no face neighbour, so lie on the shape's
 // surface: bit 2a for +a and 2a + 1 for -a along body axis a. Fluid meets
-// the body there (fluid_rigid_contact).
+// the body there (body_cell_contact).
 struct SurfacePoint {
   Vec3 normal;
   float depth;

@@ -1201,6 +1201,20 @@ struct ContactFilter {
     const uint32_t both = phk & phj;
     if (both & kPhaseRigid) {
       const bool k_ref = rigid_contact_reference(SD[k], SD[j], phase_object(phk), phase_object(phj));
+      const int ref = k_ref ? k : j, other = k_ref ? j : k;
+      const RigidBody& ref_body = B[SB[ref]];
+      // Surfaces that face each other meet at their faces (rigid_face_contact);
+      // balls keep their spheres.
+      if (!(SD[ref] > 0.0f) && ref_body.collision_radius <= 0.0f && B[SB[other]].collision_radius <= 0.0f) {
+        const Vec3 d = k_ref ? pj - pk : pk - pj;
+        const FaceContact face =
+            rigid_face_contact(d, quat_to_mat(ref_body.rotation), OPEN[ref], SN[ref], SN[other], radius, n, depth);
+        if (face == FaceContact::Apart) return false;
+        if (face == FaceContact::Touch) {
+          if (k_ref) n = n * -1.0f;
+          return true;
+        }
+      }
       return rigid_contact_frame(pk, pj, SN[k], SD[k], SN[j], SD[j], k_ref, dist, n, depth);
     }
     // Fluid and cloth meet a body's faces (its particles' cells), not the
@@ -1222,7 +1236,7 @@ struct ContactFilter {
     const RigidBody& body = B[SB[j]];
     if (body.collision_radius > 0.0f) return false;  // a ball meets them as a ball (ball_particle_contacts)
     const float margin = (ph & kPhaseFluid) ? fluid_rigid_margin : radius;
-    return fluid_rigid_contact(p - pj, quat_to_mat(body.rotation), OPEN[j], SN[j], SD[j], radius, margin, n, depth);
+    return body_cell_contact(p - pj, quat_to_mat(body.rotation), OPEN[j], SN[j], SD[j], radius, margin, n, depth);
   }
 };
 

@@ -277,6 +277,31 @@ TEST(Pbd, RigidContactPushesDeepOverlapOutAlongTheSurfaceNormal) {
                                    true, d, n, depth));
 }
 
+TEST(Pbd, FacingBodiesMeetAtTheirFacesNotInTheDimplesBetweenParticles) {
+  const float r = 0.01f;
+  const Mat3 I = mat3_identity();
+  const uint32_t top = 1u << 2;  // the reference is on its body's top face
+  const Vec3 up{0, 1, 0}, down{0, -1, 0};
+  Vec3 n;
+  float depth;
+  // The other body's bottom particle nested in the dimple of a lattice offset
+  // sideways by (almost) half a spacing: as spheres it sits sqrt(2) r above
+  // the reference and would stay there; against the face it goes up to 2r,
+  // so the two faces touch.
+  const float nest = std::sqrt(2.0f) * r;
+  EXPECT_EQ(rigid_face_contact(Vec3{0.009f, nest, 0.009f}, I, top, up, down, r, n, depth), FaceContact::Touch);
+  EXPECT_NEAR(n.y, 1.0f, 1e-6f);
+  EXPECT_NEAR(depth, 2.0f * r - nest, 1e-6f);
+  // Just beside the reference's cell (x is no open face): a neighbouring cell
+  // of the same face owns the place, and this pair does not touch at all.
+  EXPECT_EQ(rigid_face_contact(Vec3{0.011f, nest, 0}, I, top, up, down, r, n, depth), FaceContact::Apart);
+  // The other particle's way out does not face the face (a side face): not a
+  // face contact, whoever decides it.
+  EXPECT_EQ(rigid_face_contact(Vec3{0.005f, nest, 0}, I, top, up, Vec3{1, 0, 0}, r, n, depth), FaceContact::NotFacing);
+  // Behind the reference's centre: inside its body, not a face contact.
+  EXPECT_EQ(rigid_face_contact(Vec3{0, -0.005f, 0}, I, top, up, down, r, n, depth), FaceContact::NotFacing);
+}
+
 TEST(Pbd, FluidMeetsARigidCellAtItsFlatFaceAndLeavesByTheNearestOpenFace) {
   const float r = 0.01f, margin = 0.0055f;
   const Mat3 I = mat3_identity();
@@ -285,26 +310,26 @@ TEST(Pbd, FluidMeetsARigidCellAtItsFlatFaceAndLeavesByTheNearestOpenFace) {
   float depth;
   // Above the face, off the particle's centre by almost r sideways: the face
   // is flat, so the push is straight up to the margin.
-  ASSERT_TRUE(fluid_rigid_contact(Vec3{0.009f, 0.012f, -0.009f}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
+  ASSERT_TRUE(body_cell_contact(Vec3{0.009f, 0.012f, -0.009f}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
   EXPECT_NEAR(n.y, 1.0f, 1e-6f);
   EXPECT_NEAR(depth, r + margin - 0.012f, 1e-6f);
   // Beyond the margin, or beside a closed face: no contact (a neighbour's cell).
-  EXPECT_FALSE(fluid_rigid_contact(Vec3{0, 0.016f, 0}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
-  EXPECT_FALSE(fluid_rigid_contact(Vec3{0.0105f, 0.005f, 0}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
+  EXPECT_FALSE(body_cell_contact(Vec3{0, 0.016f, 0}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
+  EXPECT_FALSE(body_cell_contact(Vec3{0.0105f, 0.005f, 0}, I, top, Vec3{0, 1, 0}, 0.0f, r, margin, n, depth));
   // Deep in a corner cell (+x and +y open): out by the nearer face, and the
   // corner of the grown cell is square, not rounded.
   const uint32_t corner = 1u | (1u << 2);
-  ASSERT_TRUE(fluid_rigid_contact(Vec3{0.008f, 0.002f, 0}, I, corner, Vec3{0.7f, 0.7f, 0}, 0.0f, r, margin, n, depth));
+  ASSERT_TRUE(body_cell_contact(Vec3{0.008f, 0.002f, 0}, I, corner, Vec3{0.7f, 0.7f, 0}, 0.0f, r, margin, n, depth));
   EXPECT_NEAR(n.x, 1.0f, 1e-6f);
   EXPECT_NEAR(depth, r + margin - 0.008f, 1e-6f);
-  EXPECT_TRUE(fluid_rigid_contact(Vec3{0.015f, 0.015f, 0}, I, corner, Vec3{0.7f, 0.7f, 0}, 0.0f, r, margin, n, depth));
+  EXPECT_TRUE(body_cell_contact(Vec3{0.015f, 0.015f, 0}, I, corner, Vec3{0.7f, 0.7f, 0}, 0.0f, r, margin, n, depth));
   // A rotated body: faces turn with it (body +y is world -x here).
   const Mat3 R = quat_to_mat(quat_axis_angle(Vec3{0, 0, 1}, 0.5f * kPi));
-  ASSERT_TRUE(fluid_rigid_contact(Vec3{-0.012f, 0, 0}, R, top, Vec3{-1, 0, 0}, 0.0f, r, margin, n, depth));
+  ASSERT_TRUE(body_cell_contact(Vec3{-0.012f, 0, 0}, R, top, Vec3{-1, 0, 0}, 0.0f, r, margin, n, depth));
   EXPECT_NEAR(n.x, -1.0f, 1e-5f);
   EXPECT_NEAR(depth, r + margin - 0.012f, 1e-5f);
   // An inner cell: out along the particle's way out, beyond the outer layer.
-  ASSERT_TRUE(fluid_rigid_contact(Vec3{0.003f, 0, 0}, I, 0u, Vec3{0, 0, 1}, 0.02f, r, margin, n, depth));
+  ASSERT_TRUE(body_cell_contact(Vec3{0.003f, 0, 0}, I, 0u, Vec3{0, 0, 1}, 0.02f, r, margin, n, depth));
   EXPECT_NEAR(n.z, 1.0f, 1e-6f);
   EXPECT_NEAR(depth, 0.02f + r + margin, 1e-6f);
 }

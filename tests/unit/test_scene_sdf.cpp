@@ -34,6 +34,19 @@ struct SlantedFloor {
         }
     sdf = scene::SceneSdf{g, kTruncation, true};
   }
+  // Rewrites the band from `from` above the floor on: t(voxel centre, height above the floor).
+  template <class F>
+  void rewrite_band(float from, F t) {
+    const DenseGridView& g = sdf.grid;
+    for (int z = 0; z < g.dims.z; ++z)
+      for (int y = 0; y < g.dims.y; ++y)
+        for (int x = 0; x < g.dims.x; ++x) {
+          const Vec3 c = g.center(x, y, z);
+          const float above = c.y - kFloor;
+          if (above < from) continue;
+          voxels[std::size_t(g.index(x, y, z))] = Voxel{int16_t(std::lrint(t(c, above) * kTsdfScale)), 1};
+        }
+  }
 };
 
 }  // namespace
@@ -79,17 +92,24 @@ TEST(SceneSdf, TheDistanceIsToTheZeroCrossingNotToWhereTheBandIsNoisy) {
   // A metric floor whose band above 5 mm was raised by 2 mm (rays that ended
   // elsewhere): the crossing is where it was, and so is the distance.
   SlantedFloor floor(1.0f);
-  DenseGridView& g = floor.sdf.grid;
-  for (int z = 0; z < g.dims.z; ++z)
-    for (int y = 0; y < g.dims.y; ++y)
-      for (int x = 0; x < g.dims.x; ++x) {
-        const float above = g.center(x, y, z).y - kFloor;
-        if (above < 0.005f) continue;
-        const float t = std::fmin(1.0f, (above + 0.002f) / kTruncation);
-        floor.voxels[std::size_t(g.index(x, y, z))] = Voxel{int16_t(std::lrint(t * kTsdfScale)), 1};
-      }
+  floor.rewrite_band(0.005f, [](Vec3, float above) { return std::fmin(1.0f, (above + 0.002f) / kTruncation); });
   float d = 0;
   Vec3 n{};
   ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.01f, 0.12f}, 0.02f, d, n));
   EXPECT_NEAR(d, 0.01f, 3e-4f);
+}
+
+TEST(SceneSdf, FarFromTheSurfaceTheNormalIsTakenWhereTheSurfaceWasMeasured) {
+  // A metric floor whose band beyond half the truncation leans sideways by
+  // 0.3 (17 degrees: what the clamped samples of slanted frames do near a
+  // tank's walls): 2 cm up, the gradient there is the lean's, but the normal
+  // and the distance are the floor's, from the crossing below.
+  SlantedFloor floor(1.0f);
+  floor.rewrite_band(0.015f,
+                     [](Vec3 c, float above) { return std::fmin(1.0f, (above + 0.3f * (c.x - 0.12f)) / kTruncation); });
+  float d = 0;
+  Vec3 n{};
+  ASSERT_TRUE(floor.sdf.query_within(Vec3{0.12f, kFloor + 0.02f, 0.12f}, 0.04f, d, n));
+  EXPECT_GT(n.y, std::cos(1.0f * 3.14159265f / 180.0f));
+  EXPECT_NEAR(d, 0.02f, 5e-4f);
 }

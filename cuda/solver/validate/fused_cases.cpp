@@ -1,8 +1,10 @@
-// The solver's cases against the room as fusion made it (fused_room.h): what a
+// The solver's cases against the room as fusion made it (fused_scenes.h): what a
 // user's objects meet. Each has the bound of the analytic case it mirrors or
 // the textbook answer it is held to: resting one radius above the floor,
-// sliding to Coulomb's stop whatever the substeps, rolling, cloth that stays
-// out of the bodies it drapes, and water that comes to rest.
+// ramps, sliding to Coulomb's stop whatever the substeps, rolling, a stack,
+// cloth that stays out of the bodies it drapes, and water that comes to rest.
+// The cases in vessels (tank, dam break, floating) are in solver_cases.cpp,
+// beside their exact references, against the fused bench.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -13,7 +15,7 @@
 
 #include "solver/shapes.h"
 #include "solver/solver.h"
-#include "solver/validate/fused_room.h"
+#include "solver/validate/fused_scenes.h"
 #include "solver/validate/solver_cases.h"
 
 namespace arsim::validate {
@@ -153,6 +155,8 @@ struct Floor {
     s->set_scene(exact->view());
     return s;
   }
+  // The floor's height at the start: the fused floor's zero crossing there.
+  float height() const { return exact ? 0.0f : float(fused_floor_height(start.x, start.z)); }
 };
 
 Floor fused_floor() { return Floor{"fused_", "the fused floor seen at a slant", kFloorSeenAtASlant, nullptr}; }
@@ -160,6 +164,60 @@ Floor fused_floor() { return Floor{"fused_", "the fused floor seen at a slant", 
 // The exact floor's field spans the lane, and a metre up for the stack.
 Floor exact_floor() {
   return Floor{"", "an exact floor", kFloorSeenAtASlant, exact_floor_field(Vec3{-1.3f, -0.1f, -0.4f}, Vec3{0.5f, 1.0f, 0.1f})};
+}
+
+// A box with friction 0.35 on a ramp: a ramp of angle theta is a floor under
+// gravity tilted by theta (here down the lane), so the fused floor seen at a
+// slant is the fused ramp. Below arctan 0.35 (19.3 degrees) it stays put;
+// above, it slides at g (sin theta - 0.35 cos theta).
+CaseResult incline(double degrees, const Floor& floor) {
+  SolverParams p;
+  const double th = degrees * M_PI / 180.0;
+  p.gravity = kLaneDirection * float(kG * std::sin(th)) + Vec3{0, float(-kG * std::cos(th)), 0};
+  p.scene_static_friction = p.scene_dynamic_friction = 0.35f;
+  p.sleep_speed = 0.0f;
+  auto s = floor.solver(p, 128);
+  RigidDesc d;
+  d.name = "box";
+  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
+  d.pose = Rigid3{mat3_identity(), floor.start + Vec3{0, floor.height() + 0.04f, 0}};
+  d.material.static_friction = d.material.dynamic_friction = 0.35f;
+  const int obj = s->add_rigid(d);
+  // Least-squares fit of x(t) = x0 + v0 t + a t^2 / 2 over the run.
+  std::vector<double> ts, xs;
+  for (int f = 1; f <= 60; ++f) {
+    s->step(kFrame);
+    ts.push_back(f * kFrame);
+    xs.push_back(dot(s->rigid_pose(obj).t - floor.start, kLaneDirection));
+  }
+  double S[3][3] = {{0}}, B[3] = {0};
+  for (std::size_t i = 0; i < ts.size(); ++i) {
+    const double phi[3] = {1, ts[i], 0.5 * ts[i] * ts[i]};
+    for (int r = 0; r < 3; ++r) {
+      B[r] += phi[r] * xs[i];
+      for (int c = 0; c < 3; ++c) S[r][c] += phi[r] * phi[c];
+    }
+  }
+  // Solve the 3x3 normal equations (Cramer).
+  auto det3 = [](double m[3][3]) {
+    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+           m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+  };
+  double M[3][3];
+  std::copy(&S[0][0], &S[0][0] + 9, &M[0][0]);
+  for (int r = 0; r < 3; ++r) M[r][2] = B[r];
+  const double accel = det3(M) / det3(S);
+  const double displacement = xs.back();
+  const double mu = 0.35, expected = kG * (std::sin(th) - mu * std::cos(th));
+  CaseResult r{floor.prefix + "incline_" + fmt(degrees, 4), {},
+               "a box with friction 0.35 on a " + fmt(degrees, 4) + " degree ramp (" + floor.where +
+                   " under tilted gravity)"};
+  if (expected <= 0) {
+    r.metrics.push_back({"distance slid in 1 s (stays put below arctan 0.35)", std::fabs(displacement), 1e-3, true, "m"});
+  } else {
+    r.metrics.push_back({"acceleration / g (sin t - 0.35 cos t) - 1", std::fabs(accel / expected - 1.0), 0.10, true, ""});
+  }
+  return r;
 }
 
 // A 10 cm box set down on the floor with friction mu on both surfaces, left
@@ -242,7 +300,7 @@ CaseResult sliding(float mu, const Floor& floor) {
 CaseResult stacked(const Floor& floor) {
   SolverParams p;
   auto s = floor.solver(p, 1024);
-  const Vec3 base = floor.start + Vec3{0, floor.exact ? 0.0f : float(fused_floor_height(floor.start.x, floor.start.z)), 0};
+  const Vec3 base = floor.start + Vec3{0, floor.height(), 0};
   std::vector<int> ids;
   const int n_boxes = 10;
   for (int i = 0; i < n_boxes; ++i) {
@@ -460,6 +518,9 @@ CaseResult puddle() {
 
 std::vector<Case> exact_floor_cases() {
   return {
+      {"incline_11.25", "validation", [] { return incline(11.25, exact_floor()); }},
+      {"incline_22.5", "validation", [] { return incline(22.5, exact_floor()); }},
+      {"incline_33.75", "validation", [] { return incline(33.75, exact_floor()); }},
       {"slide_mu0.2", "validation", [] { return sliding(0.2f, exact_floor()); }},
       {"slide_mu0.5", "validation", [] { return sliding(0.5f, exact_floor()); }},
       {"rolling_ball", "validation", [] { return rolling(exact_floor()); }},
@@ -476,6 +537,9 @@ std::vector<Case> fused_scene_cases() {
        [] { return resting(false, kFloorSeenFromAbove, "fused_resting_box_seen_from_above", "where it is seen from above"); }},
       {"fused_resting_ball", "fused",
        [] { return resting(true, kFloorSeenAtASlant, "fused_resting_ball", "where it is seen at a slant"); }},
+      {"fused_incline_11.25", "fused", [] { return incline(11.25, fused_floor()); }},
+      {"fused_incline_22.5", "fused", [] { return incline(22.5, fused_floor()); }},
+      {"fused_incline_33.75", "fused", [] { return incline(33.75, fused_floor()); }},
       {"fused_slide_mu0.2", "fused", [] { return sliding(0.2f, fused_floor()); }},
       {"fused_slide_mu0.5", "fused", [] { return sliding(0.5f, fused_floor()); }},
       {"fused_slide_mu0.8", "fused", [] { return sliding(0.8f, fused_floor()); }},

@@ -10,6 +10,7 @@
 #include "scene/sdf_grid.h"
 #include "solver/shapes.h"
 #include "solver/solver.h"
+#include "solver/validate/fused_scenes.h"
 #include "synthetic/room.h"
 
 namespace arsim::validate {
@@ -149,55 +150,6 @@ CaseResult two_body_momentum() {
   return r;
 }
 
-CaseResult incline(double degrees) {
-  SolverParams p;
-  const double th = degrees * M_PI / 180.0;
-  // A ramp of angle theta is a floor under gravity tilted by theta.
-  p.gravity = Vec3{float(kG * std::sin(th)), float(-kG * std::cos(th)), 0};
-  p.scene_static_friction = p.scene_dynamic_friction = 0.35f;
-  p.sleep_speed = 0.0f;
-  World w = make_world(p, 128, {floor_box()}, Vec3{-0.5f, -0.1f, -0.5f}, Vec3{2.5f, 0.3f, 0.5f});
-  RigidDesc d;
-  d.name = "box";
-  d.local_points = box_points(Vec3{0.04f, 0.04f, 0.04f}, 2 * p.radius);
-  d.pose = at(Vec3{0, 0.04f, 0});
-  d.material.static_friction = d.material.dynamic_friction = 0.35f;
-  const int obj = w.solver->add_rigid(d);
-  // Least-squares fit of x(t) = x0 + v0 t + a t^2 / 2 over the run.
-  std::vector<double> ts, xs;
-  for (int f = 1; f <= 60; ++f) {
-    w.solver->step(kFrame);
-    ts.push_back(f * kFrame);
-    xs.push_back(w.solver->rigid_pose(obj).t.x);
-  }
-  double S[3][3] = {{0}}, B[3] = {0};
-  for (std::size_t i = 0; i < ts.size(); ++i) {
-    const double phi[3] = {1, ts[i], 0.5 * ts[i] * ts[i]};
-    for (int r = 0; r < 3; ++r) {
-      B[r] += phi[r] * xs[i];
-      for (int c = 0; c < 3; ++c) S[r][c] += phi[r] * phi[c];
-    }
-  }
-  // Solve the 3x3 normal equations (Cramer).
-  auto det3 = [](double m[3][3]) {
-    return m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
-           m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
-  };
-  double M[3][3];
-  std::copy(&S[0][0], &S[0][0] + 9, &M[0][0]);
-  for (int r = 0; r < 3; ++r) M[r][2] = B[r];
-  const double accel = det3(M) / det3(S);
-  const double displacement = xs.back();
-  const double mu = 0.35, expected = kG * (std::sin(th) - mu * std::cos(th));
-  CaseResult r{"incline_" + fmt(degrees, 4), {}, "a box with friction 0.35 on a " + fmt(degrees, 4) + " degree ramp"};
-  if (expected <= 0) {
-    r.metrics.push_back({"distance slid in 1 s (stays put below arctan 0.35)", std::fabs(displacement), 1e-3, true, "m"});
-  } else {
-    r.metrics.push_back({"acceleration / g (sin t - 0.35 cos t) - 1", std::fabs(accel / expected - 1.0), 0.10, true, ""});
-  }
-  return r;
-}
-
 // A box released at rest on one edge, tilted 0.3 rad, its centre of mass 2 cm
 // beside the edge: gravity's torque must tip it back onto its face. (Before
 // the shape match's rotation step was Newton's, it balanced on the edge.)
@@ -262,18 +214,48 @@ CaseResult cloth_hang() {
   return r;
 }
 
-// An open tank of inner half extents `half` (floor at y = 0, 5 mm voxels)
-// filled with still water to `depth`.
-World water_tank(const SolverParams& p, Vec3 half, float depth) {
+// Where a fluid case runs: a vessel of exact walls (an inner box, its
+// distance field baked at 5 mm) or one of the fused bench's (fused_scenes.h).
+// Positions in the cases are relative to the middle of the vessel's floor.
+struct VesselScene {
+  std::string prefix;  // "" or "fused_"
+  Vessel vessel;
+  bool fused = false;
+};
+
+VesselScene exact_tank() { return VesselScene{"", Vessel{Vec3{0, 0, 0}, Vec3{0.1f, 0.2f, 0.1f}}, false}; }
+VesselScene exact_buoyancy_tank() { return VesselScene{"", Vessel{Vec3{0, 0, 0}, Vec3{0.08f, 0.15f, 0.08f}}, false}; }
+VesselScene exact_channel() { return VesselScene{"", Vessel{Vec3{0.4f, 0, 0}, Vec3{0.4f, 0.15f, 0.025f}}, false}; }
+VesselScene fused_vessel(const Vessel& v) { return VesselScene{"fused_", v, true}; }
+
+World vessel_world(const SolverParams& p, const VesselScene& v) {
+  const Vec3 c = v.vessel.floor_center, half = v.vessel.inner_half;
+  if (v.fused) {
+    World w;
+    w.solver = std::make_unique<ParticleSolver>(p, 30000);
+    w.solver->set_scene(fused_bench().sdf());
+    return w;
+  }
   const Vec3 margin{0.05f, 0.05f, 0.05f};
-  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{0, half.y, 0}, half}},
-                       Vec3{-half.x, 0, -half.z} - margin, Vec3{half.x, 2 * half.y, half.z} + margin, 0.005f);
+  return make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, c + Vec3{0, half.y, 0}, half}},
+                    c + Vec3{-half.x, 0, -half.z} - margin, c + Vec3{half.x, 2 * half.y, half.z} + margin, 0.005f);
+}
+
+// The vessel filled with still water to `depth`.
+World water_tank(const SolverParams& p, const VesselScene& v, float depth) {
+  World w = vessel_world(p, v);
+  const Vec3 c = v.vessel.floor_center, half = v.vessel.inner_half;
   FluidDesc f;
   f.name = "water";
   const float s = w.solver->fluid_spacing();
-  // Leave the wall's collision radius free around the block.
-  const float m = p.radius - 0.5f * s;
-  f.positions = fluid_block_points(Vec3{-half.x + m, m, -half.z + m}, Vec3{half.x - m, depth, half.z - m}, s);
+  // The block's outer particles one collision radius from the walls on both
+  // sides (fluid_block_points starts half a spacing in from its low corner
+  // and stops before its high one): a row left closer than that by a width
+  // that is no multiple of the spacing starts compressed, and its pressure
+  // threw a sheet of a dam break's column across the channel at 1 m/s.
+  const float m = p.radius - 0.5f * s, far = p.radius - 1e-4f;
+  f.positions =
+      fluid_block_points(c + Vec3{-half.x + m, m, -half.z + m}, c + Vec3{half.x - far, depth, half.z - far}, s);
   w.solver->add_fluid(f);
   return w;
 }
@@ -283,38 +265,38 @@ World water_tank(const SolverParams& p, Vec3 half, float depth) {
 // by substeps x iterations (docs/benchmarks.md has it against the cost). What
 // this case holds the solver to is the issue's: the density at rest, and that
 // the motion does not grow.
-CaseResult fluid_tank() {
+CaseResult fluid_tank(const VesselScene& v) {
   SolverParams p;
   p.radius = 0.01f;
   p.sleep_speed = 0.0f;
-  const Vec3 half{0.1f, 0.2f, 0.1f};
-  World w = water_tank(p, half, 0.15f);
+  const Vec3 c = v.vessel.floor_center, half = v.vessel.inner_half;
+  World w = water_tank(p, v, 0.15f);
   const float h = w.solver->kernel_radius();
   double e_prev = 0, e_last = 0, v2_prev = 0, v2_last = 0;
   for (int fr = 0; fr < 180; ++fr) {
     w.solver->step(kFrame);
     if (fr < 120) continue;
     double v2 = 0;
-    for (const Vec3& v : w.solver->snapshot().velocities) v2 += dot(v, v);
+    for (const Vec3& vel : w.solver->snapshot().velocities) v2 += dot(vel, vel);
     (fr < 150 ? e_prev : e_last) += w.solver->energy();
     (fr < 150 ? v2_prev : v2_last) += v2;
   }
   const ParticleSnapshot snap = w.solver->snapshot();
   const std::vector<float> rho = w.solver->fluid_density_ratios();
   float top = -1e30f;
-  for (const Vec3& q : snap.positions) top = std::max(top, q.y);
+  for (const Vec3& q : snap.positions) top = std::max(top, q.y - c.y);
   double sum = 0;
   int count = 0;
   for (std::size_t i = 0; i < rho.size(); ++i) {
-    const Vec3 q = snap.positions[i];
+    const Vec3 q = snap.positions[i] - c;
     // Interior: a full kernel support away from the walls and the surface.
     if (std::fabs(q.x) < half.x - h && std::fabs(q.z) < half.z - h && q.y > h && q.y < top - h) sum += rho[i], ++count;
   }
   const double rms = std::sqrt(v2_last / 30.0 / double(rho.size()));
-  CaseResult r{"fluid_tank", {},
-               std::to_string(rho.size()) + " fluid particles at rest in a tank for 3 s (rms speed " + fmt(100 * rms) +
-                   " cm/s at " + std::to_string(p.substeps) + " substeps x " + std::to_string(p.iterations) +
-                   " iterations)"};
+  CaseResult r{v.prefix + "fluid_tank", {},
+               std::to_string(rho.size()) + " fluid particles at rest in a " + (v.fused ? "fused " : "") +
+                   "tank for 3 s (rms speed " + fmt(100 * rms) + " cm/s at " + std::to_string(p.substeps) +
+                   " substeps x " + std::to_string(p.iterations) + " iterations)"};
   r.metrics.push_back({"|mean interior density / rest density - 1|", count ? std::fabs(sum / count - 1.0) : 1.0, 0.01, true, ""});
   // The mean square speed over the last 0.5 s against the 0.5 s before: a
   // residual motion that feeds itself grows; one that the solve bounds does
@@ -326,18 +308,18 @@ CaseResult fluid_tank() {
 
 // Archimedes: a box of density rho in water floats with rho / rho_water of
 // its height submerged; denser than water, it sinks to the bottom.
-CaseResult buoyancy(float density) {
+CaseResult buoyancy(float density, const VesselScene& v) {
   SolverParams p;
   p.sleep_speed = 0.0f;
   const float depth = 0.1f;
-  const Vec3 half{0.08f, 0.15f, 0.08f};
-  World w = water_tank(p, half, depth);
+  const Vec3 c = v.vessel.floor_center, half = v.vessel.inner_half;
+  World w = water_tank(p, v, depth);
   const float s = w.solver->fluid_spacing();
   RigidDesc box;
   box.name = "box";
   box.local_points = box_points(Vec3{0.03f, 0.03f, 0.03f}, 2 * p.radius);  // 3 x 3 x 3, 6 cm across
   box.material.density = density;
-  box.pose = at(Vec3{0, depth + 0.03f + 0.005f, 0});  // just above the surface
+  box.pose = at(c + Vec3{0, depth + 0.03f + 0.005f, 0});  // just above the surface
   const int obj = w.solver->add_rigid(box);
   for (int fr = 0; fr < 240; ++fr) w.solver->step(kFrame);
   // The water level away from the box: in each fluid-lattice column of the
@@ -350,8 +332,9 @@ CaseResult buoyancy(float density) {
   const int columns = int(std::floor(2.0f * half.x / s));
   std::vector<float> column_top(std::size_t(columns * columns), -1.0f);
   for (std::size_t i = 0; i < snap.positions.size(); ++i) {
-    const Vec3 q = snap.positions[i];
-    if (!(snap.phases[i] & kPhaseFluid) || (std::fabs(q.x - pose.t.x) < 0.05f && std::fabs(q.z - pose.t.z) < 0.05f))
+    const Vec3 q = snap.positions[i] - c;
+    if (!(snap.phases[i] & kPhaseFluid) ||
+        (std::fabs(q.x - (pose.t.x - c.x)) < 0.05f && std::fabs(q.z - (pose.t.z - c.z)) < 0.05f))
       continue;
     const int cx = std::clamp(int((q.x + half.x) / s), 0, columns - 1);
     const int cz = std::clamp(int((q.z + half.z) / s), 0, columns - 1);
@@ -362,7 +345,7 @@ CaseResult buoyancy(float density) {
   for (float t : column_top)
     if (t > 0.0f) tops.push_back(t);
   std::sort(tops.begin(), tops.end());
-  const float level = tops.empty() ? 0.0f : tops[tops.size() / 2] + 0.5f * s;
+  const float level = c.y + (tops.empty() ? 0.0f : tops[tops.size() / 2] + 0.5f * s);
   // How much of the box is under that level, whatever its pose (a floating
   // cube of 0.21 to 0.79 times the water's density is stable only tilted,
   // edge up): the fraction of a fine lattice over its volume below it.
@@ -379,9 +362,11 @@ CaseResult buoyancy(float density) {
   // And how far its lowest point is above the floor (resting on it: 0).
   float lowest = 1e30f;
   for (std::size_t i = 0; i < snap.positions.size(); ++i)
-    if (snap.phases[i] & kPhaseRigid) lowest = std::min(lowest, snap.positions[i].y - p.radius);
-  const std::string name = "buoyancy_" + std::to_string(int(density));
-  CaseResult r{name, {}, "a 6 cm box of " + std::to_string(int(density)) + " kg/m^3 dropped into water, 4 s"};
+    if (snap.phases[i] & kPhaseRigid) lowest = std::min(lowest, snap.positions[i].y - c.y - p.radius);
+  const std::string name = v.prefix + "buoyancy_" + std::to_string(int(density));
+  CaseResult r{name, {},
+               "a 6 cm box of " + std::to_string(int(density)) + " kg/m^3 dropped into water" +
+                   (v.fused ? " in a fused tank" : "") + ", 4 s"};
   if (density < 1000.0f) {
     r.metrics.push_back({"submerged fraction / (rho / rho_water) - 1",
                          std::fabs(submerged / (density / 1000.0) - 1.0), 0.15, true, ""});
@@ -391,21 +376,25 @@ CaseResult buoyancy(float density) {
   return r;
 }
 
-CaseResult dam_break() {
+// The exact case's channel is 5 cm wide; the fused one's 20 cm, which the
+// two-dimensional flow of Martin and Moyce's smooth channel does not feel.
+CaseResult dam_break(const VesselScene& v) {
   SolverParams p;
   p.radius = 0.005f;
   p.sleep_speed = 0.0f;
   // Martin and Moyce's tank was smooth glass: no friction on its walls.
   p.scene_static_friction = p.scene_dynamic_friction = 0.0f;
   const float a = 0.1f;
-  const Vec3 half{0.4f, 0.15f, 0.025f};
-  World w = make_world(p, 20000, {SceneBox{synthetic::Shape::RoomInterior, Vec3{half.x, half.y, 0}, half}},
-                       Vec3{-0.05f, -0.05f, -0.05f}, Vec3{0.85f, 0.35f, 0.05f}, 0.005f);
+  const Vec3 half = v.vessel.inner_half;
+  // The column stands against the channel's end wall at x0.
+  const Vec3 end = v.vessel.floor_center - Vec3{half.x, 0, 0};
+  World w = vessel_world(p, v);
   const float s = w.solver->fluid_spacing();
-  const float m = p.radius - 0.5f * s;
+  // One collision radius from the walls on both sides, as in water_tank.
+  const float m = p.radius - 0.5f * s, far = p.radius - 1e-4f;
   FluidDesc f;
   f.name = "column";
-  f.positions = fluid_block_points(Vec3{m, m, -half.z + m}, Vec3{a, 2 * a, half.z - m}, s);
+  f.positions = fluid_block_points(end + Vec3{m, m, -half.z + m}, end + Vec3{a, 2 * a, half.z - far}, s);
   w.solver->add_fluid(f);
   // Martin and Moyce 1952, n^2 = 2: surge front Z = x / a against T = t sqrt(2 g / a).
   const double mm[][2] = {{0.41, 1.11}, {0.84, 1.22}, {1.19, 1.44}, {1.43, 1.67}, {1.63, 1.89},
@@ -417,7 +406,7 @@ CaseResult dam_break() {
   for (int i = 0; i * dt * tscale <= 3.1; ++i) {
     w.solver->step(dt);
     std::vector<float> xs;
-    for (const Vec3& q : w.solver->snapshot().positions) xs.push_back(q.x);
+    for (const Vec3& q : w.solver->snapshot().positions) xs.push_back(q.x - end.x);
     // The front: the 99.5th percentile of x, so a lone splashed particle does not count.
     std::nth_element(xs.begin(), xs.begin() + std::ptrdiff_t(0.995 * xs.size()), xs.end());
     T.push_back((i + 1) * dt * tscale);
@@ -433,7 +422,9 @@ CaseResult dam_break() {
     worst = std::max(worst, std::fabs(z / pt[1] - 1));
     detail += " T=" + fmt(pt[0]) + ":" + fmt(z);
   }
-  CaseResult r{"dam_break", {}, std::to_string(f.positions.size()) + " particles, a = 0.1 m, n^2 = 2; Z at" + detail};
+  CaseResult r{v.prefix + "dam_break", {},
+               std::to_string(f.positions.size()) + " particles" + (v.fused ? " in a fused channel" : "") +
+                   ", a = 0.1 m, n^2 = 2; Z at" + detail};
   r.metrics.push_back({"worst |Z / Z_Martin-Moyce - 1| for T <= 3", worst, 0.10, true, ""});
   return r;
 }
@@ -858,17 +849,14 @@ const std::vector<Case>& solver_cases() {
     std::vector<Case> all = {
       {"free_fall", "validation", free_fall},
       {"two_body_momentum", "validation", two_body_momentum},
-      {"incline_11.25", "validation", [] { return incline(11.25); }},
-      {"incline_22.5", "validation", [] { return incline(22.5); }},
-      {"incline_33.75", "validation", [] { return incline(33.75); }},
       {"box_on_edge", "validation", box_on_edge},
       {"cloth_hang", "validation", cloth_hang},
-      {"fluid_tank", "validation", fluid_tank},
-      {"dam_break", "validation", dam_break},
+      {"fluid_tank", "validation", [] { return fluid_tank(exact_tank()); }},
+      {"dam_break", "validation", [] { return dam_break(exact_channel()); }},
       {"cloth_catches_fluid", "validation", cloth_catches_fluid},
-      {"buoyancy_300", "validation", [] { return buoyancy(300.0f); }},
-      {"buoyancy_600", "validation", [] { return buoyancy(600.0f); }},
-      {"buoyancy_3000", "validation", [] { return buoyancy(3000.0f); }},
+      {"buoyancy_300", "validation", [] { return buoyancy(300.0f, exact_buoyancy_tank()); }},
+      {"buoyancy_600", "validation", [] { return buoyancy(600.0f, exact_buoyancy_tank()); }},
+      {"buoyancy_3000", "validation", [] { return buoyancy(3000.0f, exact_buoyancy_tank()); }},
       {"projectile_thin_wall", "stability", projectile_thin_wall},
       {"mass_ratio_stack", "stability", mass_ratio_stack},
       {"long_pour", "stability", long_pour},
@@ -881,10 +869,18 @@ const std::vector<Case>& solver_cases() {
       {"degenerate_shapes", "stability", degenerate_shapes},
     };
     std::vector<Case> exact_floor = exact_floor_cases();
-    const auto after_inclines =
-        std::find_if(all.begin(), all.end(), [](const Case& c) { return c.name == "incline_33.75"; }) + 1;
-    all.insert(after_inclines, exact_floor.begin(), exact_floor.end());
+    const auto after_momentum =
+        std::find_if(all.begin(), all.end(), [](const Case& c) { return c.name == "two_body_momentum"; }) + 1;
+    all.insert(after_momentum, exact_floor.begin(), exact_floor.end());
     for (Case& c : fused_scene_cases()) all.push_back(std::move(c));
+    const std::vector<Case> fused_fluid = {
+        {"fused_fluid_tank", "fused", [] { return fluid_tank(fused_vessel(bench_tank())); }},
+        {"fused_dam_break", "fused", [] { return dam_break(fused_vessel(bench_channel())); }},
+        {"fused_buoyancy_300", "fused", [] { return buoyancy(300.0f, fused_vessel(bench_buoyancy_tank())); }},
+        {"fused_buoyancy_600", "fused", [] { return buoyancy(600.0f, fused_vessel(bench_buoyancy_tank())); }},
+        {"fused_buoyancy_3000", "fused", [] { return buoyancy(3000.0f, fused_vessel(bench_buoyancy_tank())); }},
+    };
+    all.insert(all.end(), fused_fluid.begin(), fused_fluid.end());
     return all;
   }();
   return cases;

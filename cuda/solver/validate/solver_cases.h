@@ -49,7 +49,7 @@ struct CaseResult {
 struct Case {
   std::string name;
   // "validation" and "stability" run against exact fields baked from
-  // analytic scenes; "fused" against the room as fusion made it (fused_room.h).
+  // analytic scenes; "fused" against the room as fusion made it (fused_scenes.h).
   std::string group;
   std::function<CaseResult()> run;
 };
