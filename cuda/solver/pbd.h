@@ -27,6 +27,18 @@ ARSIM_HD inline Vec3 friction_correction(Vec3 relative_displacement, Vec3 normal
   return tangential * fminf(mu_k * depth / len, 1.0f);
 }
 
+// Friction of a body against the other bodies it touches, as one translation
+// of the whole body (rigid_pair_friction): `slip` is the sum of its contacts'
+// tangential slips, `cap_s` and `cap_k` the sums of mu_s and mu_k times their
+// pushes, each times the body's share of its pair, `pairs` their count. Below
+// the static capacity the mean slip is cancelled (the bodies stick), beyond it
+// reduced by the kinetic one (they slide). Returns the translation.
+ARSIM_HD inline Vec3 body_friction_translation(Vec3 slip, float cap_s, float cap_k, int pairs) {
+  const float len = norm(slip);
+  if (pairs <= 0 || !(len > 0.0f)) return Vec3{0, 0, 0};
+  return (len < cap_s ? slip : slip * fminf(cap_k / len, 1.0f)) * (-1.0f / float(pairs));
+}
+
 // The Coulomb coefficients of a contact between two surfaces: the mean of
 // theirs, except that a liquid has no static friction to hold anything with,
 // so against a solid surface (the scene, a rigid body) a contact with fluid

@@ -233,6 +233,13 @@ struct ParticleSolver::Impl {
   DeviceBuffer<uint32_t> surface_open, ssurface_open;
   DeviceBuffer<int> sbody;
   DeviceBuffer<int> moved_count;  // one counter: particles a stabilisation pass moved
+  // Friction between bodies, per rigid particle in grid order, for its body
+  // to take as a whole (rigid_pair_friction): the tangential slip of its
+  // contacts with other bodies and their Coulomb capacities (mu times the
+  // push), each weighted by its body's share of the pair, and how many.
+  DeviceBuffer<Vec3> pair_slip;
+  DeviceBuffer<float> pair_static_cap, pair_kinetic_cap;
+  DeviceBuffer<int> pair_contacts;
   DeviceBuffer<uint32_t> sphase, keys;
   DeviceBuffer<int> smat, order, rank, cell_start, cell_end, contact_count;
   DeviceBuffer<Vec3> omega, fluid_normal;
@@ -383,15 +390,16 @@ struct ParticleSolver::Impl {
   void allocate() {
     const std::size_t c = std::size_t(capacity);
     for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &aero_force, &omega, &fluid_normal,
-                    &surface_normal, &ssurface_normal, &scene_density_grad})
+                    &surface_normal, &ssurface_normal, &scene_density_grad, &pair_slip})
       b->resize(c);
     for (auto* b : {&w, &sw, &lambda, &density, &scene_push, &contact_depth, &stabilised, &surface_depth,
-                    &ssurface_depth})
+                    &ssurface_depth, &pair_static_cap, &pair_kinetic_cap})
       b->resize(c);
     contact_normal.resize(c);
     moved_count.resize(1);
     phase.resize(c), sphase.resize(c), keys.resize(c), surface_open.resize(c), ssurface_open.resize(c);
-    for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count, &sbody, &neighbour_count})
+    for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count, &sbody, &neighbour_count,
+                    &pair_contacts})
       b->resize(c);
     aero_force.fill_zero();
     density.fill_zero();
@@ -449,6 +457,7 @@ struct ParticleSolver::Impl {
   void build_grid(bool sort, bool rigid_frames);
   void scene_contacts(bool stabilise, int iteration = 0, bool fluid_only = false);
   void rigid_scene_stick();
+  void rigid_pair_friction();
   void rigid_ball_scene(bool on_start);
   void ball_particle_contacts(bool cloth_only = false);
   void rigid_motion();
@@ -780,6 +789,45 @@ void ParticleSolver::Impl::rigid_scene_stick() {
       }
       PUSH[k] = sticks ? 1.0f : -1.0f;
     }
+  });
+}
+
+// Friction between two bodies (neither a ball), per body at the position
+// level, as against the scene (rigid_scene_stick): each body takes the mean
+// slip of its contacts with other bodies, its share of each pair by the
+// bodies' masses; below mu_s times their mean push it cancels all of it
+// (the bodies stick), beyond it reduces it by mu_k times the push (they
+// slide). Applied to every particle of the body alike: friction on the
+// contact particles alone reached the body through their share of its shape
+// match (a quarter for a box's face), and on a support tilted by 0.3 degrees
+// the upper boxes of a stack slipped a little every substep. A translation
+// adds no torque; the pushes of the contacts keep the body upright.
+void ParticleSolver::Impl::rigid_pair_friction() {
+  Vec3* SP = sp.data();
+  const Vec3* SLIP = pair_slip.data();
+  const float* CAP_S = pair_static_cap.data();
+  const float* CAP_K = pair_kinetic_cap.data();
+  const int* PAIRS = pair_contacts.data();
+  const int* RK = rank.data();
+  const uint8_t* ASLEEP = object_asleep.data();
+  const RigidBody* B = d_bodies.data();
+  kernel("rigid_pair_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    const RigidBody body = B[b];
+    if (ASLEEP[body.object] || body.collision_radius > 0.0f) return;
+    Vec3 slip{0, 0, 0};
+    float cap_s = 0.0f, cap_k = 0.0f;
+    int pairs = 0;
+    for (int i = body.first; i < body.first + body.count; ++i) {
+      const int k = RK[i];
+      if (PAIRS[k] == 0) continue;
+      slip += SLIP[k];
+      cap_s += CAP_S[k];
+      cap_k += CAP_K[k];
+      pairs += PAIRS[k];
+    }
+    if (pairs == 0) return;
+    const Vec3 correction = body_friction_translation(slip, cap_s, cap_k, pairs);
+    for (int i = body.first; i < body.first + body.count; ++i) SP[RK[i]] = SP[RK[i]] + correction;
   });
 }
 
@@ -1257,6 +1305,13 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   int* CC = contact_count.data();
   float* MOVED = stabilised.data();
   int* MOVED_COUNT = moved_count.data();
+  Vec3* SLIP = pair_slip.data();
+  float* CAP_S = pair_static_cap.data();
+  float* CAP_K = pair_kinetic_cap.data();
+  int* PAIRS = pair_contacts.data();
+  const bool body_friction = !stabilise && !cloth_only;
+  const RigidBody* BODIES = d_bodies.data();
+  const int* SBODY = sbody.data();
   if (stabilise) moved_count.fill_zero();
   const float r_particle = params.radius;
   const GridView gv = grid_view();
@@ -1291,6 +1346,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
     const Vec3 pk = SP[k];
     const uint32_t phk = SPH[k];
     OUT[k] = pk;
+    if (body_friction) PAIRS[k] = 0;
     if ((phk & kPhaseRetired) || CC[k] == 0 || (cloth_only && !(phk & kPhaseCloth))) return;
     const float wk = SW[k];
     const bool asleep = (phk & kPhaseAsleep) != 0;
@@ -1299,7 +1355,9 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
     const Vec3 xk = stabilise ? pk : SX[k];
     const float hk = dot(pk, up);
     const int ck = CC[k];
-    Vec3 sum{0, 0, 0};
+    Vec3 sum{0, 0, 0}, slip{0, 0, 0};
+    float cap_s = 0.0f, cap_k = 0.0f;
+    int pairs = 0;
     bool woken = false;
     gv.for_each_candidate(pk, [&](int j) {
       const float dist = filter.distance(k, j, phk);
@@ -1335,7 +1393,26 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
       Vec3 nrm;
       float depth;
       if (wk > 0.0f && filter.touch(k, j, phk, pk, pj, dist, nrm, depth)) {
-        const Vec3 c = contact_response(nrm, depth, (pk - xk) - (pj - xj), wk_pair / (wk_pair + wj), mu_s, mu_k);
+        const Vec3 relative = (pk - xk) - (pj - xj);
+        // Two bodies (neither a ball): the push here, the friction by the
+        // body as a whole (rigid_pair_friction), each body taking its share
+        // of the pair's slip by the bodies' masses, so the pair keeps its
+        // momentum.
+        const bool pair_of_bodies = body_friction && (phk & phj & kPhaseRigid) &&
+                                    BODIES[SBODY[k]].collision_radius <= 0.0f &&
+                                    BODIES[SBODY[j]].collision_radius <= 0.0f;
+        if (pair_of_bodies) {
+          const float inv_k = BODIES[SBODY[k]].inverse_mass, inv_j = wj > 0.0f ? BODIES[SBODY[j]].inverse_mass : 0.0f;
+          if (inv_k + inv_j > 0.0f) {
+            const float share = inv_k / (inv_k + inv_j);
+            slip += (relative - nrm * dot(relative, nrm)) * share;
+            cap_s += mu_s * depth * share;
+            cap_k += mu_k * depth * share;
+            ++pairs;
+          }
+        }
+        const Vec3 c = pair_of_bodies ? contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), 0.0f, 0.0f)
+                                      : contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), mu_s, mu_k);
         // The last pass of a sheet's contacts moves the sheet alone: each of
         // its particles averages over its own contacts only.
         const int pair_count = cloth_only ? ck : (ck > CC[j] ? ck : CC[j]);
@@ -1344,6 +1421,10 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
     });
     if (woken) WAKE[phase_object(phk)] = 1;
     OUT[k] = pk + sum * omega;
+    if (body_friction) {
+      SLIP[k] = slip, CAP_S[k] = cap_s, CAP_K[k] = cap_k;
+      PAIRS[k] = pairs;
+    }
     if (stabilise) {
       SPW[k] = SPW[k] + sum * omega;
       if (norm(sum * omega) > 0.01f * r_particle) {
@@ -2078,7 +2159,10 @@ void ParticleSolver::Impl::step(float dt) {
             scene_contacts(false, it);
             if (rigid && it == 0) rigid_scene_stick();
           });
-        if (contacts) stage("particle_contacts", [&] { particle_contacts(); });
+        if (contacts) stage("particle_contacts", [&] {
+            particle_contacts();
+            if (bodies.size() > 1) rigid_pair_friction();
+          });
         if (any_ball() && (fluid || cloth)) stage("ball_particle_contacts", [&] { ball_particle_contacts(); });
         if (fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
         if (cloth) stage("cloth_constraints", [&] { cloth_constraints(); });

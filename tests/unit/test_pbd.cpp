@@ -277,6 +277,21 @@ TEST(Pbd, RigidContactPushesDeepOverlapOutAlongTheSurfaceNormal) {
                                    true, d, n, depth));
 }
 
+TEST(Pbd, ABodyTakesItsContactsFrictionAsOneTranslation) {
+  // Four contacts that slipped 1 mm along x in all (their shares included),
+  // with a static capacity of 2 mm: the body sticks and moves back by the mean.
+  Vec3 t = body_friction_translation(Vec3{0.001f, 0, 0}, 0.002f, 0.0016f, 4);
+  EXPECT_NEAR(t.x, -0.00025f, 1e-9f);
+  EXPECT_NEAR(t.y, 0.0f, 1e-9f);
+  // 10 mm of slip beyond it: it slides, the kinetic capacity (1.6 mm) taken
+  // off the mean.
+  t = body_friction_translation(Vec3{0.01f, 0, 0}, 0.002f, 0.0016f, 4);
+  EXPECT_NEAR(t.x, -0.0004f, 1e-9f);
+  // No contacts or no slip: nothing.
+  EXPECT_EQ(norm(body_friction_translation(Vec3{0.001f, 0, 0}, 0.002f, 0.0016f, 0)), 0.0f);
+  EXPECT_EQ(norm(body_friction_translation(Vec3{0, 0, 0}, 0.002f, 0.0016f, 4)), 0.0f);
+}
+
 TEST(Pbd, FacingBodiesMeetAtTheirFacesNotInTheDimplesBetweenParticles) {
   const float r = 0.01f;
   const Mat3 I = mat3_identity();

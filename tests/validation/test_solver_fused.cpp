@@ -6,7 +6,7 @@
 
 using arsim::test::expect_solver_case;
 
-TEST(SolverOnTheFusedRoom, BodiesRestSlideRollCarryClothAndWaterSettlesAsOnARealFloor) {
+TEST(SolverOnTheFusedRoom, BodiesRestSlideRollStackCarryClothAndWaterSettlesAsOnARealFloor) {
   // Resting one radius above the fused floor.
   expect_solver_case("fused_resting_box");
   expect_solver_case("fused_resting_box_seen_from_above");
@@ -21,8 +21,8 @@ TEST(SolverOnTheFusedRoom, BodiesRestSlideRollCarryClothAndWaterSettlesAsOnAReal
   expect_solver_case("fused_slide_mu0.8");
   // A ball rolls on.
   expect_solver_case("fused_rolling_ball");
-  // Not yet fused_box_stack: ten boxes stacked on the fused floor stand, but
-  // the upper ones creep 6 mm before they sleep (bound 5; docs/performance.md).
+  // Ten boxes stacked stay stacked.
+  expect_solver_case("fused_box_stack");
   // A sheet draped over a box, a ball and a mesh stays outside them.
   expect_solver_case("fused_cloth_over_box");
   expect_solver_case("fused_cloth_over_ball");
