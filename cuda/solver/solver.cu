@@ -813,7 +813,7 @@ void ParticleSolver::Impl::rigid_pair_friction() {
   const RigidBody* B = d_bodies.data();
   kernel("rigid_pair_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
     const RigidBody body = B[b];
-    if (ASLEEP[body.object] || body.collision_radius > 0.0f) return;
+    if (ASLEEP[body.object]) return;  // a ball's particles hold no pairs (particle_contacts)
     Vec3 slip{0, 0, 0};
     float cap_s = 0.0f, cap_k = 0.0f;
     int pairs = 0;
@@ -1355,6 +1355,10 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
     const Vec3 xk = stabilise ? pk : SX[k];
     const float hk = dot(pk, up);
     const int ck = CC[k];
+    // A body's particle (not a ball's) takes its friction against other
+    // bodies through its body (rigid_pair_friction).
+    const bool body_k = body_friction && (phk & kPhaseRigid) && BODIES[SBODY[k]].collision_radius <= 0.0f;
+    const float inv_k = body_k ? BODIES[SBODY[k]].inverse_mass : 0.0f;
     Vec3 sum{0, 0, 0}, slip{0, 0, 0};
     float cap_s = 0.0f, cap_k = 0.0f;
     int pairs = 0;
@@ -1398,11 +1402,9 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
         // body as a whole (rigid_pair_friction), each body taking its share
         // of the pair's slip by the bodies' masses, so the pair keeps its
         // momentum.
-        const bool pair_of_bodies = body_friction && (phk & phj & kPhaseRigid) &&
-                                    BODIES[SBODY[k]].collision_radius <= 0.0f &&
-                                    BODIES[SBODY[j]].collision_radius <= 0.0f;
+        const bool pair_of_bodies = body_k && (phj & kPhaseRigid) && BODIES[SBODY[j]].collision_radius <= 0.0f;
         if (pair_of_bodies) {
-          const float inv_k = BODIES[SBODY[k]].inverse_mass, inv_j = wj > 0.0f ? BODIES[SBODY[j]].inverse_mass : 0.0f;
+          const float inv_j = wj > 0.0f ? BODIES[SBODY[j]].inverse_mass : 0.0f;
           if (inv_k + inv_j > 0.0f) {
             const float share = inv_k / (inv_k + inv_j);
             slip += (relative - nrm * dot(relative, nrm)) * share;
@@ -1411,8 +1413,8 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
             ++pairs;
           }
         }
-        const Vec3 c = pair_of_bodies ? contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), 0.0f, 0.0f)
-                                      : contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), mu_s, mu_k);
+        const Vec3 c = contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), pair_of_bodies ? 0.0f : mu_s,
+                                        pair_of_bodies ? 0.0f : mu_k);
         // The last pass of a sheet's contacts moves the sheet alone: each of
         // its particles averages over its own contacts only.
         const int pair_count = cloth_only ? ck : (ck > CC[j] ? ck : CC[j]);
