@@ -42,7 +42,7 @@ else
   echo "bench: no tum_fr2_desk_50 under '${data}' (set ARSIM_DATA_DIR): TUM run left out" >&2
 fi
 if [ "$mode" != quick ] && [ -n "$data" ] && [ -d "$data/7scenes_redkitchen_0000_0299" ]; then
-  "$bench" --config "$configs/7scenes.json" --source "7scenes:$data/7scenes_redkitchen_0000_0299" \
+  "$bench" --source "7scenes:$data/7scenes_redkitchen_0000_0299" \
     --frames 300 --volume-size 4.096 --voxel-sizes 0.008 --icp-iterations "10,5,4" \
     --json "$out/7scenes_512.json" --markdown "$out/7scenes_512.md"
 fi

@@ -37,6 +37,15 @@ using json_util::get_vec3;
 
 std::string tracking_recovery(fusion::RecoveryPolicy p) { return fusion::to_string(p); }
 
+std::string robust_loss_name(fusion::RobustLoss l) {
+  switch (l) {
+    case fusion::RobustLoss::Huber: return "huber";
+    case fusion::RobustLoss::Tukey: return "tukey";
+    case fusion::RobustLoss::None: break;
+  }
+  return "none";
+}
+
 }  // namespace
 
 json to_json(const ServerConfig& c) {
@@ -88,6 +97,12 @@ json to_json(const ServerConfig& c) {
                    {"max_translation_m", t.max_translation_m},
                    {"max_rotation_deg", t.max_rotation_deg},
                    {"constant_velocity", t.constant_velocity},
+                   {"robust_loss", robust_loss_name(t.robust_loss)},
+                   {"photometric_weight", t.icp.photometric_weight},
+                   {"robust_min_sigma_m", t.robust_min_sigma_m},
+                   {"robust_noise_floor", t.robust_noise_floor},
+                   {"degenerate_fallback", t.degenerate_fallback},
+                   {"relocalise_widening", t.relocalise_widening},
                    {"recovery", tracking_recovery(f.recovery)},
                    {"reset_after_lost", f.reset_after_lost}};
   return tidy_floats(j);
@@ -170,7 +185,8 @@ void apply_json(ServerConfig& c, const json& j) {
     const json& t = j["tracking"];
     check_keys(t, "tracking", {"iterations", "convergence", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
                                "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
-                               "reset_after_lost"});
+                               "reset_after_lost", "robust_loss", "robust_min_sigma_m", "robust_noise_floor", "photometric_weight", "degenerate_fallback",
+                               "relocalise_widening"});
     auto& tp = f.tracking;
     if (t.contains("iterations")) {
       const json& it = t["iterations"];
@@ -194,6 +210,23 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("max_rotation_deg")) tp.max_rotation_deg = get<float>(t["max_rotation_deg"], "tracking.max_rotation_deg");
     if (t.contains("constant_velocity"))
       tp.constant_velocity = get<bool>(t["constant_velocity"], "tracking.constant_velocity");
+    if (t.contains("robust_loss")) {
+      const std::string r = get<std::string>(t["robust_loss"], "tracking.robust_loss");
+      if (r == "none") tp.robust_loss = fusion::RobustLoss::None;
+      else if (r == "huber") tp.robust_loss = fusion::RobustLoss::Huber;
+      else if (r == "tukey") tp.robust_loss = fusion::RobustLoss::Tukey;
+      else throw ConfigError("tracking.robust_loss: expected none, huber or tukey, got '" + r + "'");
+    }
+    if (t.contains("robust_min_sigma_m"))
+      tp.robust_min_sigma_m = get<float>(t["robust_min_sigma_m"], "tracking.robust_min_sigma_m");
+    if (t.contains("robust_noise_floor"))
+      tp.robust_noise_floor = get<bool>(t["robust_noise_floor"], "tracking.robust_noise_floor");
+    if (t.contains("photometric_weight"))
+      tp.icp.photometric_weight = get<float>(t["photometric_weight"], "tracking.photometric_weight");
+    if (t.contains("degenerate_fallback"))
+      tp.degenerate_fallback = get<bool>(t["degenerate_fallback"], "tracking.degenerate_fallback");
+    if (t.contains("relocalise_widening"))
+      tp.relocalise_widening = get<float>(t["relocalise_widening"], "tracking.relocalise_widening");
     if (t.contains("recovery")) {
       const std::string r = get<std::string>(t["recovery"], "tracking.recovery");
       if (r == "keep-last-good") f.recovery = fusion::RecoveryPolicy::KeepLastGood;
@@ -260,6 +293,15 @@ void validate(const ServerConfig& c) {
   require(f.tracking.icp.max_distance_m > 0, "tracking.max_distance_m: must be > 0");
   require(f.tracking.icp.max_angle_deg > 0 && f.tracking.icp.max_angle_deg <= 90, "tracking.max_angle_deg: (0, 90]");
   require(f.tracking.icp.huber_delta_m >= 0, "tracking.huber_delta_m: must be >= 0");
+  require(f.tracking.icp.huber_delta_m == 0 || f.tracking.robust_loss == fusion::RobustLoss::None,
+          "tracking.huber_delta_m: a fixed Huber threshold and tracking.robust_loss (whose threshold follows the "
+          "residuals) cannot both be set");
+  require(f.tracking.icp.photometric_weight >= 0 && std::isfinite(f.tracking.icp.photometric_weight),
+          "tracking.photometric_weight: must be >= 0");
+  require(f.tracking.robust_min_sigma_m > 0 && f.tracking.robust_min_sigma_m < 0.1f,
+          "tracking.robust_min_sigma_m: must be in (0, 0.1) metres");
+  require(f.tracking.relocalise_widening >= 1 && f.tracking.relocalise_widening <= 10,
+          "tracking.relocalise_widening: 1 to 10");
   require(f.reset_after_lost >= 1, "tracking.reset_after_lost: must be >= 1");
 }
 

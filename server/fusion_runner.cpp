@@ -12,6 +12,7 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
   std::optional<int> total = src.frame_count();
   if (opt.max_frames > 0) total = total && !opt.loop ? std::min(*total, opt.max_frames) : opt.max_frames;
 
+  bool lost_streak_open = false;  // the last processed frame was lost and its episode is still open
   while (opt.max_frames <= 0 || r.read < opt.max_frames) {
     if (opt.stop && opt.stop->load()) break;
     source::SourceStep step;
@@ -32,7 +33,9 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
       break;
     }
     ++r.read;
-    if (step.kind == source::SourceStep::Kind::Skipped) {
+    if (r.read - 1 >= opt.drop_first && r.read - 1 < opt.drop_first + opt.drop_count) {
+      ++r.dropped;
+    } else if (step.kind == source::SourceStep::Kind::Skipped) {
       ++r.skipped;
       r.skip_reasons.push_back(step.reason);
     } else {
@@ -41,11 +44,22 @@ RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config,
         const Rigid3 start = opt.initial_pose_from_groundtruth && f.ground_truth ? *f.ground_truth : rigid_identity();
         r.fusion = std::make_unique<fusion::KinectFusion>(config, f.intrinsics, start);
       }
-      const fusion::FrameReport rep = r.fusion->process(f.depth.data(), f.color.empty() ? nullptr : f.color.data());
+      const fusion::FrameReport rep = r.fusion->process(f.depth.data(), f.color.empty() ? nullptr : f.color.data(),
+                                                      f.color_registered, f.timestamp);
       ++r.processed;
       if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked) ++r.tracked;
       if (rep.state == fusion::TrackState::Lost) ++r.lost;
       if (rep.state == fusion::TrackState::Reset) ++r.lost, ++r.resets;
+      const bool lost_now = rep.state == fusion::TrackState::Lost || rep.state == fusion::TrackState::Reset;
+      if (lost_now) {
+        if (!lost_streak_open) r.lost_episodes.push_back({f.index, 0, false, false});
+        ++r.lost_episodes.back().frames;
+        r.lost_episodes.back().reset = rep.state == fusion::TrackState::Reset;
+        lost_streak_open = rep.state == fusion::TrackState::Lost;  // a reset ends the episode: the map starts over
+      } else if (lost_streak_open) {
+        r.lost_episodes.back().recovered = true;
+        lost_streak_open = false;
+      }
       if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked)
         r.trajectory.push_back({f.timestamp, rep.pose});
       r.frames.push_back({f.index, f.timestamp, rep});

@@ -25,6 +25,10 @@ struct RunOptions {
   int max_frames = 0;  // stop after this many frames from the source; 0 = all
   bool loop = false;   // restart a recorded source when it ends (until max_frames or stop)
   bool initial_pose_from_groundtruth = false;  // start at the first frame's true pose instead of identity
+  // Frames read from the source and thrown away unprocessed, [first, first +
+  // count) counted from 0: a fast motion, or a stall of the pipeline, as the
+  // tracker sees it.
+  int drop_first = 0, drop_count = 0;
   std::function<void(const RunProgress&)> progress;
   const std::atomic<bool>* stop = nullptr;  // set from a signal handler to end cleanly
   // Called after every fused frame (the physics and the stream run here).
@@ -37,10 +41,19 @@ struct FrameRecord {
   fusion::FrameReport report;
 };
 
+// A run of consecutive frames on which tracking was lost, and how it ended.
+struct LostEpisode {
+  int first_index = 0;     // source index of its first lost frame
+  int frames = 0;          // frames lost in a row
+  bool recovered = false;  // the frame after it tracked (false: the run ended lost, or the model was reset)
+  bool reset = false;      // it ended in a reset of the model
+};
+
 struct RunResult {
   std::vector<io::StampedPose> trajectory;  // camera-to-world of every frame with an estimate (not lost ones)
   std::vector<FrameRecord> frames;
-  int read = 0, processed = 0, tracked = 0, lost = 0, skipped = 0, resets = 0;
+  int read = 0, processed = 0, tracked = 0, lost = 0, skipped = 0, resets = 0, dropped = 0;
+  std::vector<LostEpisode> lost_episodes;
   std::vector<std::string> skip_reasons;
   StageTimes source_times;  // time spent waiting for/reading frames
   double wall_seconds = 0;

@@ -1,4 +1,5 @@
 // arsim-server: runs the pipeline on an RGB-D source.
+#include <algorithm>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -380,6 +381,12 @@ int main(int argc, char** argv) {
   }
   std::cout << "frames: read " << result.read << ", processed " << result.processed << ", tracked " << result.tracked
             << ", lost " << result.lost << ", skipped " << result.skipped << " in " << result.wall_seconds << " s\n";
+  if (!result.lost_episodes.empty()) {
+    int recovered = 0, longest = 0;
+    for (const auto& e : result.lost_episodes) recovered += e.recovered, longest = std::max(longest, e.frames);
+    std::cout << "tracking: lost " << result.lost_episodes.size() << " times, recovered " << recovered
+              << ", longest " << longest << " frames\n";
+  }
   print_timing_table(std::cout, all_stage_times(result));
   if (sim) {
     const auto& st = sim->solver().last_stats();

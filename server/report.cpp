@@ -40,7 +40,8 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   j["backend"] = backend::name();
   j["device"] = backend::device_description();
   j["frames"] = {{"read", r.read},       {"processed", r.processed}, {"tracked", r.tracked},
-                 {"lost", r.lost},       {"skipped", r.skipped},     {"resets", r.resets}};
+                 {"lost", r.lost},       {"skipped", r.skipped},     {"resets", r.resets},
+                 {"dropped", r.dropped}};
   j["skipped_frames"] = r.skip_reasons;
   j["wall_seconds"] = r.wall_seconds;
   j["fps"] = r.wall_seconds > 0 ? r.read / r.wall_seconds : 0.0;
@@ -63,7 +64,21 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
       lost.push_back({{"index", f.index}, {"timestamp", f.timestamp}, {"reason", f.report.loss_reason},
                       {"state", fusion::to_string(f.report.state)}});
   }
-  j["tracking"] = {{"median_inlier_ratio", median(inliers)}, {"median_rmse_m", median(rmse)}, {"lost_frames", lost}};
+  // Each stretch of lost frames and how it ended: the recovery a user sees.
+  json episodes = json::array();
+  int recovered = 0, longest = 0;
+  for (const auto& e : r.lost_episodes) {
+    episodes.push_back({{"first_index", e.first_index}, {"frames", e.frames}, {"recovered", e.recovered},
+                        {"reset", e.reset}});
+    recovered += e.recovered;
+    longest = std::max(longest, e.frames);
+  }
+  j["tracking"] = {{"median_inlier_ratio", median(inliers)},
+                   {"median_rmse_m", median(rmse)},
+                   {"lost_frames", lost},
+                   {"lost_episodes", episodes},
+                   {"recoveries", recovered},
+                   {"longest_lost_frames", longest}};
   if (e.ate)
     j["ate"] = {{"pairs", e.ate->pairs}, {"rmse_m", e.ate->rmse_m}, {"mean_m", e.ate->mean_m},
                 {"median_m", e.ate->median_m}, {"max_m", e.ate->max_m}};

@@ -58,6 +58,29 @@ struct DenseGridView {
     return true;
   }
 
+  // Trilinear colour at a world point from the corners that have seen colour
+  // (a > 0), renormalised over them; false where none has. A surface's
+  // texture then varies smoothly across voxels, as the photometric term's
+  // image gradients need.
+  ARSIM_HD bool trilinear_color(Vec3 p, float rgb[3]) const {
+    const Vec3 g = to_grid(p);
+    const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
+    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    const float f[3] = {g.x - x0, g.y - y0, g.z - z0};
+    float sum[3] = {0, 0, 0}, total = 0;
+    for (int i = 0; i < 8; ++i) {
+      const Rgba8 c = colors[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+      if (c.a == 0) continue;
+      float w = 1.0f;
+      for (int axis = 0; axis < 3; ++axis) w *= (i >> axis) & 1 ? f[axis] : 1.0f - f[axis];
+      sum[0] += w * c.r, sum[1] += w * c.g, sum[2] += w * c.b;
+      total += w;
+    }
+    if (!(total > 1e-6f)) return false;
+    for (int k = 0; k < 3; ++k) rgb[k] = sum[k] / total;
+    return true;
+  }
+
   // Nearest voxel's TSDF; false if outside or unobserved.
   ARSIM_HD bool nearest(Vec3 p, float& tsdf) const {
     const Vec3 g = to_grid(p);

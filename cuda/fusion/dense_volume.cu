@@ -442,12 +442,9 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
           vertices(x, y) = hit;
           normals(x, y) = grad / gn;
           if (want_color) {
-            const Vec3 gc = g.to_grid(hit);
-            const int ix = clampi(int(floorf(gc.x + 0.5f)), 0, g.dims.x - 1);
-            const int iy = clampi(int(floorf(gc.y + 0.5f)), 0, g.dims.y - 1);
-            const int iz = clampi(int(floorf(gc.z + 0.5f)), 0, g.dims.z - 1);
-            const Rgba8 c = g.colors[g.index(ix, iy, iz)];
-            colors(x, y) = Rgb8{c.r, c.g, c.b};
+            float rgb[3];
+            if (g.trilinear_color(hit, rgb))
+              colors(x, y) = Rgb8{uint8_t(lrintf(rgb[0])), uint8_t(lrintf(rgb[1])), uint8_t(lrintf(rgb[2]))};
           }
           return;
         }

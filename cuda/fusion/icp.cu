@@ -10,9 +10,10 @@ namespace arsim::fusion {
 namespace {
 
 // Sums of one linearisation, all as floats so that one reduction handles
-// them: [0, 21) upper triangle of A, [21, 27) b, then r^2 and three counts
-// (exact in float up to 2^24 pixels).
-constexpr int kA = 0, kB = 21, kR2 = 27, kInliers = 28, kAssociated = 29, kValid = 30, kTerms = 31;
+// them: [0, 21) upper triangle of A, [21, 27) b, then r^2, three counts
+// (exact in float up to 2^24 pixels), and the histogram of |r|.
+constexpr int kA = 0, kB = 21, kR2 = 27, kInliers = 28, kAssociated = 29, kValid = 30, kPhotometric = 31,
+              kRobustInliers = 32, kHistogram = 33, kTerms = kHistogram + kResidualBins;
 
 struct Accum {
   float v[kTerms];
@@ -32,13 +33,38 @@ struct AccumSum {
   }
 };
 
+// Bilinear sample of an image at (x, y), false where a corner is outside or
+// not finite.
+ARSIM_HD inline bool sample_bilinear(ImageView<const float> img, float x, float y, float& out) {
+  const int x0 = int(floorf(x)), y0 = int(floorf(y));
+  if (x0 < 0 || y0 < 0 || x0 + 1 >= img.width || y0 + 1 >= img.height) return false;
+  const float a = img(x0, y0), b = img(x0 + 1, y0), c = img(x0, y0 + 1), d = img(x0 + 1, y0 + 1);
+  if (!(std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(d))) return false;
+  const float fx = x - float(x0), fy = y - float(y0);
+  out = (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy;
+  return true;
+}
+
+template <class Row>
+ARSIM_HD inline void add_row(Accum& a, const Row& J, float w, float r) {
+  int idx = kA;
+  for (int row = 0; row < 6; ++row)
+    for (int col = row; col < 6; ++col) a.v[idx++] += w * J[row] * J[col];
+  for (int row = 0; row < 6; ++row) a.v[kB + row] += w * J[row] * r;
+}
+
 // One pixel's contribution to the point-to-plane normal equations.
 struct IcpTerm {
   ImageView<const Vec3> cur_v, cur_n, model_v, model_n;
+  ImageView<const float> cur_i, model_i;
   Intrinsics k;
   Rigid3 T, world_to_model;
   float max_d2, min_cos, huber;
+  RobustLoss robust_loss;
+  float robust_threshold, robust_noise_k, agreement_k;
   bool noise_weighting, incidence_weighting;
+  float photometric_weight, photometric_huber;
+  Rigid3 model_to_world;
 
   ARSIM_HD Accum operator()(int i) const {
     Accum a = zero_accum();
@@ -64,30 +90,59 @@ struct IcpTerm {
     // [p x n, n] for xi = (omega, t) applied on the left.
     const Vec3 pxn = cross(p, n);
     const float J[6] = {pxn.x, pxn.y, pxn.z, n.x, n.y, n.z};
-    float w = 1.0f;
-    if (huber > 0.0f && fabsf(r) > huber) w = huber / fabsf(r);
+    const float threshold =
+        robust_threshold > 0.0f ? fmaxf(robust_threshold, robust_noise_k * kinect_depth_sigma_m(vc.z)) : 0.0f;
+    float w = robust_weight(robust_loss, r, threshold);
+    // Agreement: within the loss's threshold, or within what the sensor's
+    // noise at this range explains if that is wider.
+    if (fabsf(r) <= fmaxf(threshold, agreement_k * kinect_depth_sigma_m(vc.z))) a.v[kRobustInliers] = 1.0f;
+    if (huber > 0.0f) w *= robust_weight(RobustLoss::Huber, r, huber);
     if (noise_weighting) {
-      const float dz = vc.z - 0.4f, sigma = 0.0012f + 0.0019f * dz * dz;
-      const float sigma_1m = 0.0012f + 0.0019f * 0.36f;
+      const float sigma = kinect_depth_sigma_m(vc.z), sigma_1m = kinect_depth_sigma_m(1.0f);
       w *= (sigma_1m * sigma_1m) / (sigma * sigma);
     }
     if (incidence_weighting) w *= fabsf(dot(n, normalized(p - T.t)));
-    int idx = kA;
-    for (int row = 0; row < 6; ++row)
-      for (int col = row; col < 6; ++col) a.v[idx++] = w * J[row] * J[col];
-    for (int row = 0; row < 6; ++row) a.v[kB + row] = w * J[row] * r;
+    add_row(a, J, w, r);
+    if (photometric_weight > 0.0f) add_photometric(a, i, p, pm);
     a.v[kR2] = r * r;
+    a.v[kHistogram + residual_bin(r)] = 1.0f;
     a.v[kInliers] = 1.0f;
     return a;
+  }
+
+  // e = I_model(pi(pm)) - I_current: with g the model image's gradient
+  // carried back to a world-frame direction (through the projection's
+  // Jacobian at pm and the model camera's rotation), d e / d xi = [p x g, g],
+  // the point-to-plane row with the normal replaced by g.
+  ARSIM_HD void add_photometric(Accum& a, int i, Vec3 p, Vec3 pm) const {
+    const float ic = cur_i[i];
+    if (!std::isfinite(ic)) return;
+    const float uf = k.u(pm), vf = k.v(pm);
+    float im, xl, xr, yu, yd;
+    if (!sample_bilinear(model_i, uf, vf, im) || !sample_bilinear(model_i, uf - 1.0f, vf, xl) ||
+        !sample_bilinear(model_i, uf + 1.0f, vf, xr) || !sample_bilinear(model_i, uf, vf - 1.0f, yu) ||
+        !sample_bilinear(model_i, uf, vf + 1.0f, yd))
+      return;
+    const float gx = 0.5f * (xr - xl), gy = 0.5f * (yd - yu);
+    const float iz = 1.0f / pm.z;
+    const Vec3 g_cam{gx * k.fx * iz, gy * k.fy * iz, -(gx * k.fx * pm.x + gy * k.fy * pm.y) * iz * iz};
+    const Vec3 g = rotate(model_to_world, g_cam);
+    const Vec3 pxg = cross(p, g);
+    const float J[6] = {pxg.x, pxg.y, pxg.z, g.x, g.y, g.z};
+    const float r = im - ic;
+    add_row(a, J, photometric_weight * robust_weight(RobustLoss::Huber, r, photometric_huber), r);
+    a.v[kPhotometric] = 1.0f;
   }
 };
 
 IcpTerm make_term(ImageView<const Vec3> cv, ImageView<const Vec3> cn, ImageView<const Vec3> mv,
                   ImageView<const Vec3> mn, const Intrinsics& k, const Rigid3& T, const Rigid3& model_pose,
-                  const IcpParams& p) {
-  return IcpTerm{cv, cn, mv, mn, k, T, inverse(model_pose), p.max_distance_m * p.max_distance_m,
-                 cosf(p.max_angle_deg * 3.14159265f / 180.0f), p.huber_delta_m, p.depth_noise_weighting,
-                 p.incidence_weighting};
+                  const IcpParams& p, IcpIntensity intensity) {
+  const bool photometric = p.photometric_weight > 0.0f && intensity.current.data && intensity.model.data;
+  return IcpTerm{cv, cn, mv, mn, intensity.current, intensity.model, k, T, inverse(model_pose),
+                 p.max_distance_m * p.max_distance_m, cosf(p.max_angle_deg * 3.14159265f / 180.0f), p.huber_delta_m,
+                 p.robust_loss, p.robust_threshold_m, p.robust_noise_k, p.agreement_k, p.depth_noise_weighting, p.incidence_weighting,
+                 photometric ? p.photometric_weight : 0.0f, p.photometric_huber, model_pose};
 }
 
 template <class Sum>
@@ -96,7 +151,10 @@ IcpSystem to_system(const Sum& s) {
   for (int i = 0; i < 21; ++i) out.A[i] = s[kA + i];
   for (int i = 0; i < 6; ++i) out.b[i] = s[kB + i];
   out.residual_sq_sum = s[kR2];
+  for (int i = 0; i < kResidualBins; ++i) out.residual_histogram[i] = s[kHistogram + i];
   out.inliers = int(s[kInliers] + 0.5);
+  out.photometric_terms = int(s[kPhotometric] + 0.5);
+  out.agreeing = int(s[kRobustInliers] + 0.5);
   out.associated = int(s[kAssociated] + 0.5);
   out.valid_points = int(s[kValid] + 0.5);
   return out;
@@ -136,9 +194,10 @@ __global__ void __launch_bounds__(kBlock) icp_reduce_kernel(IcpTerm term, int n,
 IcpSystem icp_linearise_reference(ImageView<const Vec3> current_vertices, ImageView<const Vec3> current_normals,
                                   ImageView<const Vec3> model_vertices, ImageView<const Vec3> model_normals,
                                   const Intrinsics& k, const Rigid3& cam_to_world_estimate,
-                                  const Rigid3& model_cam_to_world, const IcpParams& params) {
+                                  const Rigid3& model_cam_to_world, const IcpParams& params,
+                                  IcpIntensity intensity) {
   const IcpTerm term = make_term(current_vertices, current_normals, model_vertices, model_normals, k,
-                                 cam_to_world_estimate, model_cam_to_world, params);
+                                 cam_to_world_estimate, model_cam_to_world, params, intensity);
   const Accum total = transform_reduce("icp_linearise", current_vertices.size(), term, zero_accum(), AccumSum());
   return to_system(total.v);
 }
@@ -146,10 +205,10 @@ IcpSystem icp_linearise_reference(ImageView<const Vec3> current_vertices, ImageV
 IcpSystem icp_linearise(ImageView<const Vec3> current_vertices, ImageView<const Vec3> current_normals,
                         ImageView<const Vec3> model_vertices, ImageView<const Vec3> model_normals,
                         const Intrinsics& k, const Rigid3& cam_to_world_estimate, const Rigid3& model_cam_to_world,
-                        const IcpParams& params) {
+                        const IcpParams& params, IcpIntensity intensity) {
 #if defined(ARSIM_BACKEND_CUDA)
   const IcpTerm term = make_term(current_vertices, current_normals, model_vertices, model_normals, k,
-                                 cam_to_world_estimate, model_cam_to_world, params);
+                                 cam_to_world_estimate, model_cam_to_world, params, intensity);
   const int n = current_vertices.size();
   static int sms = 0;
   if (!sms) {
@@ -171,7 +230,7 @@ IcpSystem icp_linearise(ImageView<const Vec3> current_vertices, ImageView<const 
   return to_system(sum);
 #else
   return icp_linearise_reference(current_vertices, current_normals, model_vertices, model_normals, k,
-                                 cam_to_world_estimate, model_cam_to_world, params);
+                                 cam_to_world_estimate, model_cam_to_world, params, intensity);
 #endif
 }
 

@@ -82,17 +82,23 @@ KinectFusion::KinectFusion(const KinfuConfig& config, const Intrinsics& k, const
     L.normals.resize(kl.width, kl.height);
     L.model_vertices.resize(kl.width, kl.height);
     L.model_normals.resize(kl.width, kl.height);
+    if (photometric()) {
+      L.intensity.resize(kl.width, kl.height);
+      L.model_intensity.resize(kl.width, kl.height);
+    }
   }
+  if (photometric()) model_color_.resize(k.width, k.height);
 }
 
 KinectFusion::~KinectFusion() = default;
 
-void KinectFusion::preprocess(const float* depth_m, const Rgb8* color) {
+void KinectFusion::preprocess(const float* depth_m, const Rgb8* color, bool color_registered) {
   {
     ScopedStage s(times_, "upload");
     raw_depth_.buffer().upload(depth_m, raw_depth_.buffer().size());
     has_color_ = color != nullptr;
     if (has_color_) color_.buffer().upload(color, color_.buffer().size());
+    color_for_tracking_ = has_color_ && color_registered && photometric();
   }
   ScopedStage s(times_, "preprocess");
   const auto& ip = config_.volume.integration;
@@ -105,65 +111,143 @@ void KinectFusion::preprocess(const float* depth_m, const Rgb8* color) {
     vertex_map(L.depth.view(), intrinsics_.level(l), L.vertices.view());
     normal_map(L.vertices.view(), L.normals.view(), config_.normal_max_jump_m * float(1 << l));
   }
+  if (color_for_tracking_) {
+    intensity_image(color_.view(), levels_[0].intensity.view());
+    for (int l = 1; l < kPyramidLevels; ++l)
+      intensity_down(levels_[l - 1].intensity.view(), levels_[l].intensity.view());
+  }
 }
 
-bool KinectFusion::track(FrameReport& report) {
-  ScopedStage s(times_, "track");
-  const TrackingParams& tp = config_.tracking;
-  // ICP starts from the last pose, or from the last pose moved once more by
-  // the last frame's motion (a constant-velocity prediction).
-  Rigid3 T = tp.constant_velocity && have_velocity_ ? velocity_ * pose_ : pose_;
+struct KinectFusion::IcpOutcome {
+  Rigid3 T = rigid_identity();
   IcpSystem last{};
   int last_pixels = 1;
   Eigen::Matrix<double, 6, 6> A_last = Eigen::Matrix<double, 6, 6>::Zero();
+  int iterations = 0;
+  float sigma_m = 0;
+  int degenerate_directions = 0;
+};
+
+// Solves A xi = -b. Where A is ill-conditioned, only along the eigenvectors
+// whose eigenvalues are within max_condition of the largest: the geometry in
+// view says nothing about the other directions, and a least-squares step
+// along them would be noise.
+static Eigen::Matrix<double, 6, 1> solve_update(const Eigen::Matrix<double, 6, 6>& A,
+                                                const Eigen::Matrix<double, 6, 1>& b, double max_condition,
+                                                bool fallback, int& degenerate) {
+  degenerate = 0;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(A);
+  const auto& lambda = eig.eigenvalues();
+  const double emax = lambda.maxCoeff(), emin = lambda.minCoeff();
+  if (!fallback || (emin > 0 && emax / emin <= max_condition)) return A.ldlt().solve(-b);
+  Eigen::Matrix<double, 6, 1> xi = Eigen::Matrix<double, 6, 1>::Zero();
+  for (int i = 0; i < 6; ++i) {
+    if (!(lambda(i) > emax / max_condition)) {
+      ++degenerate;
+      continue;
+    }
+    const auto v = eig.eigenvectors().col(i);
+    xi += v * (v.dot(-b) / lambda(i));
+  }
+  return xi;
+}
+
+KinectFusion::IcpOutcome KinectFusion::run_icp(const Rigid3& start, bool widened) {
+  const TrackingParams& tp = config_.tracking;
+  IcpOutcome out;
+  out.T = start;
+  IcpParams icp = tp.icp;
+  icp.robust_loss = tp.robust_loss;
+  const float k = tp.robust_loss == RobustLoss::Tukey ? kTukeyK : kHuberK;
+  icp.robust_noise_k = tp.robust_noise_floor ? k : 0.0f;
+  float sigma = 0.0f;  // unknown until the first linearisation
   for (int l = kPyramidLevels - 1; l >= 0; --l) {
     Level& L = levels_[l];
-    for (int it = 0; it < tp.iterations[l]; ++it) {
+    int iterations = tp.iterations[l];
+    icp.max_distance_m = tp.icp.max_distance_m;
+    icp.max_angle_deg = tp.icp.max_angle_deg;
+    if (widened && l > 0) {
+      // The coarse levels find the basin; the finest keeps its gates.
+      iterations = int(std::ceil(iterations * tp.relocalise_widening));
+      icp.max_distance_m *= tp.relocalise_widening;
+      icp.max_angle_deg = std::min(80.0f, icp.max_angle_deg * tp.relocalise_widening);
+    }
+    for (int it = 0; it < iterations; ++it) {
+      icp.robust_threshold_m = tp.robust_loss == RobustLoss::None ? 0.0f : k * sigma;
+      const IcpIntensity intensity = color_for_tracking_ && model_intensity_valid_
+                                         ? IcpIntensity{L.intensity.view(), L.model_intensity.view()}
+                                         : IcpIntensity{};
       const IcpSystem sys = icp_linearise(L.vertices.view(), L.normals.view(), L.model_vertices.view(),
-                                          L.model_normals.view(), intrinsics_.level(l), T, model_pose_, tp.icp);
-      ++report.icp_iterations;
-      last_pixels = L.vertices.width() * L.vertices.height();
-      if (sys.inliers < 6) {
-        last = sys;
-        break;
-      }
+                                          L.model_normals.view(), intrinsics_.level(l), out.T, model_pose_, icp,
+                                          intensity);
+      ++out.iterations;
+      out.last_pixels = L.vertices.width() * L.vertices.height();
+      out.last = sys;
+      if (sys.inliers < 6) break;
+      if (tp.robust_loss != RobustLoss::None)
+        sigma = std::max(tp.robust_min_sigma_m, 1.4826f * median_abs_residual_m(sys.residual_histogram));
       Eigen::Matrix<double, 6, 6> A;
       Eigen::Matrix<double, 6, 1> b;
       int idx = 0;
       for (int r = 0; r < 6; ++r)
         for (int c = r; c < 6; ++c) A(r, c) = A(c, r) = sys.A[idx++];
       for (int r = 0; r < 6; ++r) b(r) = sys.b[r];
-      const Eigen::Matrix<double, 6, 1> xi = A.ldlt().solve(-b);
-      if (!xi.allFinite()) {
-        last = sys;
-        break;
-      }
-      T = apply_increment(T, xi);
-      last = sys;
-      A_last = A;
+      const Eigen::Matrix<double, 6, 1> xi =
+          solve_update(A, b, tp.max_condition, tp.degenerate_fallback, out.degenerate_directions);
+      if (!xi.allFinite()) break;
+      out.T = apply_increment(out.T, xi);
+      out.A_last = A;
       if (xi.norm() < tp.convergence) break;
     }
   }
+  out.sigma_m = sigma;
+  return out;
+}
+
+bool KinectFusion::track(FrameReport& report) {
+  ScopedStage s(times_, "track");
+  const TrackingParams& tp = config_.tracking;
+  // ICP starts from the last pose, or from the last pose moved once more by
+  // the last frame's motion (a constant-velocity prediction). After lost
+  // frames it searches wider from the last good pose: the camera has moved
+  // for more than a frame since.
+  const bool relocalising = consecutive_lost_ > 0;
+  const Rigid3 start = tp.constant_velocity && have_velocity_ && !relocalising ? velocity_ * pose_ : pose_;
+  const IcpOutcome o = run_icp(start, relocalising);
+  const Rigid3& T = o.T;
+  const IcpSystem& last = o.last;
+  report.icp_iterations = o.iterations;
+  report.residual_sigma_m = o.sigma_m;
+  report.degenerate_directions = o.degenerate_directions;
   report.valid_pixels = last.valid_points;
   report.inlier_ratio = last.associated ? float(last.inliers) / float(last.associated) : 0.0f;
-  report.inlier_fraction = float(last.inliers) / float(last_pixels);
+  report.agreeing_ratio = last.associated ? float(last.agreeing) / float(last.associated) : 0.0f;
+  report.inlier_fraction = float(last.inliers) / float(o.last_pixels);
   report.rmse_m = last.inliers ? float(std::sqrt(last.residual_sq_sum / last.inliers)) : 0.0f;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(A_last);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(o.A_last);
   const double emin = eig.eigenvalues().minCoeff(), emax = eig.eigenvalues().maxCoeff();
   report.condition = emin > 0 ? emax / emin : INFINITY;
 
-  // Plausibility: the motion since the last good pose.
+  // Plausibility: the motion since the last good pose, which may span the
+  // lost frames too.
   const Vec3 dt = T.t - pose_.t;
   const double moved = norm(dt), turned = rotation_angle_deg(T, pose_);
+  double frames_since_good = 1 + consecutive_lost_;
+  const double elapsed = timestamp_ - last_good_timestamp_;
+  if (elapsed > 0) frames_since_good = std::max(1.0, elapsed * 30.0);
   if (last.inliers < 6) report.loss_reason = "no correspondences";
   else if (report.inlier_ratio < tp.min_inlier_ratio) report.loss_reason = "inlier ratio below threshold";
   else if (report.inlier_fraction < tp.min_inlier_fraction) report.loss_reason = "too little of the model in view";
   else if (report.rmse_m > tp.max_rmse_m) report.loss_reason = "residual above threshold";
-  else if (!(report.condition <= tp.max_condition)) report.loss_reason = "ill-conditioned ICP system";
-  else if (moved > tp.max_translation_m || turned > tp.max_rotation_deg) report.loss_reason = "implausible motion";
+  else if (!tp.degenerate_fallback && !(report.condition <= tp.max_condition))
+    report.loss_reason = "ill-conditioned ICP system";
+  else if (moved > tp.max_translation_m * frames_since_good || turned > tp.max_rotation_deg * frames_since_good)
+    report.loss_reason = "implausible motion";
   if (!report.loss_reason.empty()) return false;
+  // A motion over several frames says nothing about the next one.
   velocity_ = T * inverse(pose_);
-  have_velocity_ = true;
+  have_velocity_ = !relocalising;
+  report.relocalised = relocalising;
   pose_ = T;
   return true;
 }
@@ -175,19 +259,28 @@ void KinectFusion::raycast_model() {
   // best guess of where the ray meets the model; a wrong guess only costs
   // the full march it would have needed anyway.
   if (model_valid_) fill_hint_from_model(raycast_hint_.view(), L0.model_vertices.view(), inverse(pose_));
-  volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(), ImageView<Rgb8>{},
-                   raycast_hint_.view());
+  const bool with_intensity = color_for_tracking_;
+  volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(),
+                   with_intensity ? model_color_.view() : ImageView<Rgb8>{}, raycast_hint_.view());
   for (int l = 1; l < kPyramidLevels; ++l) {
     subsample_map(levels_[l - 1].model_vertices.view(), levels_[l].model_vertices.view());
     subsample_map(levels_[l - 1].model_normals.view(), levels_[l].model_normals.view());
   }
+  if (with_intensity) {
+    model_intensity_image(model_color_.view(), L0.model_vertices.view(), L0.model_intensity.view());
+    for (int l = 1; l < kPyramidLevels; ++l)
+      intensity_down(levels_[l - 1].model_intensity.view(), levels_[l].model_intensity.view());
+  }
+  model_intensity_valid_ = with_intensity;
   model_pose_ = pose_;
   model_valid_ = true;
 }
 
-FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color) {
+FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color, bool color_registered,
+                                  double timestamp_s) {
   FrameReport report;
-  preprocess(depth_m, color);
+  timestamp_ = timestamp_s;
+  preprocess(depth_m, color, color_registered);
   ++frames_;
 
   if (model_valid_) {
@@ -219,6 +312,7 @@ FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color) {
                        needs_normals ? levels_[0].normals.view() : ImageView<const Vec3>{});
   }
   report.integrated = true;
+  last_good_timestamp_ = timestamp_;
   raycast_model();
   report.pose = pose_;
   return report;

@@ -27,12 +27,38 @@ struct TrackingParams {
   float min_inlier_ratio = 0.30f;   // inliers / points that project onto the model
   float min_inlier_fraction = 0.02f;  // inliers / pixels of the finest level (enough model in view)
   float max_rmse_m = 0.02f;         // point-to-plane residual
-  double max_condition = 1.0e7;     // of the 6x6 normal equations (degenerate geometry)
-  float max_translation_m = 0.20f;  // per-frame motion beyond this is a failure, not motion
+  // Of the 6x6 normal equations. Beyond it the geometry leaves some motion
+  // unconstrained (a wall, a floor, a corridor): with degenerate_fallback the
+  // update is solved only along the directions the geometry constrains and
+  // the rest keep the prediction; without it the frame is lost.
+  double max_condition = 1.0e7;
+  bool degenerate_fallback = true;
+  // Motion in one 30 Hz frame's time beyond this is a failure, not motion.
+  // The bounds grow with the time since the last good frame (a recording at
+  // 4 fps, lost frames).
+  float max_translation_m = 0.20f;
   float max_rotation_deg = 30.0f;
   // Start ICP from the pose the last frame-to-frame motion predicts, rather
   // than from the last pose.
   bool constant_velocity = false;
+  // Residual weights, with the scale (sigma) estimated from the residuals of
+  // the last linearisation (the first of a frame is least squares); the
+  // loss's threshold is kHuberK or kTukeyK sigma, sigma at least this floor.
+  // Tukey gives what the model cannot explain (a hand, a moved chair) no
+  // weight once the scale has settled, where least squares lets it pull the
+  // pose; but from a poor start it can also settle on the part of a view
+  // that happens to match (a floor after a turn) without the loss tests
+  // noticing. Off until they can tell.
+  RobustLoss robust_loss = RobustLoss::None;
+  float robust_min_sigma_m = 0.001f;
+  // With it, a point's scale is at least the Kinect's depth noise at its
+  // range (Nguyen et al. 2012), so the loss down-weights what the sensor's
+  // noise does not explain rather than whatever is far away.
+  bool robust_noise_floor = false;
+  // After a lost frame: re-acquire from the last good pose with a wider
+  // search (the coarse levels' gates and iterations scaled by this) and
+  // plausibility bounds that grow with the frames lost.
+  float relocalise_widening = 2.0f;
   // A level's iterations stop once the pose increment is this small (the
   // norm of the 6-vector: radians and metres); the rest would not move the
   // pose by a measurable amount and cost a GPU round trip each.
@@ -66,10 +92,14 @@ struct FrameReport {
   Rigid3 pose = rigid_identity();  // camera-to-world after this frame
   bool integrated = false;
   float inlier_ratio = 0;     // inliers / associated points
+  float agreeing_ratio = 0;   // inliers that agree with the model (IcpParams::agreement_k) / associated points
   float inlier_fraction = 0;  // inliers / pixels
   float rmse_m = 0;
   double condition = 0;
   int icp_iterations = 0;
+  float residual_sigma_m = 0;  // the robust scale at the end (0 without a robust loss)
+  int degenerate_directions = 0;  // of the last solve, left at the prediction (0-6)
+  bool relocalised = false;       // tracked again after lost frames, by the wider search
   int valid_pixels = 0;
   std::string loss_reason;  // why tracking was declared lost
 };
@@ -81,8 +111,12 @@ class KinectFusion {
   ~KinectFusion();
 
   // depth: metres (0 = invalid), width x height of the intrinsics; color:
-  // registered RGB of the same size, or null.
-  FrameReport process(const float* depth_m, const Rgb8* color);
+  // RGB of the same size, or null; color_registered: it is registered to the
+  // depth, pixel for pixel, so the photometric term may use it.
+  // timestamp_s: the frame's time on the source's clock, where known (NaN
+  // otherwise: frames are then taken to be 1/30 s apart).
+  FrameReport process(const float* depth_m, const Rgb8* color, bool color_registered = true,
+                      double timestamp_s = NAN);
 
   const Rigid3& pose() const { return pose_; }
   // The last frame's depth (metres along the camera's z, 0 where neither
@@ -101,9 +135,13 @@ class KinectFusion {
     DeviceImage<float> depth;
     DeviceImage<Vec3> vertices, normals;              // current frame, camera frame
     DeviceImage<Vec3> model_vertices, model_normals;  // raycast model, world frame
+    DeviceImage<float> intensity, model_intensity;    // the photometric term's (when it is on)
   };
+  bool photometric() const { return config_.tracking.icp.photometric_weight > 0.0f; }
 
-  void preprocess(const float* depth_m, const Rgb8* color);
+  void preprocess(const float* depth_m, const Rgb8* color, bool color_registered);
+  struct IcpOutcome;
+  IcpOutcome run_icp(const Rigid3& start, bool widened);
   bool track(FrameReport& report);
   void raycast_model();
 
@@ -114,13 +152,17 @@ class KinectFusion {
   DeviceImage<float> raw_depth_;
   DeviceImage<float> raycast_hint_;  // where each ray is known free up to (see clip_depth)
   DeviceImage<Rgb8> color_;
+  DeviceImage<Rgb8> model_color_;  // raycast colours, for the photometric term
+  bool model_intensity_valid_ = false;
   mutable DeviceImage<float> occlusion_;  // scratch of occlusion_depth()
   bool has_color_ = false;
+  bool color_for_tracking_ = false;  // has_color_, registered, and the photometric term is on
   Rigid3 pose_;
   Rigid3 model_pose_;  // pose the model maps were raycast from
   bool model_valid_ = false;
   int frames_ = 0;
   int consecutive_lost_ = 0;
+  double timestamp_ = NAN, last_good_timestamp_ = NAN;
   Rigid3 velocity_ = rigid_identity();  // last frame-to-frame motion, world frame, left-multiplied
   bool have_velocity_ = false;
   StageTimes times_;

@@ -75,6 +75,36 @@ void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float m
   });
 }
 
+namespace {
+ARSIM_HD inline float luma(Rgb8 c) { return (0.299f * c.r + 0.587f * c.g + 0.114f * c.b) * (1.0f / 255.0f); }
+}  // namespace
+
+void intensity_image(ImageView<const Rgb8> color, ImageView<float> intensity) {
+  parallel_for("intensity_image", intensity.size(),
+               [=] ARSIM_DEVICE_LAMBDA(int i) { intensity[i] = luma(color[i]); });
+}
+
+void model_intensity_image(ImageView<const Rgb8> colors, ImageView<const Vec3> vertices, ImageView<float> intensity) {
+  parallel_for("model_intensity_image", intensity.size(), [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const Rgb8 c = colors[i];
+    const bool coloured = c.r != 0 || c.g != 0 || c.b != 0;
+    intensity[i] = is_valid(vertices[i]) && coloured ? luma(c) : NAN;
+  });
+}
+
+void intensity_down(ImageView<const float> in, ImageView<float> out) {
+  parallel_for_2d("intensity_down", out.width, out.height, [=] ARSIM_DEVICE_LAMBDA(int x, int y) {
+    float sum = 0.0f;
+    int n = 0;
+    for (int dy = 0; dy < 2; ++dy)
+      for (int dx = 0; dx < 2; ++dx) {
+        const float v = in(2 * x + dx, 2 * y + dy);
+        if (std::isfinite(v)) sum += v, ++n;
+      }
+    out(x, y) = n ? sum / float(n) : NAN;
+  });
+}
+
 int clip_depth(ImageView<float> depth, float min_m, float max_m, ImageView<float> raycast_hint) {
   const bool hint = raycast_hint.data != nullptr;
   parallel_for("clip_depth", depth.size(), [=] ARSIM_DEVICE_LAMBDA(int i) {

@@ -30,6 +30,18 @@ void vertex_map(ImageView<const float> depth, const Intrinsics& k, ImageView<Vec
 // than max_jump_m (a depth edge, not a surface).
 void normal_map(ImageView<const Vec3> vertices, ImageView<Vec3> normals, float max_jump_m);
 
+// Luma in [0, 1] (Rec. 601 weights) of a registered colour image, the
+// photometric term's input.
+void intensity_image(ImageView<const Rgb8> color, ImageView<float> intensity);
+
+// Luma of the model's raycast colours, NaN where the ray found no surface or
+// the surface has no colour yet (black: no colour observed).
+void model_intensity_image(ImageView<const Rgb8> colors, ImageView<const Vec3> vertices, ImageView<float> intensity);
+
+// Halves an intensity image: each output pixel the mean of the finite values
+// of its 2x2 block (NaN if none).
+void intensity_down(ImageView<const float> in, ImageView<float> out);
+
 // Rejects depth outside [min_m, max_m] (sets it to 0) and returns how many
 // valid pixels remain. If raycast_hint.data is set, it receives for every
 // measured pixel the depth up to which its ray is known to be free, capped at

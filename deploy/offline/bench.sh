@@ -165,7 +165,7 @@ if want fusion; then
       --source "tum:$data/tum_fr2_desk_50" --frames 50 --volume-size 4.096 --voxel-sizes 0.008 \
       --icp-iterations "10,5,4" --json "$out/fusion_tum.json" --markdown "$out/fusion_tum.md"
     # What the raycast's brick skipping saves on real depth.
-    [ "$list" = 1 ] || sed 's/"volume": {/"volume": {"skip_free_bricks": false, /' "$src/deploy/configs/tum.json" \
+    [ "$list" = 1 ] || echo '{"depth_units_per_metre": 5200, "volume": {"skip_free_bricks": false}}' \
       >"$out/tum_no_brick_skip.json"
     step fusion_tum_no_brick_skip 90 "$bin/arsim-bench-fusion" --config "$out/tum_no_brick_skip.json" \
       --source "tum:$data/tum_fr2_desk_50" --frames 50 --volume-size 4.096 --voxel-sizes 0.008 \

@@ -85,6 +85,7 @@ SourceStep SevenScenesSource::read_frame(std::size_t position) const {
   std::string err = read_depth(base + ".depth.png", {65535}, f);
   if (!err.empty()) return SourceStep::skipped(err);
   err = read_color(base + ".color.jpg", f);
+  f.color_registered = false;
   if (!err.empty()) return SourceStep::skipped(err);
   if (is_file(base + ".pose.txt")) {
     try {

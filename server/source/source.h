@@ -25,6 +25,9 @@ struct RgbdFrame {
   Intrinsics intrinsics;
   std::vector<float> depth;  // metres, 0 = no measurement, width x height
   std::vector<Rgb8> color;   // registered to depth, same size; empty if none
+  // False where the source has no calibration between its colour and depth
+  // cameras: the colour is then good for the picture, not for tracking.
+  bool color_registered = true;
   std::optional<Rigid3> ground_truth;  // camera-to-world, where the source knows it
   uint64_t received_unix_ns = 0;       // server clock (ns since the Unix epoch) when the frame was read
 };

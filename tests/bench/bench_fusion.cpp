@@ -34,7 +34,7 @@ int main(int argc, char** argv) {
   using namespace arsim;
   CLI::App app{"arsim-bench-fusion: accuracy against time for KinectFusion settings"};
   std::string config_file, source = "synthetic:room", voxels = "0.016,0.008,0.004", icp = "10,5,4;4,3,2;2,1,1";
-  std::string json_out, md_out, variants_file;
+  std::string json_out, md_out, variants_file, split_at, drop;
   float volume_size = 2.048f;
   int frames = 60;
   app.add_option("--config", config_file, "base configuration (JSON); the sweep overrides volume and ICP");
@@ -46,6 +46,11 @@ int main(int argc, char** argv) {
   app.add_option("--variants", variants_file,
                  "JSON array of {\"name\": ..., \"config\": {...}} applied over the base configuration, one run each "
                  "(instead of the voxel/ICP sweep)");
+  app.add_option("--split-at", split_at,
+                 "comma-separated frame indices where the trajectory is cut; the ATE of each part is reported too "
+                 "(each part aligned on its own)");
+  app.add_option("--drop", drop, "FIRST:COUNT: throw away COUNT frames from frame FIRST on, a fast motion as the "
+                                 "tracker sees it; the table reports how tracking recovered");
   app.add_option("--json", json_out, "write all results as JSON");
   app.add_option("--markdown", md_out, "write the results table as Markdown");
   CLI11_PARSE(app, argc, argv);
@@ -59,13 +64,30 @@ int main(int argc, char** argv) {
     std::cerr << "arsim-bench-fusion: " << e.what() << "\n";
     return 2;
   }
+  std::vector<int> splits;
+  int drop_first = 0, drop_count = 0;
+  try {
+    for (const std::string& v : split(split_at, ',')) splits.push_back(std::stoi(v));
+    if (!drop.empty()) {
+      const auto parts = split(drop, ':');
+      if (parts.size() != 2) throw std::invalid_argument("expected FIRST:COUNT");
+      drop_first = std::stoi(parts[0]);
+      drop_count = std::stoi(parts[1]);
+      if (drop_first < 0 || drop_count < 0) throw std::invalid_argument("FIRST and COUNT must be >= 0");
+    }
+  } catch (const std::exception& e) {
+    std::cerr << "arsim-bench-fusion: --split-at/--drop: " << e.what() << "\n";
+    return 2;
+  }
   const std::string scene_name = source.rfind("synthetic:", 0) == 0 ? source.substr(10) : "";
   const synthetic::BuiltinScene* scene = scene_name.empty() ? nullptr : synthetic::find_builtin_scene(scene_name);
 
   nlohmann::json results = nlohmann::json::array();
   std::ostringstream md;
-  md << "| run | voxel mm | dims | ICP iters | ATE cm | surface err mm | lost | preprocess ms | track ms | integrate ms | "
-        "raycast ms | track+integrate+raycast ms |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| run | voxel mm | dims | ICP iters | ATE cm | " << (splits.empty() ? "" : "parts ATE cm | ")
+     << "surface err mm | lost (longest run, recovered) | preprocess ms | track ms | integrate ms | "
+        "raycast ms | track+integrate+raycast ms |\n|---|---|---|---|---|"
+     << (splits.empty() ? "" : "---|") << "---|---|---|---|---|---|---|\n";
   std::cerr << "backend " << backend::name() << ": " << backend::device_description() << "\n";
   // Each run: a label for the table and the configuration it uses.
   std::vector<std::pair<std::string, ServerConfig>> runs;
@@ -109,6 +131,8 @@ int main(int argc, char** argv) {
       RunOptions o;
       o.max_frames = c.frames;
       o.initial_pose_from_groundtruth = c.initial_pose == "groundtruth";
+      o.drop_first = drop_first;
+      o.drop_count = drop_count;
       RunResult r = run_fusion(*src, c.fusion, o);
       RunEvaluation ev;
       const auto truth = src->ground_truth();
@@ -122,13 +146,43 @@ int main(int argc, char** argv) {
       const auto& its = c.fusion.tracking.iterations;
       nlohmann::json j = stats_json(r, ev, to_json(c));
       j["label"] = label;
+      std::string parts_cell;
+      if (!splits.empty() && ev.ate) {
+        // Cut by source frame index: each part holds the poses of its frames.
+        std::vector<int> cuts = splits;
+        cuts.push_back(1 << 30);
+        std::size_t k = 0;
+        int begin = 0;
+        nlohmann::json parts = nlohmann::json::array();
+        for (int end : cuts) {
+          std::vector<io::StampedPose> est;
+          for (; k < r.frames.size() && r.frames[k].index < end; ++k)
+            if (r.frames[k].report.state == fusion::TrackState::First ||
+                r.frames[k].report.state == fusion::TrackState::Tracked)
+              est.push_back({r.frames[k].timestamp, r.frames[k].report.pose});
+          if (est.size() >= 3) {
+            const auto a = eval::absolute_trajectory_error(est, truth);
+            parts.push_back({{"first_index", begin}, {"pairs", a.pairs}, {"rmse_m", a.rmse_m}});
+            char cell[32];
+            std::snprintf(cell, sizeof cell, "%s%.3f", parts_cell.empty() ? "" : " / ", a.rmse_m * 100);
+            parts_cell += cell;
+          }
+          begin = end;
+        }
+        j["ate_parts"] = parts;
+      }
+      const auto& tr = j["tracking"];
+      char lost_cell[96];
+      std::snprintf(lost_cell, sizeof lost_cell, "%d (%d, %d of %zu)", r.lost, tr["longest_lost_frames"].get<int>(),
+                    tr["recoveries"].get<int>(), r.lost_episodes.size());
       j["track_integrate_raycast_ms"] = core;
       results.push_back(j);
-      char row[640];
-      std::snprintf(row, sizeof row, "| %s | %.1f | %dx%dx%d | %d,%d,%d | %s | %s | %d | %.2f | %.2f | %.2f | %.2f | %.2f |\n",
+      char row[800];
+      std::snprintf(row, sizeof row, "| %s | %.1f | %dx%dx%d | %d,%d,%d | %s | %s%s%s | %s | %.2f | %.2f | %.2f | %.2f | %.2f |\n",
                     label.c_str(), vol.voxel_size_m * 1000, vol.dims.x, vol.dims.y, vol.dims.z, its[0], its[1], its[2],
                     ev.ate ? std::to_string(ev.ate->rmse_m * 100).substr(0, 5).c_str() : "n/a",
-                    ev.surface ? std::to_string(ev.surface->mean_m * 1000).substr(0, 5).c_str() : "n/a", r.lost,
+                    parts_cell.c_str(), splits.empty() ? "" : " | ",
+                    ev.surface ? std::to_string(ev.surface->mean_m * 1000).substr(0, 5).c_str() : "n/a", lost_cell,
                     ms("preprocess"), ms("track"), ms("integrate"), ms("raycast"), core);
       md << row;
       std::cerr << row;

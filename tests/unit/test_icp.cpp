@@ -161,6 +161,8 @@ TEST(Tracking, DeclaresLossAndKeepsTheLastGoodPose) {
   const Rigid3 away = perturbed(p0, Vec3{0, 1, 0}, 1.57f, Vec3{0, 0, 0});
   const auto f1 = test::render(away);
   const FrameReport r = kf.process(f1.depth.data(), nullptr);
+  std::printf("away: inlier ratio %.3f agreeing %.3f fraction %.3f rmse %.4f sigma %.4f cond %.3g iters %d\n", r.inlier_ratio, r.agreeing_ratio,
+              r.inlier_fraction, r.rmse_m, r.residual_sigma_m, r.condition, r.icp_iterations);
   EXPECT_EQ(r.state, TrackState::Lost);
   EXPECT_FALSE(r.loss_reason.empty());
   EXPECT_FALSE(r.integrated);
@@ -168,6 +170,7 @@ TEST(Tracking, DeclaresLossAndKeepsTheLastGoodPose) {
   // The original view re-acquires.
   const FrameReport back = kf.process(f0.depth.data(), nullptr);
   EXPECT_EQ(back.state, TrackState::Tracked) << back.loss_reason << " inliers " << back.inlier_ratio << " fraction " << back.inlier_fraction << " rmse " << back.rmse_m << " cond " << back.condition;
+  EXPECT_TRUE(back.relocalised);
 }
 
 TEST(Tracking, ResetPolicyClearsTheModelAfterRepeatedLoss) {
@@ -188,4 +191,172 @@ TEST(Tracking, ResetPolicyClearsTheModelAfterRepeatedLoss) {
   EXPECT_EQ(r.state, TrackState::Reset);
   EXPECT_TRUE(r.integrated);  // the new view starts the new model
   EXPECT_EQ(kf.process(f1.depth.data(), nullptr).state, TrackState::Tracked);
+}
+
+TEST(RobustWeight, HandDerivedValues) {
+  // Huber at 1 cm: unit weight inside, threshold / |r| beyond.
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Huber, 0.005f, 0.01f), 1.0f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Huber, -0.02f, 0.01f), 0.5f);
+  // Tukey at 1 cm: (1 - (r/c)^2)^2, nothing at or beyond c.
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, 0.005f, 0.01f), 0.5625f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, -0.005f, 0.01f), 0.5625f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, 0.0f, 0.01f), 1.0f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, 0.01f, 0.01f), 0.0f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, 0.5f, 0.01f), 0.0f);
+  // No threshold yet (the first linearisation of a frame): least squares.
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Tukey, 0.5f, 0.0f), 1.0f);
+  EXPECT_FLOAT_EQ(robust_weight(RobustLoss::None, 0.5f, 0.01f), 1.0f);
+  // Kinect v1 depth noise (Nguyen et al. 2012): 0.0012 + 0.0019 (z - 0.4)^2.
+  EXPECT_NEAR(kinect_depth_sigma_m(0.4f), 0.0012f, 1e-7f);
+  EXPECT_NEAR(kinect_depth_sigma_m(1.0f), 0.0012f + 0.0019f * 0.36f, 1e-7f);
+  EXPECT_NEAR(kinect_depth_sigma_m(3.0f), 0.0012f + 0.0019f * 6.76f, 1e-6f);
+}
+
+TEST(RobustWeight, MedianOfTheResidualHistogram) {
+  double counts[kResidualBins] = {};
+  EXPECT_EQ(median_abs_residual_m(counts), 0.0f);
+  // Bin edges: 0.2 mm, then x1.3646 each.
+  EXPECT_EQ(residual_bin(0.0001f), 0);
+  EXPECT_EQ(residual_bin(-0.00021f), 1);
+  EXPECT_EQ(residual_bin(0.0002f * 1.3646f * 1.01f), 2);
+  EXPECT_EQ(residual_bin(0.5f), kResidualBins - 1);
+  // All in one bin: the median is halfway through it, geometrically.
+  counts[3] = 100;
+  const float lo = 0.0002f * 1.3646f * 1.3646f;
+  EXPECT_NEAR(median_abs_residual_m(counts), lo * std::sqrt(1.3646f), 1e-7f);
+  // 60 in bin 2 and 40 in bin 5: the 50th lies 50/60 of the way through bin 2.
+  counts[3] = 0;
+  counts[2] = 60;
+  counts[5] = 40;
+  EXPECT_NEAR(median_abs_residual_m(counts), 0.0002f * 1.3646f * std::pow(1.3646f, 50.0f / 60.0f), 1e-7f);
+  // 30% of outliers far out do not move it past its bin.
+  double with_outliers[kResidualBins] = {};
+  with_outliers[4] = 70;
+  with_outliers[kResidualBins - 1] = 30;
+  EXPECT_LT(median_abs_residual_m(with_outliers), 0.0002f * std::pow(1.3646f, 4.0f));
+}
+
+namespace {
+
+// A frame in which a block of the image (a hand, a person) sits 4 cm in front
+// of the room it hides: parallel to what it hides, so the normal test keeps
+// it, and within ICP's 10 cm gate.
+std::vector<float> with_foreground_block(std::vector<float> depth, const Intrinsics& k) {
+  for (int y = 120; y < 360; ++y)
+    for (int x = 200; x < 440; ++x) {
+      float& d = depth[std::size_t(y) * k.width + x];
+      if (d > 0) d -= 0.04f;
+    }
+  return depth;
+}
+
+}  // namespace
+
+TEST(Tracking, RobustLossIgnoresAForegroundTheModelDoesNotHave) {
+  const Intrinsics k = test::kinect_intrinsics();
+  const Rigid3 p0 = synthetic::room_scene().camera_pose(2.0);
+  const Rigid3 p1 = perturbed(p0, Vec3{0.2f, 1.0f, -0.3f}, 0.01f, Vec3{0.01f, -0.005f, 0.004f});
+  const auto f0 = test::render(p0), f1 = test::render(p1);
+  const std::vector<float> occluded = with_foreground_block(f1.depth, k);
+  auto error_cm = [&](RobustLoss loss) {
+    KinfuConfig cfg;
+    cfg.volume.dims = Int3{256, 256, 256};
+    cfg.volume.voxel_size_m = 0.01f;
+    cfg.tracking.robust_loss = loss;
+    KinectFusion kf(cfg, k, p0);
+    kf.process(f0.depth.data(), nullptr);
+    const FrameReport r = kf.process(occluded.data(), nullptr);
+    EXPECT_EQ(r.state, TrackState::Tracked) << r.loss_reason;
+    return 100.0f * norm(r.pose.t - p1.t);
+  };
+  const float least_squares = error_cm(RobustLoss::None), tukey = error_cm(RobustLoss::Tukey),
+              huber = error_cm(RobustLoss::Huber);
+  std::printf("pose error with a 4 cm foreground over a fifth of the image: least squares %.3f cm, Huber %.3f cm, "
+              "Tukey %.3f cm\n", least_squares, huber, tukey);
+  // Tukey gives the block no weight once the scale has settled: the pose is
+  // as good as without it (RecoversAKnownCameraMotion: 2 mm).
+  EXPECT_LT(tukey, 0.2f);
+  EXPECT_LT(tukey, 0.5f * least_squares);
+}
+
+TEST(Tracking, AWallAloneConstrainsOnlyItsNormalAndTrackingGoesOn) {
+  // A flat wall 1.5 m ahead fills the view: ICP sees the distance to it and
+  // two tilts, nothing of a slide along it or a turn about its normal.
+  const Intrinsics k = test::kinect_intrinsics();
+  auto wall = [&](float distance) { return std::vector<float>(std::size_t(k.width) * k.height, distance); };
+  const auto d0 = wall(1.5f), d1 = wall(1.49f);
+  for (bool fallback : {true, false}) {
+    KinfuConfig cfg;
+    cfg.volume.dims = Int3{128, 128, 128};
+    cfg.volume.voxel_size_m = 0.02f;
+    cfg.volume.integration.truncation_m = 0.06f;
+    cfg.tracking.degenerate_fallback = fallback;
+    KinectFusion kf(cfg, k);
+    kf.process(d0.data(), nullptr);
+    const FrameReport r = kf.process(d1.data(), nullptr);
+    if (fallback) {
+      ASSERT_EQ(r.state, TrackState::Tracked) << r.loss_reason;
+      EXPECT_EQ(r.degenerate_directions, 3);
+      // The camera moved 1 cm towards the wall; nothing else changes.
+      EXPECT_NEAR(r.pose.t.z, 0.01f, 0.001f);
+      EXPECT_LT(std::hypot(r.pose.t.x, r.pose.t.y), 1e-4f);
+    } else {
+      // A least-squares step along the free directions throws the pose off
+      // the wall (or the system is refused as ill-conditioned).
+      EXPECT_EQ(r.state, TrackState::Lost);
+    }
+  }
+}
+
+TEST(Tracking, ATexturedWallIsTrackedAlongItByThePhotometricTerm) {
+  // The wall of the test above, painted with a smooth pattern: depth alone
+  // cannot see the camera slide 1 cm along it, the colour can. The pattern
+  // (30 cm waves) is coarse enough for the 2 cm voxels to keep it.
+  const Intrinsics k = test::kinect_intrinsics();
+  const float distance = 1.5f;
+  auto frame = [&](float camera_x, std::vector<float>& depth, std::vector<Rgb8>& color) {
+    depth.assign(std::size_t(k.width) * k.height, distance);
+    color.resize(depth.size());
+    for (int v = 0; v < k.height; ++v)
+      for (int u = 0; u < k.width; ++u) {
+        const float x = (u - k.cx) / k.fx * distance + camera_x, y = (v - k.cy) / k.fy * distance;
+        const float shade = 0.5f + 0.25f * std::sin(x * 20.0f) + 0.2f * std::cos(y * 15.0f + 0.5f * std::sin(x * 7.0f));
+        const auto level = uint8_t(std::lround(255.0f * std::min(1.0f, std::max(0.0f, shade))));
+        color[std::size_t(v) * k.width + u] = Rgb8{level, level, level};
+      }
+  };
+  std::vector<float> d0, d1;
+  std::vector<Rgb8> c0, c1;
+  frame(0.0f, d0, c0);
+  frame(0.01f, d1, c1);
+  for (float weight : {0.0f, 0.1f}) {
+    KinfuConfig cfg;
+    cfg.volume.dims = Int3{128, 128, 128};
+    cfg.volume.voxel_size_m = 0.02f;
+    cfg.volume.integration.truncation_m = 0.06f;
+    cfg.tracking.icp.photometric_weight = weight;
+    KinectFusion kf(cfg, k);
+    kf.process(d0.data(), c0.data());
+    const FrameReport r = kf.process(d1.data(), c1.data());
+    ASSERT_EQ(r.state, TrackState::Tracked) << r.loss_reason;
+    std::printf("photometric weight %.1f: slide %.2f mm of 10, %d directions left at the prediction\n", weight,
+                r.pose.t.x * 1000.0f, r.degenerate_directions);
+    if (weight > 0) {
+      EXPECT_EQ(r.degenerate_directions, 0);
+      EXPECT_NEAR(r.pose.t.x, 0.01f, 0.001f);
+      EXPECT_NEAR(r.pose.t.y, 0.0f, 0.001f);
+      EXPECT_NEAR(r.pose.t.z, 0.0f, 0.001f);
+    } else {
+      EXPECT_EQ(r.degenerate_directions, 3);
+      EXPECT_NEAR(r.pose.t.x, 0.0f, 1e-4f);
+    }
+    // Colour that is not registered to the depth is not used for tracking.
+    if (weight > 0) {
+      KinectFusion unregistered(cfg, k);
+      unregistered.process(d0.data(), c0.data(), false);
+      const FrameReport u = unregistered.process(d1.data(), c1.data(), false);
+      EXPECT_EQ(u.state, TrackState::Tracked) << u.loss_reason;
+      EXPECT_EQ(u.degenerate_directions, 3);
+    }
+  }
 }
