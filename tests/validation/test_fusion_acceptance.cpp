@@ -167,14 +167,11 @@ void check_recovery_after_a_drop(const ServerConfig& c, int frames, int first, i
   RunResult r = run_fusion(*src, c.fusion, o);
   EXPECT_EQ(r.dropped, count);
   EXPECT_EQ(r.processed, frames - count);
-  int lost_before = 0, tracked_after = 0, first_tracked_after = -1;
+  int lost_before = 0, first_tracked_after = -1;
   for (const auto& f : r.frames) {
     const bool lost = f.report.state == fusion::TrackState::Lost || f.report.state == fusion::TrackState::Reset;
     if (f.index < first) lost_before += lost;
-    if (f.index >= first + count && !lost) {
-      ++tracked_after;
-      if (first_tracked_after < 0) first_tracked_after = f.index;
-    }
+    if (f.index >= first + count && !lost && first_tracked_after < 0) first_tracked_after = f.index;
   }
   EXPECT_EQ(lost_before, 0);
   ASSERT_GE(first_tracked_after, 0) << "never tracked again after the drop";
