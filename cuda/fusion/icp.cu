@@ -13,7 +13,7 @@ namespace {
 // them: [0, 21) upper triangle of A, [21, 27) b, then r^2, three counts
 // (exact in float up to 2^24 pixels), and the histogram of |r|.
 constexpr int kA = 0, kB = 21, kR2 = 27, kInliers = 28, kAssociated = 29, kValid = 30, kPhotometric = 31,
-              kRobustInliers = 32, kHistogram = 33, kTerms = kHistogram + kResidualBins;
+              kHistogram = 32, kTerms = kHistogram + kResidualBins;
 
 struct Accum {
   float v[kTerms];
@@ -61,7 +61,7 @@ struct IcpTerm {
   Rigid3 T, world_to_model;
   float max_d2, min_cos, huber;
   RobustLoss robust_loss;
-  float robust_threshold, robust_noise_k, agreement_k;
+  float robust_threshold, robust_noise_k;
   bool noise_weighting, incidence_weighting;
   float photometric_weight, photometric_huber;
   Rigid3 model_to_world;
@@ -93,9 +93,6 @@ struct IcpTerm {
     const float threshold =
         robust_threshold > 0.0f ? fmaxf(robust_threshold, robust_noise_k * kinect_depth_sigma_m(vc.z)) : 0.0f;
     float w = robust_weight(robust_loss, r, threshold);
-    // Agreement: within the loss's threshold, or within what the sensor's
-    // noise at this range explains if that is wider.
-    if (fabsf(r) <= fmaxf(threshold, agreement_k * kinect_depth_sigma_m(vc.z))) a.v[kRobustInliers] = 1.0f;
     if (huber > 0.0f) w *= robust_weight(RobustLoss::Huber, r, huber);
     if (noise_weighting) {
       const float sigma = kinect_depth_sigma_m(vc.z), sigma_1m = kinect_depth_sigma_m(1.0f);
@@ -141,7 +138,7 @@ IcpTerm make_term(ImageView<const Vec3> cv, ImageView<const Vec3> cn, ImageView<
   const bool photometric = p.photometric_weight > 0.0f && intensity.current.data && intensity.model.data;
   return IcpTerm{cv, cn, mv, mn, intensity.current, intensity.model, k, T, inverse(model_pose),
                  p.max_distance_m * p.max_distance_m, cosf(p.max_angle_deg * 3.14159265f / 180.0f), p.huber_delta_m,
-                 p.robust_loss, p.robust_threshold_m, p.robust_noise_k, p.agreement_k, p.depth_noise_weighting, p.incidence_weighting,
+                 p.robust_loss, p.robust_threshold_m, p.robust_noise_k, p.depth_noise_weighting, p.incidence_weighting,
                  photometric ? p.photometric_weight : 0.0f, p.photometric_huber, model_pose};
 }
 
@@ -154,7 +151,6 @@ IcpSystem to_system(const Sum& s) {
   for (int i = 0; i < kResidualBins; ++i) out.residual_histogram[i] = s[kHistogram + i];
   out.inliers = int(s[kInliers] + 0.5);
   out.photometric_terms = int(s[kPhotometric] + 0.5);
-  out.agreeing = int(s[kRobustInliers] + 0.5);
   out.associated = int(s[kAssociated] + 0.5);
   out.valid_points = int(s[kValid] + 0.5);
   return out;

@@ -24,9 +24,6 @@ struct IcpParams {
   // depth noise at its range (0 = no floor): far points' residuals are large
   // because the sensor is, not because they are outliers.
   float robust_noise_k = 0.0f;
-  // An inlier agrees with the model when its residual is within the robust
-  // threshold or within agreement_k times the depth noise at its range.
-  float agreement_k = kTukeyK;
   // Weights each point by the inverse variance of Kinect depth at its range
   // (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2 m, Nguyen et al. 2012), relative
   // to a point at 1 m, so far and noisy points count for less.
@@ -61,7 +58,6 @@ struct IcpSystem {
   double b[6];
   double residual_sq_sum;  // sum of r^2 over inliers (unweighted)
   int photometric_terms;   // inliers that also contributed an intensity residual
-  int agreeing;            // inliers whose residual agrees with the model (see IcpParams::agreement_k)
   // Inliers counted by residual_bin(r): the robust scale's source.
   double residual_histogram[kResidualBins];
   int inliers;

@@ -221,7 +221,6 @@ bool KinectFusion::track(FrameReport& report) {
   report.degenerate_directions = o.degenerate_directions;
   report.valid_pixels = last.valid_points;
   report.inlier_ratio = last.associated ? float(last.inliers) / float(last.associated) : 0.0f;
-  report.agreeing_ratio = last.associated ? float(last.agreeing) / float(last.associated) : 0.0f;
   report.inlier_fraction = float(last.inliers) / float(o.last_pixels);
   report.rmse_m = last.inliers ? float(std::sqrt(last.residual_sq_sum / last.inliers)) : 0.0f;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(o.A_last);

@@ -92,7 +92,6 @@ struct FrameReport {
   Rigid3 pose = rigid_identity();  // camera-to-world after this frame
   bool integrated = false;
   float inlier_ratio = 0;     // inliers / associated points
-  float agreeing_ratio = 0;   // inliers that agree with the model (IcpParams::agreement_k) / associated points
   float inlier_fraction = 0;  // inliers / pixels
   float rmse_m = 0;
   double condition = 0;

@@ -67,16 +67,31 @@ int main(int argc, char** argv) {
   std::vector<int> splits;
   int drop_first = 0, drop_count = 0;
   try {
-    for (const std::string& v : split(split_at, ',')) splits.push_back(std::stoi(v));
+    for (const std::string& v : split(split_at, ',')) {
+      std::size_t used = 0;
+      const int at = std::stoi(v, &used);
+      if (used != v.size() || at < 0) throw std::invalid_argument("--split-at: '" + v + "' is not a frame index");
+      splits.push_back(at);
+    }
     if (!drop.empty()) {
       const auto parts = split(drop, ':');
-      if (parts.size() != 2) throw std::invalid_argument("expected FIRST:COUNT");
-      drop_first = std::stoi(parts[0]);
-      drop_count = std::stoi(parts[1]);
-      if (drop_first < 0 || drop_count < 0) throw std::invalid_argument("FIRST and COUNT must be >= 0");
+      std::size_t used0 = 0, used1 = 0;
+      if (parts.size() == 2) {
+        drop_first = std::stoi(parts[0], &used0);
+        drop_count = std::stoi(parts[1], &used1);
+      }
+      if (parts.size() != 2 || used0 != parts[0].size() || used1 != parts[1].size() || drop_first < 0 ||
+          drop_count < 0)
+        throw std::invalid_argument("--drop: expected FIRST:COUNT, two frame counts >= 0, got '" + drop + "'");
     }
-  } catch (const std::exception& e) {
-    std::cerr << "arsim-bench-fusion: --split-at/--drop: " << e.what() << "\n";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    std::cerr << "arsim-bench-fusion: "
+              << (what.rfind("--", 0) == 0 ? what : "--split-at/--drop: '" + split_at + "' / '" + drop + "' is not a number")
+              << "\n";
+    return 2;
+  } catch (const std::out_of_range&) {
+    std::cerr << "arsim-bench-fusion: --split-at/--drop: a number is out of range\n";
     return 2;
   }
   const std::string scene_name = source.rfind("synthetic:", 0) == 0 ? source.substr(10) : "";

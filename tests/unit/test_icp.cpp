@@ -161,8 +161,6 @@ TEST(Tracking, DeclaresLossAndKeepsTheLastGoodPose) {
   const Rigid3 away = perturbed(p0, Vec3{0, 1, 0}, 1.57f, Vec3{0, 0, 0});
   const auto f1 = test::render(away);
   const FrameReport r = kf.process(f1.depth.data(), nullptr);
-  std::printf("away: inlier ratio %.3f agreeing %.3f fraction %.3f rmse %.4f sigma %.4f cond %.3g iters %d\n", r.inlier_ratio, r.agreeing_ratio,
-              r.inlier_fraction, r.rmse_m, r.residual_sigma_m, r.condition, r.icp_iterations);
   EXPECT_EQ(r.state, TrackState::Lost);
   EXPECT_FALSE(r.loss_reason.empty());
   EXPECT_FALSE(r.integrated);
