@@ -46,6 +46,14 @@ std::string robust_loss_name(fusion::RobustLoss l) {
   return "none";
 }
 
+// A name where every level has the same loss, else [fine, middle, coarse].
+json robust_loss_json(const std::array<fusion::RobustLoss, fusion::kPyramidLevels>& losses) {
+  if (losses[0] == losses[1] && losses[1] == losses[2]) return robust_loss_name(losses[0]);
+  json a = json::array();
+  for (fusion::RobustLoss l : losses) a.push_back(robust_loss_name(l));
+  return a;
+}
+
 }  // namespace
 
 json to_json(const ServerConfig& c) {
@@ -74,6 +82,7 @@ json to_json(const ServerConfig& c) {
                  {"center_in_first_camera_m", vec3_json(f.volume_center_in_first_camera)},
                  {"truncation_m", v.integration.truncation_m},
                  {"max_weight", v.integration.max_weight},
+                 {"depth_noise_weighting", v.integration.depth_noise_weighting},
                  {"min_depth_m", v.integration.min_depth_m},
                  {"max_depth_m", v.integration.max_depth_m},
                  {"perpendicular_sdf", v.integration.perpendicular_sdf},
@@ -93,11 +102,12 @@ json to_json(const ServerConfig& c) {
                    {"min_inlier_ratio", t.min_inlier_ratio},
                    {"min_inlier_fraction", t.min_inlier_fraction},
                    {"max_rmse_m", t.max_rmse_m},
+                   {"max_seen_through_ratio", t.max_seen_through_ratio},
                    {"max_condition", t.max_condition},
                    {"max_translation_m", t.max_translation_m},
                    {"max_rotation_deg", t.max_rotation_deg},
                    {"constant_velocity", t.constant_velocity},
-                   {"robust_loss", robust_loss_name(t.robust_loss)},
+                   {"robust_loss", robust_loss_json(t.robust_loss)},
                    {"photometric_weight", t.icp.photometric_weight},
                    {"robust_min_sigma_m", t.robust_min_sigma_m},
                    {"robust_noise_floor", t.robust_noise_floor},
@@ -145,7 +155,7 @@ void apply_json(ServerConfig& c, const json& j) {
   }
   if (j.contains("volume")) {
     const json& v = j["volume"];
-    check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight",
+    check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight", "depth_noise_weighting",
                              "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos",
                              "skip_free_bricks", "smooth_collision_field"});
     auto& vc = f.volume;
@@ -164,6 +174,8 @@ void apply_json(ServerConfig& c, const json& j) {
       f.volume_center_in_first_camera = get_vec3(v["center_in_first_camera_m"], "volume.center_in_first_camera_m");
     if (v.contains("truncation_m")) vc.integration.truncation_m = get<float>(v["truncation_m"], "volume.truncation_m");
     if (v.contains("max_weight")) vc.integration.max_weight = get<int>(v["max_weight"], "volume.max_weight");
+    if (v.contains("depth_noise_weighting"))
+      vc.integration.depth_noise_weighting = get<bool>(v["depth_noise_weighting"], "volume.depth_noise_weighting");
     if (v.contains("min_depth_m")) vc.integration.min_depth_m = get<float>(v["min_depth_m"], "volume.min_depth_m");
     if (v.contains("max_depth_m")) vc.integration.max_depth_m = get<float>(v["max_depth_m"], "volume.max_depth_m");
     if (v.contains("perpendicular_sdf"))
@@ -184,7 +196,7 @@ void apply_json(ServerConfig& c, const json& j) {
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
     check_keys(t, "tracking", {"iterations", "convergence", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
-                               "max_rmse_m", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
+                               "max_rmse_m", "max_seen_through_ratio", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
                                "reset_after_lost", "robust_loss", "robust_min_sigma_m", "robust_noise_floor", "photometric_weight", "degenerate_fallback",
                                "relocalise_widening"});
     auto& tp = f.tracking;
@@ -205,17 +217,29 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("min_inlier_fraction"))
       tp.min_inlier_fraction = get<float>(t["min_inlier_fraction"], "tracking.min_inlier_fraction");
     if (t.contains("max_rmse_m")) tp.max_rmse_m = get<float>(t["max_rmse_m"], "tracking.max_rmse_m");
+    if (t.contains("max_seen_through_ratio"))
+      tp.max_seen_through_ratio = get<float>(t["max_seen_through_ratio"], "tracking.max_seen_through_ratio");
     if (t.contains("max_condition")) tp.max_condition = get<double>(t["max_condition"], "tracking.max_condition");
     if (t.contains("max_translation_m")) tp.max_translation_m = get<float>(t["max_translation_m"], "tracking.max_translation_m");
     if (t.contains("max_rotation_deg")) tp.max_rotation_deg = get<float>(t["max_rotation_deg"], "tracking.max_rotation_deg");
     if (t.contains("constant_velocity"))
       tp.constant_velocity = get<bool>(t["constant_velocity"], "tracking.constant_velocity");
     if (t.contains("robust_loss")) {
-      const std::string r = get<std::string>(t["robust_loss"], "tracking.robust_loss");
-      if (r == "none") tp.robust_loss = fusion::RobustLoss::None;
-      else if (r == "huber") tp.robust_loss = fusion::RobustLoss::Huber;
-      else if (r == "tukey") tp.robust_loss = fusion::RobustLoss::Tukey;
-      else throw ConfigError("tracking.robust_loss: expected none, huber or tukey, got '" + r + "'");
+      // One name for every level, or [fine, middle, coarse] as for iterations.
+      const json& rl = t["robust_loss"];
+      auto parse = [](const json& v) {
+        const std::string r = get<std::string>(v, "tracking.robust_loss");
+        if (r == "none") return fusion::RobustLoss::None;
+        if (r == "huber") return fusion::RobustLoss::Huber;
+        if (r == "tukey") return fusion::RobustLoss::Tukey;
+        throw ConfigError("tracking.robust_loss: expected none, huber or tukey, got '" + r + "'");
+      };
+      if (rl.is_array()) {
+        if (rl.size() != 3) throw ConfigError("tracking.robust_loss: expected a name or [fine, middle, coarse]");
+        for (int i = 0; i < 3; ++i) tp.robust_loss[i] = parse(rl[i]);
+      } else {
+        tp.robust_loss.fill(parse(rl));
+      }
     }
     if (t.contains("robust_min_sigma_m"))
       tp.robust_min_sigma_m = get<float>(t["robust_min_sigma_m"], "tracking.robust_min_sigma_m");
@@ -278,6 +302,8 @@ void validate(const ServerConfig& c) {
   require(v.voxel_size_m > 0 && std::isfinite(v.voxel_size_m), "volume.voxel_size_m: must be > 0");
   require(v.integration.truncation_m >= v.voxel_size_m, "volume.truncation_m: must be at least one voxel");
   require(v.integration.max_weight >= 1 && v.integration.max_weight <= 65535, "volume.max_weight: 1 to 65535");
+  require(!v.integration.depth_noise_weighting || v.integration.max_weight <= 65535 / fusion::kNoiseWeightUnit,
+          "volume.max_weight: at most 255 with volume.depth_noise_weighting (weights count in 1/256 of an observation)");
   require(v.integration.min_depth_m >= 0 && v.integration.max_depth_m > v.integration.min_depth_m,
           "volume.max_depth_m: must exceed volume.min_depth_m");
   require(v.integration.min_incidence_cos >= 0 && v.integration.min_incidence_cos < 1,
@@ -293,7 +319,9 @@ void validate(const ServerConfig& c) {
   require(f.tracking.icp.max_distance_m > 0, "tracking.max_distance_m: must be > 0");
   require(f.tracking.icp.max_angle_deg > 0 && f.tracking.icp.max_angle_deg <= 90, "tracking.max_angle_deg: (0, 90]");
   require(f.tracking.icp.huber_delta_m >= 0, "tracking.huber_delta_m: must be >= 0");
-  require(f.tracking.icp.huber_delta_m == 0 || f.tracking.robust_loss == fusion::RobustLoss::None,
+  require(f.tracking.max_seen_through_ratio >= 0 && f.tracking.max_seen_through_ratio <= 1,
+          "tracking.max_seen_through_ratio: 0 to 1 (1: never lost for it)");
+  require(f.tracking.icp.huber_delta_m == 0 || !f.tracking.any_robust_loss(),
           "tracking.huber_delta_m: a fixed Huber threshold and tracking.robust_loss (whose threshold follows the "
           "residuals) cannot both be set");
   require(f.tracking.icp.photometric_weight >= 0 && std::isfinite(f.tracking.icp.photometric_weight),

@@ -54,11 +54,13 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   }
   j["stages"] = stages;
   std::vector<double> inliers, rmse;
+  double seen_through_max = 0;
   json lost = json::array();
   for (const auto& f : r.frames) {
     if (f.report.state == fusion::TrackState::Tracked) {
       inliers.push_back(f.report.inlier_ratio);
       rmse.push_back(f.report.rmse_m);
+      seen_through_max = std::max(seen_through_max, double(f.report.seen_through_ratio));
     }
     if (f.report.state == fusion::TrackState::Lost || f.report.state == fusion::TrackState::Reset)
       lost.push_back({{"index", f.index}, {"timestamp", f.timestamp}, {"reason", f.report.loss_reason},
@@ -75,6 +77,8 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   }
   j["tracking"] = {{"median_inlier_ratio", median(inliers)},
                    {"median_rmse_m", median(rmse)},
+                   // How close the tracked frames came to the seen-through loss test.
+                   {"max_seen_through_ratio", seen_through_max},
                    {"lost_frames", lost},
                    {"lost_episodes", episodes},
                    {"recoveries", recovered},

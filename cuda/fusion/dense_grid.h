@@ -6,6 +6,8 @@
 #include "core/hd.h"
 #include "core/math.h"
 #include "core/voxel_grid.h"
+#include "fusion/robust.h"
+#include "fusion/volume.h"
 
 namespace arsim::fusion {
 
@@ -15,14 +17,27 @@ using arsim::Rgba8;
 using arsim::Voxel;
 
 // Running weighted average of one observation into a voxel (Curless & Levoy
-// 1996): tsdf' = (w tsdf + obs) / (w + 1), w' = min(w + 1, max_weight).
-ARSIM_HD inline Voxel fuse_observation(Voxel v, float observed_tsdf, int max_weight) {
-  const float w = float(v.weight);
-  const float fused = (DenseGridView::tsdf_of(v) * w + observed_tsdf) / (w + 1.0f);
+// 1996): tsdf' = (w tsdf + w_obs obs) / (w + w_obs), w' = min(w + w_obs,
+// max_weight); weights in the grid's units (one per observation, or
+// kNoiseWeightUnit per observation at the sensor's best range when
+// observations are weighted by their depth noise).
+ARSIM_HD inline Voxel fuse_observation(Voxel v, float observed_tsdf, int max_weight, int observation_weight = 1) {
+  const float w = float(v.weight), w_obs = float(observation_weight);
+  const float fused = (DenseGridView::tsdf_of(v) * w + observed_tsdf * w_obs) / (w + w_obs);
   Voxel out;
   out.tsdf = int16_t(lrintf(clampf(fused, -1.0f, 1.0f) * kTsdfScale));
-  out.weight = uint16_t(v.weight + 1 > max_weight ? max_weight : v.weight + 1);
+  const int total = int(v.weight) + observation_weight;
+  out.weight = uint16_t(total > max_weight ? max_weight : total);
   return out;
+}
+
+// An observation's weight in the grid's units when integration weights by
+// depth noise: kNoiseWeightUnit (fusion/volume.h) at 1 m and nearer, times
+// the ratio of the noise variances beyond, never less than one unit.
+ARSIM_HD inline int noise_observation_weight(float depth_m) {
+  const float sigma_near = kinect_depth_sigma_m(1.0f), sigma = kinect_depth_sigma_m(fmaxf(depth_m, 1.0f));
+  const int units = int(lrintf(float(kNoiseWeightUnit) * (sigma_near * sigma_near) / (sigma * sigma)));
+  return units > 1 ? units : 1;
 }
 
 }  // namespace arsim::fusion

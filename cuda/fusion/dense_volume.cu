@@ -214,7 +214,8 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const DenseGridView g = view();
   const Rigid3 world_to_cam = inverse(cam_to_world);
   const float mu = config_.integration.truncation_m;
-  const int max_w = config_.integration.max_weight;
+  const bool noise_weighting = config_.integration.depth_noise_weighting;
+  const int max_w = config_.integration.max_weight * (noise_weighting ? kNoiseWeightUnit : 1);
   const bool has_color = color.data != nullptr;
   const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
   const Int3 lo = r.lo;
@@ -276,7 +277,8 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       }
       const int idx = g.index(x, y, z);
       const Voxel old = g.voxels[idx];
-      const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w);
+      const int observation_weight = noise_weighting ? noise_observation_weight(d) : 1;
+      const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w, observation_weight);
       // Free space seen again at full weight changes nothing: skip the store.
       if (fused.tsdf != old.tsdf || fused.weight != old.weight) g.voxels[idx] = fused;
       // A voxel entering the band marks its bricks; one already in it did so before.

@@ -10,10 +10,10 @@ namespace arsim::fusion {
 namespace {
 
 // Sums of one linearisation, all as floats so that one reduction handles
-// them: [0, 21) upper triangle of A, [21, 27) b, then r^2, three counts
+// them: [0, 21) upper triangle of A, [21, 27) b, then r^2, the counts
 // (exact in float up to 2^24 pixels), and the histogram of |r|.
 constexpr int kA = 0, kB = 21, kR2 = 27, kInliers = 28, kAssociated = 29, kValid = 30, kPhotometric = 31,
-              kHistogram = 32, kTerms = kHistogram + kResidualBins;
+              kSeenThrough = 32, kHistogram = 33, kTerms = kHistogram + kResidualBins;
 
 struct Accum {
   float v[kTerms];
@@ -83,7 +83,13 @@ struct IcpTerm {
     if (!is_valid(q) || !is_valid(n)) return a;
     a.v[kAssociated] = 1.0f;
     const Vec3 diff = p - q;
-    if (dot(diff, diff) > max_d2) return a;
+    if (dot(diff, diff) > max_d2) {
+      // The point lies farther along the model camera's ray than the model's
+      // surface by more than the gate: this frame sees through a surface
+      // the model holds, which a right pose rarely does.
+      if (pm.z - (world_to_model * q).z > 0.0f) a.v[kSeenThrough] = 1.0f;
+      return a;
+    }
     if (dot(rotate(T, nc), n) < min_cos) return a;
     const float r = dot(n, diff);
     // Point-to-plane error e = n . (exp(xi) p - q); d e / d xi at 0 is
@@ -152,6 +158,7 @@ IcpSystem to_system(const Sum& s) {
   out.inliers = int(s[kInliers] + 0.5);
   out.photometric_terms = int(s[kPhotometric] + 0.5);
   out.associated = int(s[kAssociated] + 0.5);
+  out.seen_through = int(s[kSeenThrough] + 0.5);
   out.valid_points = int(s[kValid] + 0.5);
   return out;
 }

@@ -62,6 +62,7 @@ struct IcpSystem {
   double residual_histogram[kResidualBins];
   int inliers;
   int associated;    // points whose projection landed on a model point (before the distance/angle tests)
+  int seen_through;  // associated points beyond the distance gate behind the model's surface
   int valid_points;  // pixels of the current frame with a vertex and a normal
 };
 

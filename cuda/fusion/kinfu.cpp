@@ -157,12 +157,13 @@ KinectFusion::IcpOutcome KinectFusion::run_icp(const Rigid3& start, bool widened
   IcpOutcome out;
   out.T = start;
   IcpParams icp = tp.icp;
-  icp.robust_loss = tp.robust_loss;
-  const float k = tp.robust_loss == RobustLoss::Tukey ? kTukeyK : kHuberK;
-  icp.robust_noise_k = tp.robust_noise_floor ? k : 0.0f;
+  const bool robust = tp.any_robust_loss();
   float sigma = 0.0f;  // unknown until the first linearisation
   for (int l = kPyramidLevels - 1; l >= 0; --l) {
     Level& L = levels_[l];
+    icp.robust_loss = tp.robust_loss[l];
+    const float k = icp.robust_loss == RobustLoss::Tukey ? kTukeyK : kHuberK;
+    icp.robust_noise_k = tp.robust_noise_floor ? k : 0.0f;
     int iterations = tp.iterations[l];
     icp.max_distance_m = tp.icp.max_distance_m;
     icp.max_angle_deg = tp.icp.max_angle_deg;
@@ -173,7 +174,7 @@ KinectFusion::IcpOutcome KinectFusion::run_icp(const Rigid3& start, bool widened
       icp.max_angle_deg = std::min(80.0f, icp.max_angle_deg * tp.relocalise_widening);
     }
     for (int it = 0; it < iterations; ++it) {
-      icp.robust_threshold_m = tp.robust_loss == RobustLoss::None ? 0.0f : k * sigma;
+      icp.robust_threshold_m = icp.robust_loss == RobustLoss::None ? 0.0f : k * sigma;
       const IcpIntensity intensity = color_for_tracking_ && model_intensity_valid_
                                          ? IcpIntensity{L.intensity.view(), L.model_intensity.view()}
                                          : IcpIntensity{};
@@ -184,7 +185,7 @@ KinectFusion::IcpOutcome KinectFusion::run_icp(const Rigid3& start, bool widened
       out.last_pixels = L.vertices.width() * L.vertices.height();
       out.last = sys;
       if (sys.inliers < 6) break;
-      if (tp.robust_loss != RobustLoss::None)
+      if (robust)
         sigma = std::max(tp.robust_min_sigma_m, 1.4826f * median_abs_residual_m(sys.residual_histogram));
       Eigen::Matrix<double, 6, 6> A;
       Eigen::Matrix<double, 6, 1> b;
@@ -221,6 +222,7 @@ bool KinectFusion::track(FrameReport& report) {
   report.degenerate_directions = o.degenerate_directions;
   report.valid_pixels = last.valid_points;
   report.inlier_ratio = last.associated ? float(last.inliers) / float(last.associated) : 0.0f;
+  report.seen_through_ratio = last.associated ? float(last.seen_through) / float(last.associated) : 0.0f;
   report.inlier_fraction = float(last.inliers) / float(o.last_pixels);
   report.rmse_m = last.inliers ? float(std::sqrt(last.residual_sq_sum / last.inliers)) : 0.0f;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(o.A_last);
@@ -236,6 +238,8 @@ bool KinectFusion::track(FrameReport& report) {
   if (elapsed > 0) frames_since_good = std::max(1.0, elapsed * 30.0);
   if (last.inliers < 6) report.loss_reason = "no correspondences";
   else if (report.inlier_ratio < tp.min_inlier_ratio) report.loss_reason = "inlier ratio below threshold";
+  else if (report.seen_through_ratio > tp.max_seen_through_ratio)
+    report.loss_reason = "the frame sees through the model's surfaces";
   else if (report.inlier_fraction < tp.min_inlier_fraction) report.loss_reason = "too little of the model in view";
   else if (report.rmse_m > tp.max_rmse_m) report.loss_reason = "residual above threshold";
   else if (!tp.degenerate_fallback && !(report.condition <= tp.max_condition))

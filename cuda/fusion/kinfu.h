@@ -27,6 +27,13 @@ struct TrackingParams {
   float min_inlier_ratio = 0.30f;   // inliers / points that project onto the model
   float min_inlier_fraction = 0.02f;  // inliers / pixels of the finest level (enough model in view)
   float max_rmse_m = 0.02f;         // point-to-plane residual
+  // Associated points that lie behind the model's surface beyond the distance
+  // gate, as a fraction of the associated points. From a right pose the
+  // frame sees through a surface only where the model is wrong or at its
+  // silhouettes; a pose that fits one part of a view (the floor after a
+  // turn, which a robust loss can settle on with a small residual) puts the
+  // rest behind or in front of what the model holds.
+  float max_seen_through_ratio = 0.20f;
   // Of the 6x6 normal equations. Beyond it the geometry leaves some motion
   // unconstrained (a wall, a floor, a corridor): with degenerate_fallback the
   // update is solved only along the directions the geometry constrains and
@@ -44,12 +51,21 @@ struct TrackingParams {
   // Residual weights, with the scale (sigma) estimated from the residuals of
   // the last linearisation (the first of a frame is least squares); the
   // loss's threshold is kHuberK or kTukeyK sigma, sigma at least this floor.
-  // Tukey gives what the model cannot explain (a hand, a moved chair) no
-  // weight once the scale has settled, where least squares lets it pull the
-  // pose; but from a poor start it can also settle on the part of a view
-  // that happens to match (a floor after a turn) without the loss tests
-  // noticing. Off until they can tell.
-  RobustLoss robust_loss = RobustLoss::None;
+  // One loss per pyramid level, finest first. Tukey gives what the model
+  // cannot explain (a hand, a moved chair, a surface the model holds only
+  // blurred) no weight once the scale has settled, where least squares lets
+  // it pull the pose. But a redescending loss has a local minimum for every
+  // part of a view that fits on its own (a floor after a turn), so it wants
+  // a start inside the right basin: Huber, convex, on the coarse levels; the
+  // seen-through test above catches a fit of part of the view. Least squares
+  // by default: docs/performance.md says what the others change, physics
+  // against the fused room included.
+  std::array<RobustLoss, kPyramidLevels> robust_loss{RobustLoss::None, RobustLoss::None, RobustLoss::None};
+  bool any_robust_loss() const {
+    for (RobustLoss l : robust_loss)
+      if (l != RobustLoss::None) return true;
+    return false;
+  }
   float robust_min_sigma_m = 0.001f;
   // With it, a point's scale is at least the Kinect's depth noise at its
   // range (Nguyen et al. 2012), so the loss down-weights what the sensor's
@@ -92,6 +108,7 @@ struct FrameReport {
   Rigid3 pose = rigid_identity();  // camera-to-world after this frame
   bool integrated = false;
   float inlier_ratio = 0;     // inliers / associated points
+  float seen_through_ratio = 0;  // associated points seen through the model's surface / associated points
   float inlier_fraction = 0;  // inliers / pixels
   float rmse_m = 0;
   double condition = 0;

@@ -44,6 +44,38 @@ TEST(Config, ErrorsNameTheField) {
   EXPECT_EQ(error_of({{"volume", {{"dims", 64}}}}), "");
 }
 
+TEST(Config, RobustLossPerPyramidLevel) {
+  ServerConfig c;
+  apply_json(c, {{"tracking", {{"robust_loss", {"tukey", "huber", "none"}}}}});
+  validate(c);
+  EXPECT_EQ(c.fusion.tracking.robust_loss[0], fusion::RobustLoss::Tukey);
+  EXPECT_EQ(c.fusion.tracking.robust_loss[1], fusion::RobustLoss::Huber);
+  EXPECT_EQ(c.fusion.tracking.robust_loss[2], fusion::RobustLoss::None);
+  EXPECT_EQ(to_json(c)["tracking"]["robust_loss"], nlohmann::json({"tukey", "huber", "none"}));
+  // One name is every level, and prints back as one name.
+  apply_json(c, {{"tracking", {{"robust_loss", "huber"}}}});
+  EXPECT_EQ(c.fusion.tracking.robust_loss[2], fusion::RobustLoss::Huber);
+  EXPECT_EQ(to_json(c)["tracking"]["robust_loss"], "huber");
+  EXPECT_NE(error_of({{"tracking", {{"robust_loss", {"tukey", "huber"}}}}}).find("tracking.robust_loss: expected a name or [fine, middle, coarse]"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"tracking", {{"robust_loss", {"tukey", "cauchy", "huber"}}}}}).find("got 'cauchy'"), std::string::npos);
+  // A fixed Huber threshold and a robust loss on any level do not mix.
+  EXPECT_NE(error_of({{"tracking", {{"robust_loss", {"none", "none", "huber"}}, {"huber_delta_m", 0.01}}}})
+                .find("tracking.huber_delta_m"),
+            std::string::npos);
+}
+
+TEST(Config, SeenThroughTestAndNoiseWeightedIntegrationAreChecked) {
+  EXPECT_EQ(error_of({{"tracking", {{"max_seen_through_ratio", 1.0}}}}), "");
+  EXPECT_NE(error_of({{"tracking", {{"max_seen_through_ratio", 1.5}}}}).find("tracking.max_seen_through_ratio"),
+            std::string::npos);
+  EXPECT_EQ(error_of({{"volume", {{"depth_noise_weighting", true}}}}), "");
+  // Weights count in 1/256 of an observation then: 255 observations fit 16 bits.
+  EXPECT_NE(error_of({{"volume", {{"depth_noise_weighting", true}, {"max_weight", 300}}}}).find("volume.max_weight"),
+            std::string::npos);
+  EXPECT_EQ(error_of({{"volume", {{"max_weight", 300}}}}), "");
+}
+
 TEST(Config, FileErrorsNameTheFile) {
   test::TempDir tmp;
   test::write_text(tmp.file("bad.json"), "{ \"volume\": ");

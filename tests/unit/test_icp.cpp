@@ -150,25 +150,42 @@ TEST(Tracking, RecoversAKnownCameraMotion) {
 TEST(Tracking, DeclaresLossAndKeepsTheLastGoodPose) {
   const Intrinsics k = test::kinect_intrinsics();
   const Rigid3 p0 = synthetic::room_scene().camera_pose(0.0);
-  KinfuConfig cfg;
-  cfg.volume.dims = Int3{128, 128, 128};
-  cfg.volume.voxel_size_m = 0.02f;
-  cfg.volume.integration.truncation_m = 0.06f;
-  KinectFusion kf(cfg, k, p0);
-  const auto f0 = test::render(p0);
-  kf.process(f0.depth.data(), nullptr);
-  // A frame of a different place (the camera turned 90 degrees away).
+  // A frame of a different place (the camera turned 90 degrees away). Its
+  // floor alone can be fitted to a millimetre: a robust loss that settles
+  // there has a small residual, and only the rest of the view, seen through
+  // the model's walls, tells the pose is wrong.
   const Rigid3 away = perturbed(p0, Vec3{0, 1, 0}, 1.57f, Vec3{0, 0, 0});
-  const auto f1 = test::render(away);
-  const FrameReport r = kf.process(f1.depth.data(), nullptr);
-  EXPECT_EQ(r.state, TrackState::Lost);
-  EXPECT_FALSE(r.loss_reason.empty());
-  EXPECT_FALSE(r.integrated);
-  EXPECT_LT(norm(r.pose.t - p0.t), 1e-6f);
-  // The original view re-acquires.
-  const FrameReport back = kf.process(f0.depth.data(), nullptr);
-  EXPECT_EQ(back.state, TrackState::Tracked) << back.loss_reason << " inliers " << back.inlier_ratio << " fraction " << back.inlier_fraction << " rmse " << back.rmse_m << " cond " << back.condition;
-  EXPECT_TRUE(back.relocalised);
+  const auto f0 = test::render(p0), f1 = test::render(away);
+  using L = RobustLoss;
+  for (const std::array<RobustLoss, 3>& losses :
+       {std::array<RobustLoss, 3>{L::None, L::None, L::None}, std::array<RobustLoss, 3>{L::Tukey, L::Huber, L::Huber},
+        std::array<RobustLoss, 3>{L::Tukey, L::Tukey, L::Tukey}}) {
+    SCOPED_TRACE(testing::Message() << "losses (fine, middle, coarse) " << int(losses[0]) << int(losses[1])
+                                    << int(losses[2]));
+    KinfuConfig cfg;
+    cfg.volume.dims = Int3{128, 128, 128};
+    cfg.volume.voxel_size_m = 0.02f;
+    cfg.volume.integration.truncation_m = 0.06f;
+    cfg.tracking.robust_loss = losses;
+    KinectFusion kf(cfg, k, p0);
+    kf.process(f0.depth.data(), nullptr);
+    // Lost at the first try and at the wider search that follows it.
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      const FrameReport r = kf.process(f1.depth.data(), nullptr);
+      EXPECT_EQ(r.state, TrackState::Lost) << "attempt " << attempt << ": inlier ratio " << r.inlier_ratio
+                                           << ", seen through " << r.seen_through_ratio << ", rmse " << r.rmse_m;
+      EXPECT_FALSE(r.loss_reason.empty());
+      EXPECT_FALSE(r.integrated);
+      EXPECT_LT(norm(r.pose.t - p0.t), 1e-6f);
+    }
+    // The original view re-acquires.
+    const FrameReport back = kf.process(f0.depth.data(), nullptr);
+    EXPECT_EQ(back.state, TrackState::Tracked) << back.loss_reason << " inliers " << back.inlier_ratio << " fraction "
+                                               << back.inlier_fraction << " rmse " << back.rmse_m << " cond "
+                                               << back.condition;
+    EXPECT_TRUE(back.relocalised);
+    EXPECT_LT(back.seen_through_ratio, 0.05f);
+  }
 }
 
 TEST(Tracking, ResetPolicyClearsTheModelAfterRepeatedLoss) {
@@ -260,7 +277,7 @@ TEST(Tracking, RobustLossIgnoresAForegroundTheModelDoesNotHave) {
     KinfuConfig cfg;
     cfg.volume.dims = Int3{256, 256, 256};
     cfg.volume.voxel_size_m = 0.01f;
-    cfg.tracking.robust_loss = loss;
+    cfg.tracking.robust_loss.fill(loss);
     KinectFusion kf(cfg, k, p0);
     kf.process(f0.depth.data(), nullptr);
     const FrameReport r = kf.process(occluded.data(), nullptr);

@@ -9,6 +9,7 @@
 #include <random>
 
 #include "fusion/collision_field.h"
+#include "fusion/dense_grid.h"
 #include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 #include "synthetic/room.h"
@@ -95,6 +96,59 @@ TEST(DenseVolume, IntegratedPlaneHasTheTruncatedSignedDistance) {
       EXPECT_FALSE(known[i]) << "behind the band is unobserved, z = " << z;
     }
   }
+}
+
+TEST(DepthNoiseWeighting, HandDerivedObservationWeights) {
+  // sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2: 1.884 mm at 1 m, 6.064 mm at
+  // 2 m, 25.824 mm at 4 m. Weights 256 (sigma_1m / sigma)^2 units.
+  EXPECT_EQ(noise_observation_weight(0.5f), kNoiseWeightUnit);  // nearer than 1 m counts as 1 m
+  EXPECT_EQ(noise_observation_weight(1.0f), kNoiseWeightUnit);
+  EXPECT_EQ(noise_observation_weight(2.0f), 25);  // 256 * 0.09653 = 24.7
+  EXPECT_EQ(noise_observation_weight(4.0f), 1);   // 256 * 0.00532 = 1.36
+  EXPECT_EQ(noise_observation_weight(6.0f), 1);   // never below one unit
+  // The running average: a voxel seen once at 1 m (tsdf 0) and once at 2 m
+  // (tsdf 1) sits at 25 / 281 of the way to the far view.
+  const Voxel near_view{0, uint16_t(kNoiseWeightUnit)};
+  const Voxel both = fuse_observation(near_view, 1.0f, 128 * kNoiseWeightUnit, noise_observation_weight(2.0f));
+  EXPECT_EQ(both.weight, 281);
+  EXPECT_NEAR(DenseGridView::tsdf_of(both), 25.0f / 281.0f, 1e-4f);
+  // Capped at max_weight observations at 1 m.
+  EXPECT_EQ(fuse_observation(Voxel{0, uint16_t(128 * kNoiseWeightUnit - 3)}, 0.0f, 128 * kNoiseWeightUnit, 256).weight,
+            128 * kNoiseWeightUnit);
+}
+
+TEST(DenseVolume, NoiseWeightingKeepsASurfaceSeenNearWhereTheNearViewsPutIt) {
+  // A wall at z = 0 seen from 1 m, then three times from 3.5 m with its depth
+  // 2 cm too far (about Kinect v1's noise there, 2.0 cm). Weighted by the
+  // noise (256 units near, 2 a far view), the far views move the zero
+  // crossing by 6 / 262 of their 2 cm (0.5 mm); unweighted, by three quarters
+  // of it (1.5 cm).
+  const Intrinsics k = test::kinect_intrinsics();
+  auto wall_at = [&](bool weighting) {
+    DenseVolumeConfig c = small_volume();
+    c.integration.truncation_m = 0.03f;
+    c.integration.depth_noise_weighting = weighting;
+    c.integration.max_depth_m = 4.0f;
+    c.dims = Int3{128, 128, 400};
+    c.origin = Vec3{-0.64f, -0.64f, -3.8f};
+    auto vol = make_dense_volume(c);
+    DeviceImage<float> d(k.width, k.height);
+    d.buffer().upload(std::vector<float>(k.width * k.height, 1.0f));
+    vol->integrate(d.view(), ImageView<const Rgb8>{}, k, Rigid3{mat3_identity(), Vec3{0, 0, -1.0f}});
+    d.buffer().upload(std::vector<float>(k.width * k.height, 3.52f));
+    for (int i = 0; i < 3; ++i) vol->integrate(d.view(), ImageView<const Rgb8>{}, k, Rigid3{mat3_identity(), Vec3{0, 0, -3.5f}});
+    // The zero crossing along the axis, from the SDF at z = 0 and its slope of -1.
+    std::vector<float> sdf;
+    std::vector<uint8_t> known;
+    vol->sample_sdf({Vec3{0.005f, 0.005f, 0.0f}}, sdf, known);
+    EXPECT_TRUE(known[0]);
+    return sdf[0];
+  };
+  // sigma(3.52 m) = 0.0012 + 0.0019 * 3.12^2 = 19.7 mm: 256 (1.884 / 19.7)^2 = 2.3, 2 units a view.
+  EXPECT_EQ(noise_observation_weight(3.52f), 2);
+  const float weighted = wall_at(true), unweighted = wall_at(false);
+  EXPECT_NEAR(weighted, 0.02f * 6.0f / 262.0f, 5e-4f);
+  EXPECT_NEAR(unweighted, 0.02f * 0.75f, 1e-3f);
 }
 
 TEST(DenseVolume, RaycastFindsTheSphereSurfaceWithRadialNormals) {

@@ -1,6 +1,8 @@
 #include "solver/validate/fused_scenes.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -35,6 +37,7 @@ FusedScene::FusedScene(const synthetic::SceneDesc& scene, std::function<Rigid3(d
   DeviceImage<Vec3> normals(k.width, k.height);
   DeviceImage<Rgb8> color(k.width, k.height);
   int lost = 0;
+  double squared_error = 0;
   for (int i = 0; i < s.frames; ++i) {
     synthetic::render_kinect_frame(scene, k, camera(i / s.fps), noise, 1, uint32_t(i),
                                    {clean.view(), normals.view(), depth.view(), color.view()});
@@ -42,9 +45,15 @@ FusedScene::FusedScene(const synthetic::SceneDesc& scene, std::function<Rigid3(d
     const std::vector<Rgb8> c = color.buffer().download();
     const fusion::FrameReport r = impl_->fusion->process(d.data(), c.data());
     if (r.state == fusion::TrackState::Lost || r.state == fusion::TrackState::Reset) ++lost;
+    const double error = norm(r.pose.t - camera(i / s.fps).t);
+    max_pose_error_m_ = std::max(max_pose_error_m_, error);
+    squared_error += error * error;
   }
   if (lost > 0) throw std::runtime_error("fused scene: tracking lost " + std::to_string(lost) + " frames");
+  rms_pose_error_m_ = s.frames > 0 ? std::sqrt(squared_error / s.frames) : 0.0;
   fuse_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::fprintf(stderr, "fused scene: %d frames in %.1f s, camera position error %.2f mm rms, %.2f mm at most\n",
+               s.frames, fuse_seconds_, 1e3 * rms_pose_error_m_, 1e3 * max_pose_error_m_);
 }
 
 FusedScene::~FusedScene() = default;

@@ -49,12 +49,16 @@ class FusedScene {
   const fusion::TsdfVolume& volume() const;
   const FusedSceneSettings& settings() const { return settings_; }
   double fuse_seconds() const { return fuse_seconds_; }
+  // The tracked camera's distance from the true one over the path.
+  double rms_pose_error_m() const { return rms_pose_error_m_; }
+  double max_pose_error_m() const { return max_pose_error_m_; }
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   FusedSceneSettings settings_;
   double fuse_seconds_ = 0;
+  double rms_pose_error_m_ = 0, max_pose_error_m_ = 0;
 };
 
 // Each fused once per process on first use (fusing takes tens of seconds on
