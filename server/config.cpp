@@ -1,5 +1,6 @@
 #include "config.h"
 #include "json_util.h"
+#include "fusion/dense_grid.h"
 
 #include <cmath>
 #include <cstdio>

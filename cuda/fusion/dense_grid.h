@@ -7,7 +7,6 @@
 #include "core/math.h"
 #include "core/voxel_grid.h"
 #include "fusion/robust.h"
-#include "fusion/volume.h"
 
 namespace arsim::fusion {
 
@@ -31,12 +30,17 @@ ARSIM_HD inline Voxel fuse_observation(Voxel v, float observed_tsdf, int max_wei
   return out;
 }
 
-// An observation's weight in the grid's units when integration weights by
-// depth noise: kNoiseWeightUnit (fusion/volume.h) at 1 m and nearer, times
-// the ratio of the noise variances beyond, never less than one unit.
+// Weight units of one observation at or nearer than 1 m, where Kinect v1's
+// depth noise is at its smallest (under 2 mm), when integration weights
+// observations by the inverse variance of that noise
+// (IntegrationParams::depth_noise_weighting): one at 4 m (2.6 cm) counts
+// 1/190 as much, and never less than one unit.
+constexpr int kNoiseWeightUnit = 256;
+
+// An observation's weight in those units: kNoiseWeightUnit at 1 m and
+// nearer, times the ratio of the noise variances beyond.
 ARSIM_HD inline int noise_observation_weight(float depth_m) {
-  const float sigma_near = kinect_depth_sigma_m(1.0f), sigma = kinect_depth_sigma_m(fmaxf(depth_m, 1.0f));
-  const int units = int(lrintf(float(kNoiseWeightUnit) * (sigma_near * sigma_near) / (sigma * sigma)));
+  const int units = int(lrintf(float(kNoiseWeightUnit) * kinect_noise_weight_rel_1m(fmaxf(depth_m, 1.0f))));
   return units > 1 ? units : 1;
 }
 

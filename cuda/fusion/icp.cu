@@ -100,10 +100,7 @@ struct IcpTerm {
         robust_threshold > 0.0f ? fmaxf(robust_threshold, robust_noise_k * kinect_depth_sigma_m(vc.z)) : 0.0f;
     float w = robust_weight(robust_loss, r, threshold);
     if (huber > 0.0f) w *= robust_weight(RobustLoss::Huber, r, huber);
-    if (noise_weighting) {
-      const float sigma = kinect_depth_sigma_m(vc.z), sigma_1m = kinect_depth_sigma_m(1.0f);
-      w *= (sigma_1m * sigma_1m) / (sigma * sigma);
-    }
+    if (noise_weighting) w *= kinect_noise_weight_rel_1m(vc.z);
     if (incidence_weighting) w *= fabsf(dot(n, normalized(p - T.t)));
     add_row(a, J, w, r);
     if (photometric_weight > 0.0f) add_photometric(a, i, p, pm);

@@ -25,6 +25,13 @@ ARSIM_HD inline float kinect_depth_sigma_m(float z_m) {
   return 0.0012f + 0.0019f * dz * dz;
 }
 
+// The inverse variance of that noise at z, relative to a point at 1 m: the
+// weight of a depth measurement in ICP and, clamped at 1 m, in integration.
+ARSIM_HD inline float kinect_noise_weight_rel_1m(float z_m) {
+  const float sigma = kinect_depth_sigma_m(z_m), sigma_1m = kinect_depth_sigma_m(1.0f);
+  return (sigma_1m * sigma_1m) / (sigma * sigma);
+}
+
 // The residuals' scale is estimated robustly, as 1.4826 times their median
 // absolute value (the MAD of a zero-median distribution), from a histogram
 // the linearisation fills: bin 0 below kResidualBinFloor_m (0.2 mm), then

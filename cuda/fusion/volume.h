@@ -19,18 +19,13 @@ struct Box {
   Vec3 min, max;
 };
 
-// Weight units of one observation at or nearer than 1 m, where Kinect v1's
-// depth noise is at its smallest (under 2 mm), when integration weights
-// observations by the inverse variance of that noise: one at 4 m (2.6 cm)
-// counts 1/190 as much, and never less than one unit.
-constexpr int kNoiseWeightUnit = 256;
-
 struct IntegrationParams {
   float truncation_m = 0.03f;  // TSDF truncation distance mu
   int max_weight = 128;        // running-average cap, so the model can follow change
   // Each observation weighs by the inverse variance of Kinect v1's depth
   // noise at its range (Nguyen et al. 2012), relative to 1 m and nearer:
   // where a surface was seen near and far, the near views make the model.
+  // Weights then count in fusion/dense_grid.h's kNoiseWeightUnit.
   bool depth_noise_weighting = false;
   float min_depth_m = 0.3f;
   float max_depth_m = 4.0f;
