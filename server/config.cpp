@@ -108,6 +108,8 @@ json to_json(const ServerConfig& c) {
                    {"max_translation_m", t.max_translation_m},
                    {"max_rotation_deg", t.max_rotation_deg},
                    {"constant_velocity", t.constant_velocity},
+                   {"max_depth_m", t.max_depth_m},
+                   {"model_depth_noise_weighting", t.model_depth_noise_weighting},
                    {"robust_loss", robust_loss_json(t.robust_loss)},
                    {"photometric_weight", t.icp.photometric_weight},
                    {"robust_min_sigma_m", t.robust_min_sigma_m},
@@ -197,7 +199,7 @@ void apply_json(ServerConfig& c, const json& j) {
   if (j.contains("tracking")) {
     const json& t = j["tracking"];
     check_keys(t, "tracking", {"iterations", "convergence", "max_distance_m", "max_angle_deg", "huber_delta_m", "depth_noise_weighting", "incidence_weighting", "min_inlier_ratio", "min_inlier_fraction",
-                               "max_rmse_m", "max_seen_through_ratio", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "recovery",
+                               "max_rmse_m", "max_seen_through_ratio", "max_condition", "max_translation_m", "max_rotation_deg", "constant_velocity", "max_depth_m", "model_depth_noise_weighting", "recovery",
                                "reset_after_lost", "robust_loss", "robust_min_sigma_m", "robust_noise_floor", "photometric_weight", "degenerate_fallback",
                                "relocalise_widening"});
     auto& tp = f.tracking;
@@ -225,6 +227,9 @@ void apply_json(ServerConfig& c, const json& j) {
     if (t.contains("max_rotation_deg")) tp.max_rotation_deg = get<float>(t["max_rotation_deg"], "tracking.max_rotation_deg");
     if (t.contains("constant_velocity"))
       tp.constant_velocity = get<bool>(t["constant_velocity"], "tracking.constant_velocity");
+    if (t.contains("max_depth_m")) tp.max_depth_m = get<float>(t["max_depth_m"], "tracking.max_depth_m");
+    if (t.contains("model_depth_noise_weighting"))
+      tp.model_depth_noise_weighting = get<bool>(t["model_depth_noise_weighting"], "tracking.model_depth_noise_weighting");
     if (t.contains("robust_loss")) {
       // One name for every level, or [fine, middle, coarse] as for iterations.
       const json& rl = t["robust_loss"];
@@ -318,6 +323,11 @@ void validate(const ServerConfig& c) {
           "tracking.iterations: at least one iteration");
   require(f.tracking.convergence >= 0 && f.tracking.convergence < 1, "tracking.convergence: 0 to below 1");
   require(f.tracking.icp.max_distance_m > 0, "tracking.max_distance_m: must be > 0");
+  require(f.tracking.max_depth_m == 0 || f.tracking.max_depth_m > v.integration.min_depth_m,
+          "tracking.max_depth_m: 0 (the volume's range) or beyond volume.min_depth_m");
+  require(!f.tracking.model_depth_noise_weighting || v.integration.max_weight <= 65535 / fusion::kNoiseWeightUnit,
+          "volume.max_weight: at most 255 with tracking.model_depth_noise_weighting (weights count in 1/256 of an "
+          "observation)");
   require(f.tracking.icp.max_angle_deg > 0 && f.tracking.icp.max_angle_deg <= 90, "tracking.max_angle_deg: (0, 90]");
   require(f.tracking.icp.huber_delta_m >= 0, "tracking.huber_delta_m: must be >= 0");
   require(f.tracking.max_seen_through_ratio >= 0 && f.tracking.max_seen_through_ratio <= 1,

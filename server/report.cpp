@@ -91,6 +91,10 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
                           {"median_m", e.surface->median_m}, {"p95_m", e.surface->p95_m}};
   if (r.fusion) {
     j["volume"] = {{"kind", r.fusion->volume().kind()}, {"memory_bytes", r.fusion->volume().memory_bytes()}};
+    // A tracking-only model (tracking.max_depth_m) is memory too.
+    if (&r.fusion->tracking_model() != &r.fusion->volume())
+      j["tracking_model"] = {{"max_depth_m", r.fusion->tracking_model().params().max_depth_m},
+                             {"memory_bytes", r.fusion->tracking_model().memory_bytes()}};
   }
   j["config"] = config;
   return j;

@@ -68,7 +68,7 @@ class DenseTsdfVolume final : public TsdfVolume {
     if (!(c.integration.truncation_m > 0.0f)) throw std::invalid_argument("truncation must be positive");
     const std::size_t n = std::size_t(d.x) * d.y * d.z;
     voxels_.resize(n);
-    colors_.resize(n);
+    if (c.store_colors) colors_.resize(n);
     const Int3 bd = SurfaceBricks::dims_for(d), cd = SurfaceBricks::dims_for(d, SurfaceBricks::kChunkShift);
     brick_flags_.resize(std::size_t(bd.x) * bd.y * bd.z);
     if (c.smooth_collision_field) collision_.resize(n);
@@ -215,8 +215,9 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const Rigid3 world_to_cam = inverse(cam_to_world);
   const float mu = config_.integration.truncation_m;
   const bool noise_weighting = config_.integration.depth_noise_weighting;
+  const float near_depth = std::max(config_.integration.min_depth_m, 1e-6f), far_depth = config_.integration.max_depth_m;
   const int max_w = config_.integration.max_weight * (noise_weighting ? kNoiseWeightUnit : 1);
-  const bool has_color = color.data != nullptr;
+  const bool has_color = color.data != nullptr && config_.store_colors;
   const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
   const Int3 lo = r.lo;
   const int z_end = r.hi.z;
@@ -261,7 +262,7 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       const int v = int(floorf(fv + 0.5f));
       if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) continue;
       const float d = sample_depth(depth, fu, fv, u, v, mu);
-      if (d <= 0.0f) continue;
+      if (!(d >= near_depth && d <= far_depth)) continue;  // beyond this volume's range (or invalid)
       float sdf = d - p.z;
       // Behind the surface only a band of mu along the ray is assumed solid,
       // whatever the incidence: deeper along a slanted ray may be free space.
@@ -353,7 +354,7 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
   const float mu = config_.integration.truncation_m;
   const float near = config_.integration.min_depth_m, far = config_.integration.max_depth_m;
   const Rigid3 T = cam_to_world;
-  const bool want_color = colors.data != nullptr;
+  const bool want_color = colors.data != nullptr && config_.store_colors;
   const bool have_hint = depth_hint.data != nullptr;
   // Samples are valid only between the outermost voxel centres.
   const float half = 0.5f * g.voxel_size;
@@ -535,6 +536,10 @@ Mesh DenseTsdfVolume::extract_mesh() const {
     if (axis == 1) off3.y = g.voxel_size;
     if (axis == 2) off3.z = g.voxel_size;
     pos[i] = ca + off3 * s;
+    if (!g.colors) {
+      col[i] = Rgb8{0, 0, 0};
+      return;
+    }
     const Rgba8 qa = g.colors[a], qb = g.colors[b];
     col[i] = Rgb8{uint8_t(lrintf(qa.r + (qb.r - qa.r) * s)), uint8_t(lrintf(qa.g + (qb.g - qa.g) * s)),
                   uint8_t(lrintf(qa.b + (qb.b - qa.b) * s))};

@@ -71,6 +71,18 @@ KinectFusion::KinectFusion(const KinfuConfig& config, const Intrinsics& k, const
   }
   config_.volume = vc;
   volume_ = make_dense_volume(vc);
+  const IntegrationParams& ip = vc.integration;
+  const float track_max = config_.tracking.max_depth_m;
+  const bool shorter = track_max > 0.0f && track_max < ip.max_depth_m;
+  const bool model_weighting = config_.tracking.model_depth_noise_weighting || ip.depth_noise_weighting;
+  if (shorter || model_weighting != ip.depth_noise_weighting) {
+    DenseVolumeConfig tc = vc;
+    if (shorter) tc.integration.max_depth_m = track_max;
+    tc.integration.depth_noise_weighting = model_weighting;
+    tc.smooth_collision_field = false;
+    tc.store_colors = photometric();
+    tracking_volume_ = make_dense_volume(tc);
+  }
   raw_depth_.resize(k.width, k.height);
   raycast_hint_.resize(k.width, k.height);
   color_.resize(k.width, k.height);
@@ -104,6 +116,8 @@ void KinectFusion::preprocess(const float* depth_m, const Rgb8* color, bool colo
   const auto& ip = config_.volume.integration;
   clip_depth(raw_depth_.view(), ip.min_depth_m, ip.max_depth_m, raycast_hint_.view());
   bilateral_filter(raw_depth_.view(), levels_[0].depth.view(), config_.bilateral);
+  const float track_max = tracking_model().params().max_depth_m;
+  if (track_max < ip.max_depth_m) clip_depth(levels_[0].depth.view(), ip.min_depth_m, track_max);
   for (int l = 1; l < kPyramidLevels; ++l)
     pyramid_down(levels_[l - 1].depth.view(), levels_[l].depth.view(), config_.bilateral.sigma_depth_m);
   for (int l = 0; l < kPyramidLevels; ++l) {
@@ -263,7 +277,7 @@ void KinectFusion::raycast_model() {
   // the full march it would have needed anyway.
   if (model_valid_) fill_hint_from_model(raycast_hint_.view(), L0.model_vertices.view(), inverse(pose_));
   const bool with_intensity = color_for_tracking_;
-  volume_->raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(),
+  tracking_model().raycast(intrinsics_, pose_, L0.model_vertices.view(), L0.model_normals.view(),
                    with_intensity ? model_color_.view() : ImageView<Rgb8>{}, raycast_hint_.view());
   for (int l = 1; l < kPyramidLevels; ++l) {
     subsample_map(levels_[l - 1].model_vertices.view(), levels_[l].model_vertices.view());
@@ -295,6 +309,7 @@ FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color, bool 
       ++consecutive_lost_;
       if (config_.recovery == RecoveryPolicy::Reset && consecutive_lost_ >= config_.reset_after_lost) {
         volume_->reset();
+        if (tracking_volume_) tracking_volume_->reset();
         model_valid_ = false;
         consecutive_lost_ = 0;
         report.state = TrackState::Reset;
@@ -311,8 +326,13 @@ FrameReport KinectFusion::process(const float* depth_m, const Rgb8* color, bool 
     ScopedStage s(times_, "integrate");
     const auto& ip = config_.volume.integration;
     const bool needs_normals = ip.perpendicular_sdf || ip.min_incidence_cos > 0.0f;
+    const ImageView<const Vec3> normals = needs_normals ? levels_[0].normals.view() : ImageView<const Vec3>{};
     volume_->integrate(raw_depth_.view(), has_color_ ? color_.view() : ImageView<const Rgb8>{}, intrinsics_, pose_,
-                       needs_normals ? levels_[0].normals.view() : ImageView<const Vec3>{});
+                       normals);
+    // Its own range and weights; colour only for the photometric term.
+    if (tracking_volume_)
+      tracking_volume_->integrate(raw_depth_.view(), color_for_tracking_ ? color_.view() : ImageView<const Rgb8>{},
+                                  intrinsics_, pose_, normals);
   }
   report.integrated = true;
   last_good_timestamp_ = timestamp_;

@@ -45,6 +45,19 @@ struct TrackingParams {
   // 4 fps, lost frames).
   float max_translation_m = 0.20f;
   float max_rotation_deg = 30.0f;
+  // The model ICP tracks against can hold only the depth Kinect v1 measures
+  // reliably: observations to max_depth_m, each weighted by its depth noise
+  // (model_depth_noise_weighting, or where the volume's are), the frame
+  // tracked to the same range.
+  // Beyond 2.55 m the noise (Nguyen et al. 2012) exceeds a third of the 3 cm
+  // truncation band, which then no longer holds its spread, and the
+  // disparity steps pass 1.9 cm. The volume (what physics, occlusion and
+  // meshes see) keeps its own range and weights; where the two differ, a
+  // tracking-only volume on the same grid holds the model (4 bytes a voxel
+  // more). 0 and false (the default): the volume is the model.
+  // docs/performance.md has what it does on every recording.
+  float max_depth_m = 0.0f;
+  bool model_depth_noise_weighting = false;
   // Start ICP from the pose the last frame-to-frame motion predicts, rather
   // than from the last pose.
   bool constant_velocity = false;
@@ -141,6 +154,9 @@ class KinectFusion {
   // virtual ones behind, for the compositing renderer.
   void occlusion_depth(std::vector<float>& out) const;
   const TsdfVolume& volume() const { return *volume_; }
+  // What ICP tracks against: the volume itself, or the tracking-only one
+  // (TrackingParams::max_depth_m).
+  const TsdfVolume& tracking_model() const { return tracking_volume_ ? *tracking_volume_ : *volume_; }
   TsdfVolume& volume() { return *volume_; }
   const KinfuConfig& config() const { return config_; }
   const StageTimes& times() const { return times_; }
@@ -164,6 +180,7 @@ class KinectFusion {
   KinfuConfig config_;
   Intrinsics intrinsics_;
   std::unique_ptr<TsdfVolume> volume_;
+  std::unique_ptr<TsdfVolume> tracking_volume_;  // null where the volume is the tracking model
   std::array<Level, kPyramidLevels> levels_;
   DeviceImage<float> raw_depth_;
   DeviceImage<float> raycast_hint_;  // where each ray is known free up to (see clip_depth)

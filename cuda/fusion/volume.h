@@ -92,6 +92,8 @@ struct DenseVolumeConfig {
   // voxel more) and, once scene_sdf() has been asked for, updated where each
   // frame is fused; false collides with the TSDF itself.
   bool smooth_collision_field = true;
+  // Each voxel's colour (4 bytes); a volume only tracked against needs none.
+  bool store_colors = true;
 };
 
 std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config);

@@ -65,7 +65,7 @@ TEST(Config, RobustLossPerPyramidLevel) {
             std::string::npos);
 }
 
-TEST(Config, SeenThroughTestAndNoiseWeightedIntegrationAreChecked) {
+TEST(Config, SeenThroughTestNoiseWeightingAndTrackingRangeAreChecked) {
   EXPECT_EQ(error_of({{"tracking", {{"max_seen_through_ratio", 1.0}}}}), "");
   EXPECT_NE(error_of({{"tracking", {{"max_seen_through_ratio", 1.5}}}}).find("tracking.max_seen_through_ratio"),
             std::string::npos);
@@ -74,6 +74,11 @@ TEST(Config, SeenThroughTestAndNoiseWeightedIntegrationAreChecked) {
   EXPECT_NE(error_of({{"volume", {{"depth_noise_weighting", true}, {"max_weight", 300}}}}).find("volume.max_weight"),
             std::string::npos);
   EXPECT_EQ(error_of({{"volume", {{"max_weight", 300}}}}), "");
+  EXPECT_NE(error_of({{"volume", {{"max_weight", 300}}}, {"tracking", {{"model_depth_noise_weighting", true}}}})
+                .find("tracking.model_depth_noise_weighting"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"tracking", {{"max_depth_m", 0.2}}}}).find("tracking.max_depth_m"), std::string::npos);
+  EXPECT_EQ(error_of({{"tracking", {{"max_depth_m", 0}}}}), "");
 }
 
 TEST(Config, FileErrorsNameTheFile) {

@@ -208,6 +208,46 @@ TEST(Tracking, ResetPolicyClearsTheModelAfterRepeatedLoss) {
   EXPECT_EQ(kf.process(f1.depth.data(), nullptr).state, TrackState::Tracked);
 }
 
+TEST(Tracking, TheModelHoldsTheReliableRangeAndTheVolumeTheWholeView) {
+  // Kinect v1's depth noise reaches a third of the 3 cm truncation band at
+  // 2.55 m (sigma(z) = 0.0012 + 0.0019 (z - 0.4)^2, Nguyen et al. 2012): the
+  // default tracking range, where the band still holds the noise's spread.
+  EXPECT_NEAR(3.0f * kinect_depth_sigma_m(2.55f), 0.03f, 0.0003f);
+  KinfuConfig defaults;
+  EXPECT_FALSE(defaults.tracking.max_depth_m > 0.0f || defaults.tracking.model_depth_noise_weighting)
+      << "by default the volume is the tracking model";
+  defaults.tracking.max_depth_m = 2.55f;
+  defaults.tracking.model_depth_noise_weighting = true;
+  // The room-sized volume, centred 1.5 m ahead: both walls lie inside it.
+  defaults.volume.dims = Int3{384, 384, 384};
+  defaults.volume_center_in_first_camera = Vec3{0.0f, 0.0f, 1.5f};
+  // A frame with a wall at 2 m on its left half and one at 3.2 m on its right.
+  const Intrinsics k = test::kinect_intrinsics();
+  std::vector<float> depth(std::size_t(k.width) * k.height);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) depth[std::size_t(v) * k.width + u] = u < k.width / 2 ? 2.0f : 3.2f;
+  KinectFusion kf(defaults, k);
+  ASSERT_EQ(kf.process(depth.data(), nullptr).state, TrackState::First);
+  ASSERT_NE(&kf.tracking_model(), &kf.volume());
+  EXPECT_FLOAT_EQ(kf.tracking_model().params().max_depth_m, 2.55f);
+  EXPECT_TRUE(kf.tracking_model().params().depth_noise_weighting);
+  const std::vector<Vec3> near_wall{Vec3{-0.2f, 0.0f, 2.0f}}, far_wall{Vec3{0.2f, 0.0f, 3.2f}};
+  std::vector<float> sdf;
+  std::vector<uint8_t> known;
+  kf.volume().sample_sdf(near_wall, sdf, known);
+  EXPECT_TRUE(known[0]);
+  kf.volume().sample_sdf(far_wall, sdf, known);
+  EXPECT_TRUE(known[0]) << "the volume (physics, meshes) holds the far wall";
+  EXPECT_NEAR(sdf[0], 0.0f, 0.003f);
+  kf.tracking_model().sample_sdf(near_wall, sdf, known);
+  EXPECT_TRUE(known[0]);
+  kf.tracking_model().sample_sdf(far_wall, sdf, known);
+  EXPECT_FALSE(known[0]) << "the tracking model holds only the reliable range";
+  // With the range at the volume's and its weights, the volume is the model.
+  KinectFusion single(KinfuConfig{}, k);
+  EXPECT_EQ(&single.tracking_model(), &single.volume());
+}
+
 TEST(RobustWeight, HandDerivedValues) {
   // Huber at 1 cm: unit weight inside, threshold / |r| beyond.
   EXPECT_FLOAT_EQ(robust_weight(RobustLoss::Huber, 0.005f, 0.01f), 1.0f);

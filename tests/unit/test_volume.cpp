@@ -151,6 +151,32 @@ TEST(DenseVolume, NoiseWeightingKeepsASurfaceSeenNearWhereTheNearViewsPutIt) {
   EXPECT_NEAR(unweighted, 0.02f * 0.75f, 1e-3f);
 }
 
+TEST(DenseVolume, FusesOnlyDepthWithinItsRange) {
+  // A wall at 2 m and one at 3 m (the left and right halves of a frame);
+  // a volume fused to 2.55 m holds the near wall and leaves the far one
+  // unobserved, though its voxels lie inside the grid.
+  const Intrinsics k = test::kinect_intrinsics();
+  DenseVolumeConfig c = small_volume();
+  c.integration.truncation_m = 0.03f;
+  c.integration.max_depth_m = 2.55f;
+  c.dims = Int3{128, 128, 160};
+  c.origin = Vec3{-0.64f, -0.64f, 1.6f};
+  auto vol = make_dense_volume(c);
+  std::vector<float> depth(std::size_t(k.width) * k.height);
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) depth[std::size_t(v) * k.width + u] = u < k.width / 2 ? 2.0f : 3.0f;
+  DeviceImage<float> d(k.width, k.height);
+  d.buffer().upload(depth);
+  vol->integrate(d.view(), ImageView<const Rgb8>{}, k, rigid_identity());
+  std::vector<float> sdf;
+  std::vector<uint8_t> known;
+  // Points on the two walls, 10 cm either side of the optical axis.
+  vol->sample_sdf({Vec3{-0.1f, 0.0f, 2.0f}, Vec3{0.15f, 0.0f, 3.0f}}, sdf, known);
+  EXPECT_TRUE(known[0]);
+  EXPECT_NEAR(sdf[0], 0.0f, 0.002f);
+  EXPECT_FALSE(known[1]) << "the wall beyond the volume's range was fused: sdf " << sdf[1];
+}
+
 TEST(DenseVolume, RaycastFindsTheSphereSurfaceWithRadialNormals) {
   auto vol = observed_sphere();
   const Intrinsics k = test::kinect_intrinsics();
