@@ -73,6 +73,13 @@ namespace arsim::test {
 
 Intrinsics kinect_intrinsics() { return Intrinsics{525.0f, 525.0f, 319.5f, 239.5f, 640, 480}; }
 
+std::vector<float> two_walls_depth(const Intrinsics& k, float left_m, float right_m) {
+  std::vector<float> depth(std::size_t(k.width) * std::size_t(k.height));
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) depth[std::size_t(v) * std::size_t(k.width) + std::size_t(u)] = u < k.width / 2 ? left_m : right_m;
+  return depth;
+}
+
 RenderedFrame render(const Rigid3& T, bool noise, const synthetic::SceneDesc* scene, uint32_t frame,
                      const Intrinsics& k) {
   DeviceImage<float> clean(k.width, k.height), depth(k.width, k.height);

@@ -66,6 +66,10 @@ struct RenderedFrame {
 RenderedFrame render(const Rigid3& cam_to_world, bool noise = false, const synthetic::SceneDesc* scene = nullptr,
                      uint32_t frame = 0, const Intrinsics& k = kinect_intrinsics());
 
+// A depth image of two fronto-parallel walls: left_m on the image's left
+// half, right_m on its right.
+std::vector<float> two_walls_depth(const Intrinsics& k, float left_m, float right_m);
+
 // Rotation by angle (radians) about a unit axis.
 Mat3 rotation(Vec3 axis, float angle);
 

@@ -215,13 +215,12 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const Rigid3 world_to_cam = inverse(cam_to_world);
   const float mu = config_.integration.truncation_m;
   const bool noise_weighting = config_.integration.depth_noise_weighting;
-  const float near_depth = std::max(config_.integration.min_depth_m, 1e-6f), far_depth = config_.integration.max_depth_m;
   const int max_w = config_.integration.max_weight * (noise_weighting ? kNoiseWeightUnit : 1);
   const bool has_color = color.data != nullptr && config_.store_colors;
   const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
   const Int3 lo = r.lo;
   const int z_end = r.hi.z;
-  const float near = std::max(config_.integration.min_depth_m, 1e-3f);
+  const float near = std::max(config_.integration.min_depth_m, 1e-3f), far_depth = config_.integration.max_depth_m;
   const bool use_normals = normals.data != nullptr;
   const bool perpendicular = config_.integration.perpendicular_sdf;
   const float min_cos = config_.integration.min_incidence_cos;
@@ -262,7 +261,7 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
       const int v = int(floorf(fv + 0.5f));
       if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) continue;
       const float d = sample_depth(depth, fu, fv, u, v, mu);
-      if (!(d >= near_depth && d <= far_depth)) continue;  // beyond this volume's range (or invalid)
+      if (!(d >= near && d <= far_depth)) continue;  // beyond this volume's range (or invalid)
       float sdf = d - p.z;
       // Behind the surface only a band of mu along the ray is assumed solid,
       // whatever the incidence: deeper along a slanted ray may be free space.

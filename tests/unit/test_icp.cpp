@@ -223,9 +223,7 @@ TEST(Tracking, TheModelHoldsTheReliableRangeAndTheVolumeTheWholeView) {
   defaults.volume_center_in_first_camera = Vec3{0.0f, 0.0f, 1.5f};
   // A frame with a wall at 2 m on its left half and one at 3.2 m on its right.
   const Intrinsics k = test::kinect_intrinsics();
-  std::vector<float> depth(std::size_t(k.width) * k.height);
-  for (int v = 0; v < k.height; ++v)
-    for (int u = 0; u < k.width; ++u) depth[std::size_t(v) * k.width + u] = u < k.width / 2 ? 2.0f : 3.2f;
+  const std::vector<float> depth = test::two_walls_depth(k, 2.0f, 3.2f);
   KinectFusion kf(defaults, k);
   ASSERT_EQ(kf.process(depth.data(), nullptr).state, TrackState::First);
   ASSERT_NE(&kf.tracking_model(), &kf.volume());

@@ -162,11 +162,8 @@ TEST(DenseVolume, FusesOnlyDepthWithinItsRange) {
   c.dims = Int3{128, 128, 160};
   c.origin = Vec3{-0.64f, -0.64f, 1.6f};
   auto vol = make_dense_volume(c);
-  std::vector<float> depth(std::size_t(k.width) * k.height);
-  for (int v = 0; v < k.height; ++v)
-    for (int u = 0; u < k.width; ++u) depth[std::size_t(v) * k.width + u] = u < k.width / 2 ? 2.0f : 3.0f;
   DeviceImage<float> d(k.width, k.height);
-  d.buffer().upload(depth);
+  d.buffer().upload(test::two_walls_depth(k, 2.0f, 3.0f));
   vol->integrate(d.view(), ImageView<const Rgb8>{}, k, rigid_identity());
   std::vector<float> sdf;
   std::vector<uint8_t> known;
