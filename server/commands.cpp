@@ -60,6 +60,9 @@ v1::ObjectRegistry object_registry(const SimRunner& sim, uint64_t sequence, bool
   const auto& objects = sim.solver().objects();
   for (std::size_t i = 0; i < objects.size(); ++i) {
     const auto& o = objects[i];
+    // A removed object has no particles left: it leaves the registry, which
+    // stays the size of the scene however many objects came and went.
+    if (o.removed) continue;
     auto* info = reg.add_objects();
     info->set_id(uint32_t(i));
     info->set_name(o.name);

@@ -80,7 +80,11 @@ const solver::TriangleSurface* SimRunner::rigid_surface(int object) const {
   return it == rigid_surfaces_.end() ? nullptr : &it->second;
 }
 
-void SimRunner::remove(int object) { solver_->remove(object); }
+void SimRunner::remove(int object) {
+  solver_->remove(object);
+  cloth_grids_.erase(object);
+  rigid_surfaces_.erase(object);
+}
 
 void SimRunner::reset() {
   const solver::SolverParams params = solver_->params();

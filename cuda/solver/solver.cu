@@ -93,6 +93,25 @@ struct HostParticles {
   int size() const { return int(x.size()); }
 };
 
+// Where each particle's own state lives (particle order), as compaction moves it.
+struct ParticleState {
+  Vec3 *position, *velocity, *rest, *surface_normal;
+  float *inverse_mass, *surface_depth;
+  uint32_t *phase, *surface_open;
+  int* material;
+  ARSIM_HD void copy_from(const ParticleState& from, int to_index, int from_index) const {
+    position[to_index] = from.position[from_index];
+    velocity[to_index] = from.velocity[from_index];
+    rest[to_index] = from.rest[from_index];
+    surface_normal[to_index] = from.surface_normal[from_index];
+    inverse_mass[to_index] = from.inverse_mass[from_index];
+    surface_depth[to_index] = from.surface_depth[from_index];
+    phase[to_index] = from.phase[from_index];
+    surface_open[to_index] = from.surface_open[from_index];
+    material[to_index] = from.material[from_index];
+  }
+};
+
 struct EmitterState {
   EmitterDesc desc;
   int object = 0;
@@ -277,6 +296,7 @@ struct ParticleSolver::Impl {
   bool contacts_on = false;  // this step: particles meet each other (contact_count is this substep's)
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
+  DeviceBuffer<int> compact_map;          // compaction: each survivor's old index
 
   std::vector<DistanceConstraint> stretch_host;
   std::vector<BendConstraint> bend_host;
@@ -408,14 +428,19 @@ struct ParticleSolver::Impl {
     rigid_particle_body.upload(rigid_particle_body_host);
   }
 
+  // Objects of one material share its entry: a server that spawns and removes
+  // objects for hours keeps a table of the materials in use, not of every spawn.
   int add_material(const Material& m) {
+    for (std::size_t i = 0; i < materials.size(); ++i)
+      if (std::memcmp(&materials[i], &m, sizeof m) == 0) return int(i);
     materials.push_back(m);
     d_materials.upload(materials);
     return int(materials.size()) - 1;
   }
 
-  void require_room(int count, const std::string& what) const {
+  void require_room(int count, const std::string& what) {
     require(count > 0, what + ": has no particles");
+    if (count > capacity - n) reclaim_retired_fluid();
     require(count <= capacity - n, what + ": " + std::to_string(count) + " particles exceed the remaining capacity " +
                                        std::to_string(capacity - n) + " (capacity " + std::to_string(capacity) + ")");
   }
@@ -431,6 +456,7 @@ struct ParticleSolver::Impl {
     backend::copy_to_device(phase.data() + n, h.phase.data(), sizeof(uint32_t) * m);
     backend::copy_to_device(material.data() + n, h.material.data(), sizeof(int) * m);
     n += m;
+    sorted_valid = false;
   }
 
   int new_object(const std::string& name, ObjectKind kind, int count) {
@@ -442,6 +468,7 @@ struct ParticleSolver::Impl {
     if (count > 0) o.ranges.push_back({n, count});
     objects.push_back(o);
     object_body.push_back(-1);
+    object_self_collide.push_back(0);
     object_speed.resize(objects.size());
     object_wake.resize(objects.size());
     object_wake.fill_zero();
@@ -450,6 +477,18 @@ struct ParticleSolver::Impl {
     object_asleep.upload(asleep);
     return int(objects.size()) - 1;
   }
+
+  // --- slots ------------------------------------------------------------------
+  // Particles leave the state by compaction: the survivors move down in
+  // order, so every object stays the runs of particles it was and only the
+  // indices change (object ids do not). remove() compacts at once; fluid
+  // that left the bounds keeps its slots (and its place in the statistics)
+  // until an object or an emitter needs the room.
+  void compact(const std::vector<char>& drop);
+  void reclaim_retired_fluid();
+  void upload_cloth_constraints();
+  std::vector<uint8_t> object_self_collide;  // per object id: a cloth that collides with itself
+  bool sorted_valid = false;  // the grid-order arrays (density, order) describe the particles now present
 
   // --- the step -----------------------------------------------------------------
   void step(float dt);
@@ -510,7 +549,11 @@ void ParticleSolver::Impl::emit(float dt) {
           hp.push(q, dir * e.desc.speed, q, w_fluid, ph, e.material);
         }
     }
-    const int room = capacity - n;
+    int room = capacity - n;
+    if (hp.size() > room) {
+      reclaim_retired_fluid();
+      room = capacity - n;
+    }
     if (hp.size() > room) {
       capacity_dropped += hp.size() - room;
       const std::size_t keep = std::size_t(std::max(room, 0));
@@ -2105,6 +2148,7 @@ void ParticleSolver::Impl::update_sleep() {
   std::vector<int> wake = object_wake.download();
   for (int o = 0; o < nobj; ++o) {
     ObjectInfo& obj = objects[std::size_t(o)];
+    if (obj.removed) continue;
     if (obj.asleep) {
       if (wake[std::size_t(o)]) {
         obj.asleep = false;
@@ -2238,8 +2282,10 @@ void ParticleSolver::Impl::step(float dt) {
   stage("sleep", [&] { update_sleep(); });
   time += dt;
 
+  if (n > 0 && any_awake) sorted_valid = true;
   stats.particles = n;
   for (const auto& o : objects) {
+    if (o.removed) continue;
     ++stats.objects;
     if (o.asleep) ++stats.asleep_objects;
     else stats.awake_particles += o.count;
@@ -2321,6 +2367,8 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
   b.object = obj;
   b.collision_radius = d.collision_radius;
   b.inverse_mass = w / float(hp.size());
+  // The host's bodies hold where they were made; the device's, where they are.
+  if (!s.bodies.empty()) s.d_bodies.download(s.bodies.data());
   const int body = int(s.bodies.size());
   s.append(hp);
   for (int i = b.first; i < b.first + b.count; ++i) s.rigid_particle_body_host[std::size_t(i)] = body;
@@ -2434,29 +2482,13 @@ int ParticleSolver::add_cloth(const ClothDesc& d) {
     }
   }
   s.append(hp);
-  s.stretch_colours = colour_constraints(s.stretch_host, s.capacity, [](const DistanceConstraint& c) {
-    return std::array<int, 2>{c.i, c.j};
-  });
-  s.bend_colours = colour_constraints(s.bend_host, s.capacity, [](const BendConstraint& c) {
-    return std::array<int, 4>{c.i[0], c.i[1], c.i[2], c.i[3]};
-  });
-  // Tethers from every free particle to each pin, grouped by pin.
+  // Tethers from every free particle to each pin.
   for (int pin : d.pinned)
     for (int q = 0; q < count; ++q)
       if (!pinned[std::size_t(q)])
         s.tether_host.push_back(Tether{base + q, base + pin, norm(hp.x[std::size_t(q)] - hp.x[std::size_t(pin)])});
-  std::stable_sort(s.tether_host.begin(), s.tether_host.end(),
-                   [](const Tether& a, const Tether& b) { return a.pin < b.pin; });
-  s.tether_groups.clear();
-  for (std::size_t e = 0; e < s.tether_host.size(); ++e)
-    if (e == 0 || s.tether_host[e].pin != s.tether_host[e - 1].pin) s.tether_groups.push_back(int(e));
-  s.tether_groups.push_back(int(s.tether_host.size()));
-  if (s.tether_host.empty()) s.tether_groups.clear();
-  s.tethers.upload(s.tether_host);
-  s.stretch.upload(s.stretch_host);
-  s.bend.upload(s.bend_host);
-  s.aero.upload(s.aero_host);
-  s.cloth_self_collision = s.cloth_self_collision || d.self_collision;
+  s.object_self_collide[std::size_t(obj)] = d.self_collision ? 1 : 0;
+  s.upload_cloth_constraints();
   return obj;
 }
 
@@ -2497,23 +2529,159 @@ int ParticleSolver::add_emitter(const EmitterDesc& d) {
   return e.object;
 }
 
+// The cloth's constraints on the device, coloured (no two of a colour share
+// a particle) and the tethers grouped by pin (one launch each: no particle
+// twice), from the host's lists.
+void ParticleSolver::Impl::upload_cloth_constraints() {
+  stretch_colours = colour_constraints(stretch_host, n, [](const DistanceConstraint& c) {
+    return std::array<int, 2>{c.i, c.j};
+  });
+  bend_colours = colour_constraints(bend_host, n, [](const BendConstraint& c) {
+    return std::array<int, 4>{c.i[0], c.i[1], c.i[2], c.i[3]};
+  });
+  if (stretch_host.empty()) stretch_colours.clear();
+  if (bend_host.empty()) bend_colours.clear();
+  std::stable_sort(tether_host.begin(), tether_host.end(), [](const Tether& a, const Tether& b) { return a.pin < b.pin; });
+  tether_groups.clear();
+  for (std::size_t e = 0; e < tether_host.size(); ++e)
+    if (e == 0 || tether_host[e].pin != tether_host[e - 1].pin) tether_groups.push_back(int(e));
+  if (!tether_host.empty()) tether_groups.push_back(int(tether_host.size()));
+  tethers.upload(tether_host);
+  stretch.upload(stretch_host);
+  bend.upload(bend_host);
+  aero.upload(aero_host);
+  cloth_self_collision = false;
+  for (std::size_t o = 0; o < objects.size(); ++o)
+    cloth_self_collision = cloth_self_collision || (object_self_collide[o] && !objects[o].removed);
+}
+
+void ParticleSolver::Impl::compact(const std::vector<char>& drop) {
+  std::vector<int> new_index(std::size_t(n), -1), old_of;
+  old_of.reserve(std::size_t(n));
+  for (int i = 0; i < n; ++i)
+    if (!drop[std::size_t(i)]) new_index[std::size_t(i)] = int(old_of.size()), old_of.push_back(i);
+  const int kept = int(old_of.size());
+  if (kept == n) return;
+  auto moved = [&](int i) { return new_index[std::size_t(i)]; };
+
+  // The particle state, gathered into the grid-order working arrays (rebuilt
+  // every substep, so free between steps) and swapped in.
+  if (kept > 0) {
+    compact_map.upload(old_of);
+    const ParticleState from{x.data(), v.data(), rest.data(), surface_normal.data(), w.data(), surface_depth.data(),
+                             phase.data(), surface_open.data(), material.data()};
+    const ParticleState to{sx.data(), sv_next.data(), srest.data(), sp_next.data(), sw.data(), lambda.data(),
+                           sphase.data(), ssurface_open.data(), smat.data()};
+    const int* source = compact_map.data();
+    kernel("compact", kept, [=] ARSIM_DEVICE_LAMBDA(int k) { to.copy_from(from, k, source[k]); });
+    std::swap(x, sx), std::swap(v, sv_next), std::swap(rest, srest), std::swap(surface_normal, sp_next);
+    std::swap(w, sw), std::swap(surface_depth, lambda), std::swap(phase, sphase);
+    std::swap(surface_open, ssurface_open), std::swap(material, smat);
+  }
+
+  // Everything that names a particle by its index.
+  for (ObjectInfo& o : objects) {
+    std::vector<std::pair<int, int>> runs;
+    for (const auto& [first, count] : o.ranges)
+      for (int i = first; i < first + count; ++i) {
+        const int k = moved(i);
+        if (k < 0) continue;
+        if (!runs.empty() && runs.back().first + runs.back().second == k) ++runs.back().second;
+        else runs.push_back({k, 1});
+      }
+    o.ranges = std::move(runs);
+    o.count = 0;
+    for (const auto& r : o.ranges) o.count += r.second;
+    o.first = o.ranges.empty() ? 0 : o.ranges.front().first;
+  }
+  if (!bodies.empty()) d_bodies.download(bodies.data());
+  std::vector<RigidBody> kept_bodies;
+  std::vector<Vec3> kept_com;
+  std::vector<int> body_index(bodies.size(), -1);
+  for (std::size_t b = 0; b < bodies.size(); ++b) {
+    RigidBody body = bodies[b];
+    if (moved(body.first) < 0) {  // a body leaves whole
+      object_body[std::size_t(body.object)] = -1;
+      continue;
+    }
+    body.first = moved(body.first);
+    body_index[b] = int(kept_bodies.size());
+    object_body[std::size_t(body.object)] = body_index[b];
+    kept_bodies.push_back(body);
+    kept_com.push_back(body_com_local[b]);
+  }
+  bodies = std::move(kept_bodies);
+  body_com_local = std::move(kept_com);
+  d_bodies.upload(bodies);
+  std::fill(rigid_particle_body_host.begin(), rigid_particle_body_host.end(), -1);
+  for (std::size_t b = 0; b < bodies.size(); ++b)
+    for (int i = bodies[b].first; i < bodies[b].first + bodies[b].count; ++i) rigid_particle_body_host[std::size_t(i)] = int(b);
+  rigid_particle_body.upload(rigid_particle_body_host);
+  std::vector<int> balls;
+  for (int b : ball_list_host)
+    if (body_index[std::size_t(b)] >= 0) balls.push_back(body_index[std::size_t(b)]);
+  ball_list_host = std::move(balls);
+  ball_list.upload(ball_list_host);
+  ball_reaction.resize(ball_list_host.size());
+  // Every ball forgets its last contact normal; the next substep finds it again.
+  ball_contact_normal.resize(bodies.size());
+  ball_contact_normal.fill_zero();
+  ball_touched.resize(bodies.size());
+  ball_touched.fill_zero();
+
+  // A constraint or triangle stays if all its particles do.
+  auto keep_whole = [&](auto& list, auto for_each_id) {
+    std::size_t out = 0;
+    for (auto& c : list) {
+      bool whole = true;
+      for_each_id(c, [&](int& id) { whole = whole && moved(id) >= 0; });
+      if (!whole) continue;
+      for_each_id(c, [&](int& id) { id = moved(id); });
+      list[out++] = c;
+    }
+    list.resize(out);
+  };
+  keep_whole(stretch_host, [](DistanceConstraint& c, auto&& f) { f(c.i), f(c.j); });
+  keep_whole(bend_host, [](BendConstraint& c, auto&& f) { f(c.i[0]), f(c.i[1]), f(c.i[2]), f(c.i[3]); });
+  keep_whole(tether_host, [](Tether& c, auto&& f) { f(c.i), f(c.pin); });
+  keep_whole(aero_host, [](AeroTriangle& c, auto&& f) { f(c.i[0]), f(c.i[1]), f(c.i[2]); });
+  upload_cloth_constraints();
+
+  n = kept;
+  sorted_valid = false;
+  const uint32_t* PH = phase.data();
+  retired = n == 0 ? 0
+                   : transform_reduce(
+                         "count_retired", n,
+                         [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return (PH[i] & kPhaseRetired) ? 1 : 0; }, 0,
+                         thrust::plus<int>());
+}
+
+void ParticleSolver::Impl::reclaim_retired_fluid() {
+  if (retired == 0) return;
+  std::vector<uint32_t> phases(static_cast<std::size_t>(n));
+  if (n > 0) backend::copy_to_host(phases.data(), phase.data(), sizeof(uint32_t) * phases.size());
+  std::vector<char> drop(std::size_t(n), 0);
+  for (int i = 0; i < n; ++i) {
+    const uint32_t ph = phases[std::size_t(i)];
+    drop[std::size_t(i)] = (ph & kPhaseFluid) && (ph & kPhaseRetired);
+  }
+  compact(drop);
+}
+
 void ParticleSolver::remove(int object) {
   Impl& s = *impl_;
   require(object >= 0 && object < int(s.objects.size()), "remove: no object " + std::to_string(object));
   ObjectInfo& o = s.objects[object];
   require(!o.removed, "remove: object " + std::to_string(object) + " ('" + o.name + "') is removed already");
-  uint32_t* PH = s.phase.data();
-  Vec3* V = s.v.data();
-  for (const auto& range : o.ranges) {
-    const int first = range.first;  // a plain local: lambdas may not capture structured bindings in C++17
-    s.kernel("remove", range.second, [=] ARSIM_DEVICE_LAMBDA(int k) {
-      PH[first + k] |= kPhaseRetired;
-      V[first + k] = Vec3{0, 0, 0};
-    });
-  }
-  for (auto& e : s.emitters)
-    if (e.object == object) e.desc.max_particles = e.emitted;
+  std::vector<char> drop(std::size_t(s.n), 0);
+  for (const auto& [first, count] : o.ranges) std::fill(drop.begin() + first, drop.begin() + first + count, 1);
+  s.emitters.erase(std::remove_if(s.emitters.begin(), s.emitters.end(),
+                                  [&](const EmitterState& e) { return e.object == object; }),
+                   s.emitters.end());
   o.removed = true;
+  o.asleep = false;
+  s.compact(drop);
 }
 
 void ParticleSolver::step(float dt) { impl_->step(dt); }
@@ -2580,7 +2748,7 @@ std::vector<float> ParticleSolver::fluid_density_ratios() const {
   std::vector<float> sorted(std::size_t(s.n)), out(std::size_t(s.n), 0.0f);
   std::vector<int> order(std::size_t(s.n));
   std::vector<uint32_t> phase(std::size_t(s.n));
-  if (s.n == 0) return out;
+  if (s.n == 0 || !s.sorted_valid) return out;  // particles came or went since the last step
   backend::copy_to_host(sorted.data(), s.density.data(), sizeof(float) * std::size_t(s.n));
   backend::copy_to_host(order.data(), s.order.data(), sizeof(int) * std::size_t(s.n));
   backend::copy_to_host(phase.data(), s.sphase.data(), sizeof(uint32_t) * std::size_t(s.n));

@@ -76,10 +76,12 @@ struct EmitterDesc {
 struct ObjectInfo {
   std::string name;
   ObjectKind kind;
-  int first = 0, count = 0;  // its particles (an emitter's keep coming: see ranges)
+  // Its particles (an emitter's keep coming: see ranges). Indices move when
+  // other objects' particles leave (remove()); the object's id does not.
+  int first = 0, count = 0;
   std::vector<std::pair<int, int>> ranges;  // [first, first + count) runs of its particles
   bool asleep = false;
-  bool removed = false;  // by remove(): its particles are retired, an emitter stops
+  bool removed = false;  // by remove(): it has no particles left, an emitter stops
   int still_frames = 0;
 };
 
@@ -132,9 +134,12 @@ class ParticleSolver {
   int add_fluid(const FluidDesc& desc);
   int add_emitter(const EmitterDesc& desc);
 
-  // Takes an object out of the simulation: its particles retire where they
-  // are (their slots stay allocated) and an emitter pours no more. Throws
-  // std::invalid_argument for an unknown or already removed id.
+  // Takes an object out of the simulation: its particles leave the state
+  // (the ones after them move down, so other objects' particle indices change
+  // and their ObjectInfo says where they are now; ids stay), and an emitter
+  // pours no more. Fluid that left the bounds keeps its slots until an add or
+  // an emitter needs the room. Throws std::invalid_argument for an unknown or
+  // already removed id.
   void remove(int object);
 
   // Advances the simulation by dt seconds (substeps x iterations as set).
@@ -154,7 +159,8 @@ class ParticleSolver {
   void positions_and_phases(std::vector<Vec3>& positions, std::vector<uint32_t>& phases) const;
   std::vector<std::pair<int, Rigid3>> rigid_poses() const;
   // Fluid density of each particle at the last step, divided by the rest
-  // density (0 for non-fluid particles).
+  // density (0 for non-fluid particles, and for all until the next step once
+  // particles have been added or removed).
   std::vector<float> fluid_density_ratios() const;
   // Kinetic + gravitational potential energy of everything that moves (J).
   double energy() const;

@@ -98,18 +98,27 @@ TEST(SolverSchedule, ARemovedFluidTakesItsStagesWithIt) {
   const int box = s.add_rigid(box_at(Vec3{0.3f, 0.05f, 0}, p.radius));
   s.step(1.0f / 60.0f);
   EXPECT_GT(s.last_stats().launches("fluid_density"), 0);
-  const Vec3 before = s.snapshot().positions[0];
+  const ParticleSnapshot before = s.snapshot();
+  const int box_first = s.objects()[box].first, box_count = s.objects()[box].count;
   s.remove(fluid);
   EXPECT_TRUE(s.objects()[fluid].removed);
+  EXPECT_EQ(s.objects()[fluid].count, 0);
+  // The fluid's 125 slots are free; the box moved down to the front, as it was.
+  EXPECT_EQ(s.particle_count(), box_count);
+  EXPECT_EQ(s.objects()[box].first, 0);
+  const ParticleSnapshot after = s.snapshot();
+  for (int i = 0; i < box_count; ++i) {
+    EXPECT_EQ(after.positions[std::size_t(i)].y, before.positions[std::size_t(box_first + i)].y);
+    EXPECT_EQ(after.phases[std::size_t(i)], before.phases[std::size_t(box_first + i)]);
+  }
   for (int i = 0; i < 5; ++i) s.step(1.0f / 60.0f);
   EXPECT_FALSE(has_stage_prefix(s.last_stats(), "fluid"));
   EXPECT_GT(s.last_stats().launches("rigid_shape_matching"), 0);  // the box goes on
-  const ParticleSnapshot snap = s.snapshot();
-  EXPECT_TRUE(snap.phases[0] & kPhaseRetired);
-  EXPECT_EQ(snap.positions[0].y, before.y);  // retired where it was
+  EXPECT_EQ(s.last_stats().objects, 1);
   EXPECT_THROW(s.remove(fluid), std::invalid_argument);
   EXPECT_THROW(s.remove(7), std::invalid_argument);
   s.remove(box);
+  EXPECT_EQ(s.particle_count(), 0);
   s.step(1.0f / 60.0f);
   EXPECT_EQ(s.last_stats().total_launches(), s.last_stats().launches("sleep") + s.last_stats().launches("count_retired"))
       << "nothing left to simulate";
