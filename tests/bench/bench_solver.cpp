@@ -12,6 +12,7 @@
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <string>
 
 #include "core/backend.h"
 #include "core/stage_timer.h"
@@ -64,14 +65,39 @@ Timing time_frames(ParticleSolver& s, int warmup, int frames) {
   return Timing{median(ms), s.particle_count(), s.last_stats()};
 }
 
+// One row of the workloads table: the frame's median time, the launches the
+// host issued, and the cost of one particle through one constraint iteration
+// (particles x substeps x iterations a frame), the unit SPH solvers quote.
+void report_workload(const char* name, const ParticleSolver& s, const Timing& t, const char* seed_ms,
+                     std::string& stage_notes, nlohmann::json& out) {
+  const double iterations = double(t.particles) * s.params().substeps * s.params().iterations;
+  const double us_per_iteration = 1e3 * t.median_ms / iterations;
+  std::printf("| %s | %d | %.2f | %d | %.3f | %.1f | %s |\n", name, t.particles, t.median_ms, t.last.total_launches(),
+              us_per_iteration, iterations / (1e3 * t.median_ms), seed_ms);
+  nlohmann::json stage_list = nlohmann::json::array();
+  stage_notes += std::string("\n") + name + ", last frame by stage:\n\n| stage | ms | launches |\n|---|---|---|\n";
+  for (const StageStat& st : t.last.stages) {
+    stage_list.push_back({{"stage", st.name}, {"ms", st.ms}, {"launches", st.launches}});
+    char row[160];
+    std::snprintf(row, sizeof row, "| %s | %.3f | %d |\n", st.name.c_str(), st.ms, st.launches);
+    stage_notes += row;
+  }
+  out = {{"particles", t.particles},
+         {"median_ms", t.median_ms},
+         {"launches", t.last.total_launches()},
+         {"us_per_particle_iteration", us_per_iteration},
+         {"stages", stage_list}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"arsim-bench-solver: accuracy against time for the particle solver"};
-  bool workloads = false, sweep = false, scaling = false;
+  bool workloads = false, sweep = false, scaling = false, stages = false;
   int frames = 30, min_particles = 10000, max_particles = 1000000;
   std::string json_file;
   app.add_flag("--workloads", workloads, "the seed work's three workloads");
+  app.add_flag("--stages", stages, "with --workloads: each workload's stages (ms and launches of its last frame)");
   app.add_flag("--sweep", sweep, "fluid density error against iterations x substeps");
   app.add_flag("--scaling", scaling, "fluid frame time from 10^4 particles up to --max-particles");
   app.add_option("--frames", frames, "timed frames per run (after a warm-up)");
@@ -88,9 +114,11 @@ int main(int argc, char** argv) {
   std::printf("backend %s: %s\n", backend::name(), backend::device_description().c_str());
 
   if (workloads) {
+    std::string stage_notes;
     std::printf(
-        "\n| workload | particles | ms per 60 Hz frame (median) | launches per frame | seed work (Quadro K2000) |\n"
-        "|---|---|---|---|---|\n");
+        "\n| workload | particles | ms per 60 Hz frame (median) | launches per frame | us per particle-iteration | "
+        "M particle-iterations per s | seed work (Quadro K2000), ms |\n"
+        "|---|---|---|---|---|---|---|\n");
     {
       SolverParams p;
       p.sleep_speed = 0;
@@ -102,9 +130,7 @@ int main(int argc, char** argv) {
       f.positions.resize(std::min<std::size_t>(f.positions.size(), 10000));
       s.add_fluid(f);
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| fluid | %d | %.2f | %d | 8.33 |\n", t.particles, t.median_ms, t.last.total_launches());
-      out["workloads"]["fluid"] = {
-          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
+      report_workload("fluid", s, t, "8.33", stage_notes, out["workloads"]["fluid"]);
     }
     {
       SolverParams p;
@@ -119,9 +145,7 @@ int main(int argc, char** argv) {
       c.pinned = {0, 39};
       s.add_cloth(c);
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| cloth 40x40 | %d | %.2f | %d | 1.43 |\n", t.particles, t.median_ms, t.last.total_launches());
-      out["workloads"]["cloth"] = {
-          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
+      report_workload("cloth 40x40", s, t, "1.43", stage_notes, out["workloads"]["cloth"]);
     }
     {
       SolverParams p;
@@ -138,10 +162,9 @@ int main(int argc, char** argv) {
         s.add_rigid(d);
       }
       const Timing t = time_frames(s, 10, frames);
-      std::printf("| rigid 4 x (4x4x4) | %d | %.2f | %d | 2.27 |\n", t.particles, t.median_ms, t.last.total_launches());
-      out["workloads"]["rigid"] = {
-          {"particles", t.particles}, {"median_ms", t.median_ms}, {"launches", t.last.total_launches()}};
+      report_workload("rigid 4 x (4x4x4)", s, t, "2.27", stage_notes, out["workloads"]["rigid"]);
     }
+    if (stages) std::printf("%s", stage_notes.c_str());
   }
 
   if (sweep) {
