@@ -18,6 +18,13 @@ target_link_libraries(arsim_fusion PUBLIC arsim_kernels Eigen3::Eigen)
 arsim_kernel_library(arsim_solver
   scene/sdf_grid.cu
   solver/solver.cu
+  solver/objects.cu
+  solver/stage_grid.cu
+  solver/stage_integrate.cu
+  solver/stage_contacts.cu
+  solver/stage_fluid.cu
+  solver/stage_cloth.cu
+  solver/stage_rigid.cu
   solver/shapes.cpp
 )
 target_link_libraries(arsim_solver PUBLIC arsim_kernels)

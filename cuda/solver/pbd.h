@@ -433,6 +433,30 @@ struct SphKernels {
 };
 ARSIM_HD inline float poly6(float r2, float h) { return SphKernels(h).poly6(r2); }
 ARSIM_HD inline Vec3 spiky_gradient(Vec3 d, float r, float h) { return SphKernels(h).spiky_gradient(d, r); }
+
+// --- position based fluids (Macklin and Mueller 2013) ----------------------------
+// The density constraint's Lagrange multiplier (their eq. 11; in
+// PositionBasedDynamics, computePBFLagrangeMultiplier), from the particle's
+// density ratio rho / rho0 (with the solids' and the scene's shares), the sum
+// of its constraint's squared gradients and the relaxation epsilon.
+// Unilateral: the constraint only resists compression, so a free surface
+// neither pulls particles together nor forms clumps (cohesion is a separate,
+// explicit force). A particle without mass (pinned, asleep) is not moved.
+ARSIM_HD inline float pbf_lambda(float density_ratio, float grad2, float inverse_mass, float eps) {
+  const float c = fmaxf(density_ratio - 1.0f, 0.0f);
+  return inverse_mass > 0.0f ? -c / (grad2 + eps) : 0.0f;
+}
+
+// The artificial pressure s_corr = -k (W(r) / W(dq))^n (their eq. 13) of a
+// neighbour pair, from the poly6 value at the pair's distance and 1 / W(dq),
+// in the lambdas' unit: inv_lattice_grad2 is 1 / the sum of squared
+// gradients in a full lattice, so s_corr compares with a lambda.
+ARSIM_HD inline float artificial_pressure(float w_r, float inv_w_dq, float k, int n, float inv_lattice_grad2) {
+  float ratio = w_r * inv_w_dq;
+  float pw = 1.0f;
+  for (int e = 0; e < n; ++e) pw *= ratio;
+  return -k * pw * inv_lattice_grad2;
+}
 // What a rigid body contributes to a fluid particle's density. Each rigid
 // particle stands for its lattice cell, the cube of side 2r around it, and
 // the cells tile the body, so the body's contribution is the sum over its
@@ -595,6 +619,50 @@ ARSIM_HD inline Quat extract_rotation(const Mat3& A, Quat q, int iterations) {
     q = quat_normalized(quat_axis_angle(omega / angle, step) * q);
   }
   return q;
+}
+
+
+// --- shape matching (Mueller, Heidelberger, Teschner and Gross 2005) -------------
+constexpr float kContactWeight = 1e4f;  // shape-matching weight of a particle touching the scene
+
+struct ShapeMatch {
+  Quat rotation;
+  Vec3 center;
+};
+
+// The weighted match of a body's particles i in [first, first + count):
+// position(i) where the particle is, rest(i) its offset in the body frame,
+// weight(i) its mass in the match. The rotation is extract_rotation of
+// A = sum m (p - c) (q - q_c)^T (Mueller et al. 2005, eq. 7) from the guess
+// (the body's last rotation), and the centre of mass follows from the
+// weighted match. Sums are of offsets from the last centre `ref` rather than
+// of positions: the float rounding of a centroid at ~1 m from the origin is a
+// bias of ~1e-7 m per iteration, which becomes a velocity error of 1e-5 m/s.
+template <class Position, class Rest, class Weight>
+ARSIM_HD inline ShapeMatch match_shape(int first, int count, Vec3 ref, Quat guess, Position position, Rest rest,
+                                       Weight weight) {
+  Vec3 off{0, 0, 0}, rest_off{0, 0, 0};
+  float msum = 0.0f;
+  for (int i = first; i < first + count; ++i) {
+    const float m = weight(i);
+    off += (position(i) - ref) * m;
+    rest_off += rest(i) * m;
+    msum += m;
+  }
+  off = off / msum;
+  rest_off = rest_off / msum;
+  Mat3 A{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+  for (int i = first; i < first + count; ++i) {
+    const float m = weight(i);
+    const Vec3 d = (position(i) - ref - off) * m, q = rest(i) - rest_off;
+    A.m[0] += d.x * q.x, A.m[1] += d.x * q.y, A.m[2] += d.x * q.z;
+    A.m[3] += d.y * q.x, A.m[4] += d.y * q.y, A.m[5] += d.y * q.z;
+    A.m[6] += d.z * q.x, A.m[7] += d.z * q.y, A.m[8] += d.z * q.z;
+  }
+  ShapeMatch match;
+  match.rotation = extract_rotation(A, guess, 8);
+  match.center = ref + off - quat_to_mat(match.rotation) * rest_off;
+  return match;
 }
 
 }  // namespace arsim::solver

@@ -426,6 +426,100 @@ TEST(Pbd, SphKernelsAreNormalisedAndPointAway) {
   EXPECT_EQ(g.y, 0.0f);
 }
 
+TEST(Pbd, FluidLambdaResistsCompressionOnly) {
+  // Compressed by 10%: C = 1.1 - 1 = 0.1, lambda = -C / (grad2 + eps)
+  // = -0.1 / (0.5 + 0.01) = -0.1 / 0.51 = -0.196078...
+  EXPECT_NEAR(pbf_lambda(1.1f, 0.5f, 1.0f, 0.01f), -0.19607843f, 1e-6f);
+  // Numbers exact in binary: C = 0.5, grad2 + eps = 0.25 + 0.25 = 0.5,
+  // lambda = -0.5 / 0.5 = -1 exactly.
+  EXPECT_EQ(pbf_lambda(1.5f, 0.25f, 1.0f, 0.25f), -1.0f);
+  // Unilateral: at and under rest density C = max(ratio - 1, 0) = 0, so
+  // lambda = -0 / (grad2 + eps) = 0 however small the denominator.
+  EXPECT_EQ(pbf_lambda(1.0f, 0.5f, 1.0f, 0.01f), 0.0f);
+  EXPECT_EQ(pbf_lambda(0.7f, 1e-6f, 1.0f, 1e-6f), 0.0f);
+  // A particle without mass (pinned or asleep) is not moved, compressed or not.
+  EXPECT_EQ(pbf_lambda(1.5f, 0.25f, 0.0f, 0.25f), 0.0f);
+}
+
+TEST(Pbd, ArtificialPressureIsMinusKAtTheReferenceDistance) {
+  // At r = dq, W(r) / W(dq) = 1 and s_corr = -k * 1^n * inv_lattice_grad2
+  // for every n: with W = 2 and 1 / W(dq) = 0.5 the ratio is exactly 1, so
+  // s_corr = -0.1 * 0.25 = -0.025 (k = 0.1, inv_lattice_grad2 = 0.25).
+  for (int n = 1; n <= 8; ++n) EXPECT_FLOAT_EQ(artificial_pressure(2.0f, 0.5f, 0.1f, n, 0.25f), -0.025f) << n;
+  // Half the kernel value of dq, n = 4: (1/2)^4 = 1/16, s_corr = -0.1 / 16 = -0.00625.
+  EXPECT_FLOAT_EQ(artificial_pressure(1.0f, 0.5f, 0.1f, 4, 1.0f), -0.00625f);
+  // Beyond the kernel's radius W = 0: no pressure.
+  EXPECT_EQ(artificial_pressure(0.0f, 0.5f, 0.1f, 4, 1.0f), 0.0f);
+  // With the real poly6 (h = 2 cm, dq = 0.2 h): W(dq) * (1 / W(dq)) is 1 to
+  // within a rounding, so s_corr is -k * inv_lattice_grad2 = -0.1 * 0.5.
+  const SphKernels sph(0.02f);
+  const float dq = 0.2f * 0.02f;
+  const float w_dq = sph.poly6(dq * dq);
+  EXPECT_NEAR(artificial_pressure(w_dq, 1.0f / w_dq, 0.1f, 4, 0.5f), -0.05f, 1e-7f);
+}
+
+TEST(Pbd, ShapeMatchRecoversATranslationAndAQuarterTurn) {
+  // A regular tetrahedron of rest offsets q (centred: sum q = 0, and
+  // sum q q^T = 4 s^2 I for the corners (+-s, +-s, +-s) with an even number
+  // of minus signs), moved to p = t + Rz q, Rz the quarter turn about z
+  // ((x, y, z) -> (-y, x, z)), matched with equal weights from a last centre
+  // ref 1 cm off t and the identity as guess. By hand: the offsets' mean is
+  // off = t - ref + Rz mean(q) = t - ref, rest_off = 0, and
+  // A = sum (Rz q)(q)^T = Rz (4 s^2 I), whose rotation is Rz; the centre is
+  // ref + off - Rz rest_off = t.
+  const float s = 0.1f;
+  const Vec3 rest[4] = {{s, s, s}, {s, -s, -s}, {-s, s, -s}, {-s, -s, s}};
+  const Vec3 t{0.5f, 1.0f, -0.25f};
+  Vec3 p[4];
+  for (int i = 0; i < 4; ++i) p[i] = t + Vec3{-rest[i].y, rest[i].x, rest[i].z};
+  const ShapeMatch m = match_shape(
+      0, 4, t + Vec3{0.01f, 0, 0}, quat_identity(), [&](int i) { return p[i]; }, [&](int i) { return rest[i]; },
+      [](int) { return 1.0f; });
+  EXPECT_LT(max_abs_diff(quat_to_mat(m.rotation), rotation_about({0, 0, 1}, 0.5f * kPi)), 1e-5f);
+  // The quaternion of a quarter turn about z: (cos 45, 0, 0, sin 45), up to sign.
+  const float sign = m.rotation.w < 0.0f ? -1.0f : 1.0f;
+  EXPECT_NEAR(sign * m.rotation.w, 0.70710678f, 1e-5f);
+  EXPECT_NEAR(sign * m.rotation.z, 0.70710678f, 1e-5f);
+  EXPECT_NEAR(m.center.x, t.x, 1e-6f);
+  EXPECT_NEAR(m.center.y, t.y, 1e-6f);
+  EXPECT_NEAR(m.center.z, t.z, 1e-6f);
+}
+
+TEST(Pbd, ShapeMatchFollowsTheParticlesThatTouch) {
+  // A cube of side 2s whose four bottom corners (y = -s) touch the scene
+  // and weigh kContactWeight = 1e4 in the match, the four top ones 1. The
+  // bottom sits at its rest place, the top is stretched up by d. By hand
+  // (ref = 0): msum = 4e4 + 4 = 40004, off - rest_off = 4 d / 40004 along y
+  // = d / 10001, and A is symmetric (a stretch along y), so the rotation
+  // stays the identity and the centre moves up by d / 10001 = 1e-6 m for
+  // d = 1 cm: the body follows its contacts. With equal weights it would
+  // move up by d / 2. In float the two weighted means (sums of ~2000 m
+  // divided by 40004) each round by ~6e-8 of s = 5 cm, 3e-9 m, so the centre
+  // is d / 10001 to 1e-8 m: a hundredth of the move, and far from d / 2.
+  const float s = 0.05f, d = 0.01f;
+  Vec3 rest[8], p[8];
+  float weight[8];
+  int i = 0;
+  for (int y = -1; y <= 1; y += 2)
+    for (int x = -1; x <= 1; x += 2)
+      for (int z = -1; z <= 1; z += 2, ++i) {
+        rest[i] = Vec3{s * float(x), s * float(y), s * float(z)};
+        p[i] = rest[i] + Vec3{0, y > 0 ? d : 0.0f, 0};
+        weight[i] = y < 0 ? kContactWeight : 1.0f;
+      }
+  const ShapeMatch m = match_shape(
+      0, 8, Vec3{0, 0, 0}, quat_identity(), [&](int k) { return p[k]; }, [&](int k) { return rest[k]; },
+      [&](int k) { return weight[k]; });
+  EXPECT_LT(max_abs_diff(quat_to_mat(m.rotation), quat_to_mat(quat_identity())), 1e-6f);
+  EXPECT_NEAR(m.center.y, d / 10001.0f, 1e-8f);
+  EXPECT_NEAR(m.center.x, 0.0f, 1e-8f);
+  EXPECT_NEAR(m.center.z, 0.0f, 1e-8f);
+  const ShapeMatch even = match_shape(
+      0, 8, Vec3{0, 0, 0}, quat_identity(), [&](int k) { return p[k]; }, [&](int k) { return rest[k]; },
+      [](int) { return 1.0f; });
+  EXPECT_NEAR(even.center.y, 0.5f * d, 1e-8f);
+}
+
 TEST(Shapes, BoxAndSphereFillTheirVolume) {
   const auto box = box_points(Vec3{0.04f, 0.04f, 0.04f}, 0.02f);
   EXPECT_EQ(box.size(), 64u);  // 4 x 4 x 4 particles of 2 cm in an 8 cm box

@@ -1,0 +1,154 @@
+// Cloth stages: stretch, tether and bending constraints by colour,
+// aerodynamics, and the constraints' upload.
+#include "solver/solver_impl.h"
+
+namespace arsim::solver {
+
+void ParticleSolver::Impl::cloth_constraints() {
+  // Gauss-Seidel by colour: the constraints of one colour share no particle,
+  // so each colour is projected in place in one launch, at full strength. A
+  // Jacobi average over a particle's ~10 constraints would make the cloth
+  // ten times softer for the same iterations.
+  const SortedParticles sorted = sorted_view();
+  const ClothView cloth = cloth_view();
+  for (int pass = 0; pass < params.cloth_stretch_passes; ++pass) {
+    for (std::size_t c = 0; c + 1 < stretch_colours.size(); ++c) {
+      const int first = stretch_colours[c];
+      kernel("cloth_stretch", stretch_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+        const DistanceConstraint dc = cloth.stretch[first + e];
+        const int i = sorted.rank[dc.i], j = sorted.rank[dc.j];
+        const float wi = sorted.inverse_mass[i], wj = sorted.inverse_mass[j];
+        if (wi + wj <= 0.0f) return;
+        const Vec3 pi = sorted.predicted[i], pj = sorted.predicted[j];
+        sorted.predicted[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
+        sorted.predicted[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
+      });
+    }
+  }
+  for (std::size_t g = 0; g + 1 < tether_groups.size(); ++g) {
+    const int first = tether_groups[g];
+    kernel("cloth_tethers", tether_groups[g + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+      const Tether t = cloth.tethers[first + e];
+      const int i = sorted.rank[t.i];
+      if (sorted.inverse_mass[i] <= 0.0f) return;
+      const Vec3 d = sorted.predicted[i] - sorted.predicted[sorted.rank[t.pin]];
+      const float len = norm(d);
+      if (len > t.rest) sorted.predicted[i] = sorted.predicted[i] - d * ((len - t.rest) / len);
+    });
+  }
+  for (std::size_t c = 0; c + 1 < bend_colours.size(); ++c) {
+    const int first = bend_colours[c];
+    kernel("cloth_bend", bend_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
+      const BendConstraint bc = cloth.bend[first + e];
+      int idx[4];
+      Vec3 q[4];
+      float wq[4];
+      for (int a = 0; a < 4; ++a) {
+        idx[a] = sorted.rank[bc.i[a]];
+        q[a] = sorted.predicted[idx[a]];
+        wq[a] = sorted.inverse_mass[idx[a]];
+      }
+      Vec3 dp[4];
+      if (!bending_corrections(q, wq, bc.rest, bc.stiffness, dp)) return;
+      for (int a = 0; a < 4; ++a) sorted.predicted[idx[a]] = q[a] + dp[a];
+    });
+  }
+}
+
+// Greedy colouring of constraints so that no two of one colour share a
+// particle; reorders `items` by colour and returns the colour offsets.
+template <class C, class Particles>
+std::vector<int> colour_constraints(std::vector<C>& items, int particle_count, Particles particles_of) {
+  std::vector<std::vector<uint64_t>> used(static_cast<std::size_t>(particle_count));  // colour bitsets per particle
+  std::vector<int> colour(items.size());
+  int colours = 0;
+  for (std::size_t e = 0; e < items.size(); ++e) {
+    const auto ps = particles_of(items[e]);
+    int c = 0;
+    for (;; ++c) {
+      bool free = true;
+      for (int pidx : ps) {
+        const auto& u = used[std::size_t(pidx)];
+        if (std::size_t(c / 64) < u.size() && (u[std::size_t(c / 64)] >> (c % 64)) & 1u) free = false;
+      }
+      if (free) break;
+    }
+    for (int pidx : ps) {
+      auto& u = used[std::size_t(pidx)];
+      if (u.size() <= std::size_t(c / 64)) u.resize(std::size_t(c / 64) + 1, 0);
+      u[std::size_t(c / 64)] |= uint64_t(1) << (c % 64);
+    }
+    colour[e] = c;
+    colours = std::max(colours, c + 1);
+  }
+  std::vector<int> offsets(std::size_t(colours) + 1, 0);
+  for (int c : colour) ++offsets[std::size_t(c) + 1];
+  for (int c = 0; c < colours; ++c) offsets[std::size_t(c) + 1] += offsets[std::size_t(c)];
+  std::vector<C> sorted(items.size());
+  std::vector<int> fill(offsets.begin(), offsets.end() - 1);
+  for (std::size_t e = 0; e < items.size(); ++e) sorted[std::size_t(fill[std::size_t(colour[e])]++)] = items[e];
+  items.swap(sorted);
+  return offsets;
+}
+
+void ParticleSolver::Impl::cloth_aerodynamics(float h) {
+  const ParticlesView particles = particles_view();
+  const ClothView cloth = cloth_view();
+  const Vec3 wind = params.wind;
+  const float rho = params.air_density;
+  // Per-triangle forces from the velocities at the start of the pass.
+  // cloth.aero_force: per particle (particle order), zeroed again as it is applied.
+  kernel("cloth_aero_forces", int(aero_host.size()), [=] ARSIM_DEVICE_LAMBDA(int t) {
+    const AeroTriangle tri = cloth.triangles[t];
+    const Vec3 a = particles.position[tri.i[0]], b = particles.position[tri.i[1]], c = particles.position[tri.i[2]];
+    const Vec3 vrel = (particles.velocity[tri.i[0]] + particles.velocity[tri.i[1]] + particles.velocity[tri.i[2]]) * (1.0f / 3.0f) - wind;
+    const float speed = norm(vrel);
+    if (speed < 1e-6f) return;
+    Vec3 nrm = cross(b - a, c - a);
+    const float twice_area = norm(nrm);
+    if (twice_area < 1e-12f) return;
+    nrm = nrm / twice_area;
+    const Vec3 vhat = vrel / speed;
+    float cos_t = dot(nrm, vhat);
+    if (cos_t < 0.0f) nrm = -nrm, cos_t = -cos_t;
+    // Keckeisen et al. 2004: drag against the motion, lift across it, both
+    // growing with the projected area A cos(theta).
+    const float q = 0.5f * rho * speed * speed * 0.5f * twice_area * cos_t;
+    const Vec3 f = vhat * (-q * tri.drag) + (vhat * cos_t - nrm) * (q * tri.lift);
+    for (int e = 0; e < 3; ++e) atomic_add(&cloth.aero_force[tri.i[e]], f * (1.0f / 3.0f));
+  });
+  kernel("cloth_aero_apply", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const Vec3 f = cloth.aero_force[i];
+    if (f.x == 0.0f && f.y == 0.0f && f.z == 0.0f) return;
+    if (particles.inverse_mass[i] > 0.0f) particles.velocity[i] = particles.velocity[i] + f * (particles.inverse_mass[i] * h);
+    cloth.aero_force[i] = Vec3{0, 0, 0};
+  });
+}
+
+// The cloth's constraints on the device, coloured (no two of a colour share
+// a particle) and the tethers grouped by pin (one launch each: no particle
+// twice), from the host's lists.
+void ParticleSolver::Impl::upload_cloth_constraints() {
+  stretch_colours = colour_constraints(stretch_host, n, [](const DistanceConstraint& c) {
+    return std::array<int, 2>{c.i, c.j};
+  });
+  bend_colours = colour_constraints(bend_host, n, [](const BendConstraint& c) {
+    return std::array<int, 4>{c.i[0], c.i[1], c.i[2], c.i[3]};
+  });
+  if (stretch_host.empty()) stretch_colours.clear();
+  if (bend_host.empty()) bend_colours.clear();
+  std::stable_sort(tether_host.begin(), tether_host.end(), [](const Tether& a, const Tether& b) { return a.pin < b.pin; });
+  tether_groups.clear();
+  for (std::size_t e = 0; e < tether_host.size(); ++e)
+    if (e == 0 || tether_host[e].pin != tether_host[e - 1].pin) tether_groups.push_back(int(e));
+  if (!tether_host.empty()) tether_groups.push_back(int(tether_host.size()));
+  tethers.upload(tether_host);
+  stretch.upload(stretch_host);
+  bend.upload(bend_host);
+  aero.upload(aero_host);
+  cloth_self_collision = false;
+  for (std::size_t o = 0; o < objects.size(); ++o)
+    cloth_self_collision = cloth_self_collision || (object_self_collide[o] && !objects[o].removed);
+}
+
+}  // namespace arsim::solver

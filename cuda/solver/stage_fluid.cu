@@ -1,0 +1,363 @@
+// Fluid stages (Macklin and Mueller 2013): the density constraint with its
+// neighbour lists, and the velocity passes (vorticity, cohesion, surface
+// tension, viscosity, contact-line friction).
+#include "solver/solver_impl.h"
+
+namespace arsim::solver {
+
+void ParticleSolver::Impl::compute_lattice_sum() {
+  const float h = h_kernel(), s = fluid_spacing();
+  const int r = int(std::ceil(h / s));
+  double sum = 0.0;
+  for (int i = -r; i <= r; ++i)
+    for (int j = -r; j <= r; ++j)
+      for (int k = -r; k <= r; ++k) sum += poly6(s * s * float(i * i + j * j + k * k), h);
+  lattice_sum = float(sum);
+  // sum_k |grad_k C|^2 of a particle in the full lattice (C = rho/rho0 - 1).
+  Vec3 self{0, 0, 0};
+  double others = 0.0;
+  for (int i = -r; i <= r; ++i)
+    for (int j = -r; j <= r; ++j)
+      for (int k = -r; k <= r; ++k) {
+        if (i == 0 && j == 0 && k == 0) continue;
+        const Vec3 d{s * float(i), s * float(j), s * float(k)};
+        const Vec3 g = spiky_gradient(d, norm(d), h) * (1.0f / lattice_sum);
+        self += g;
+        others += double(dot(g, g));
+      }
+  lattice_grad2 = float(others + double(dot(self, self)));
+  double half = 0.0;  // the lattice on the particle's side of the face: layers k >= 0
+  for (int i = -r; i <= r; ++i)
+    for (int j = -r; j <= r; ++j)
+      for (int k = 0; k <= r; ++k) half += poly6(s * s * float(i * i + j * j + k * k), h);
+  boundary_weight = float((sum - half) / sum / double(face_weight(0.5f * s, params.radius)));
+}
+
+// The real scene's share of a fluid particle's density, as a face of solid
+// cells (face_weight) at `face` from the scene's surface: half a fluid
+// spacing beyond where the scene's contacts keep the particles, as for a body.
+struct SceneShare {
+  scene::SceneSdf sdf;
+  float face, radius, weight;
+
+  ARSIM_HD float operator()(Vec3 p, Vec3& grad) const {
+    float d;
+    Vec3 nrm;
+    if (!sdf.query_within(p, face + radius, d, nrm)) return 0.0f;
+    grad = nrm * (-weight * biweight((d - face) / radius) / radius);
+    return weight * face_weight(d - face, radius);
+  }
+};
+
+// What goes into a fluid particle's neighbour list (neighbours.h): live
+// fluid within the kernel radius plus the skin, rigid cells within their
+// reach. The list is built before anything retires in the substep.
+struct ListedNeighbour {
+  const Vec3* predicted;  // grid order
+  const uint32_t* phase;
+  float fluid_r2, rigid_r2;
+  ARSIM_HD bool operator()(Vec3 pk, int j) const {
+    const uint32_t phj = phase[j];
+    if ((phj & kPhaseRetired) || !(phj & (kPhaseFluid | kPhaseRigid))) return false;
+    const Vec3 d = pk - predicted[j];
+    return dot(d, d) < ((phj & kPhaseFluid) ? fluid_r2 : rigid_r2);
+  }
+};
+
+// The fluid passes' view of their neighbours: the lists, the grid behind
+// them and the rule that admits a neighbour, so a pass names only k.
+struct FluidNeighbours {
+  NeighbourList list;
+  GridView grid;
+  ListedNeighbour listed;
+
+  template <class F>
+  ARSIM_HD void for_each(int k, Vec3 pk, F&& f) const {
+    list.for_each(k, pk, grid, [&](int j) { return listed(pk, j); }, f);
+  }
+  template <class F>
+  ARSIM_HD void build(int k, Vec3 pk, F&& visit) const {
+    list.build(k, pk, grid, [&](int j) { return listed(pk, j); }, visit);
+  }
+};
+
+FluidNeighbours ParticleSolver::Impl::fluid_neighbours() {
+  const float reach = h_kernel() * (1.0f + NeighbourList::kSkin);
+  return FluidNeighbours{NeighbourList{neighbour_index.data(), neighbour_count.data(), n}, grid_view(),
+                         ListedNeighbour{sp.data(), sphase.data(), reach * reach, 3.0f * reach * reach}};
+}
+
+void ParticleSolver::Impl::fluid_density(bool find_neighbours) {
+  if (find_neighbours) {
+    const std::size_t slots = std::size_t(n) * NeighbourList::kMaxNeighbours;
+    if (neighbour_index.size() < slots) neighbour_index.resize(slots);
+  }
+  if (bodies.empty()) {
+    if (find_neighbours) fluid_density_pass<false, true>();
+    else fluid_density_pass<false, false>();
+  } else {
+    if (find_neighbours) fluid_density_pass<true, true>();
+    else fluid_density_pass<true, false>();
+  }
+}
+
+// kBodies: whether rigid bodies exist. Without them the rigid branches are
+// compiled out, and the fluid passes need fewer registers per thread.
+// kFind: the substep's first pass, which finds the neighbour lists as it
+// visits the grid.
+template <bool kBodies, bool kFind>
+void ParticleSolver::Impl::fluid_density_pass() {
+  const SortedParticles sorted = sorted_view();
+  const FluidState fluid = fluid_state();
+  const SortedSurface surface = sorted_surface();
+  const BodiesView rigid = bodies_view();
+  Vec3* corrected = sp_next.data();  // the predictions after the pass, swapped in
+  const GridView gv = grid_view();
+  const FluidNeighbours nb = fluid_neighbours();
+  const float h = h_kernel();
+  const SphKernels sph(h);
+  const float r_particle = params.radius;
+  const float inv_lattice = 1.0f / lattice_sum;
+  const float bw = boundary_weight;
+  const float eps = params.fluid.relaxation / (h * h);
+  const SceneShare scene_share{scene, params.radius + params.collision_margin - 0.5f * fluid_spacing(),
+                               params.radius, bw};
+  kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const uint32_t phk = sorted.phase[k];
+    if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
+      fluid.lambda[k] = 0.0f;
+      if (kFind) nb.list.skip(k);
+      return;
+    }
+    const Vec3 pk = sorted.predicted[k];
+    float sum_w = 0.0f, grad2 = 0.0f;
+    Vec3 grad_k{0, 0, 0};
+    const float wk = sorted.inverse_mass[k];
+    float solid = 0.0f;
+    // Only what the list admits comes here (live fluid, and rigid cells
+    // where bodies exist): without bodies, no phase to read.
+    auto visit = [&](int j) {
+      if (kBodies && (sorted.phase[j] & kPhaseRigid)) {
+        const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
+        Vec3 gu;
+        const float c = cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu);
+        if (c <= 0.0f) return;
+        solid += c;
+        const Vec3 g = R * gu * bw;
+        grad_k += g;
+        if (wk > 0.0f) grad2 += sorted.inverse_mass[j] / wk * dot(g, g);
+        return;
+      }
+      const Vec3 d = pk - sorted.predicted[j];
+      const float r2 = dot(d, d);
+      if (r2 >= h * h) return;
+      sum_w += sph.poly6(r2);
+      if (j == k) return;
+      const Vec3 g = sph.spiky_gradient(d, sqrtf(r2)) * inv_lattice;
+      grad_k += g;
+      grad2 += dot(g, g);
+    };
+    if (kFind) nb.build(k, pk, visit);
+    else nb.for_each(k, pk, visit);
+    Vec3 g_scene{0, 0, 0};
+    const float ratio = sum_w * inv_lattice + bw * solid + scene_share(pk, g_scene);
+    grad_k += g_scene;
+    fluid.scene_grad[k] = g_scene;
+    grad2 += dot(grad_k, grad_k);
+    fluid.density[k] = ratio;
+    fluid.lambda[k] = pbf_lambda(ratio, grad2, sorted.inverse_mass[k], eps);  // unilateral (pbd.h)
+  });
+  const float dq = params.fluid.artificial_pressure_dq * h;
+  const float inv_w_dq = 1.0f / poly6(dq * dq, h);
+  const float ap_k = params.fluid.artificial_pressure_k;
+  // s_corr enters beside the lambdas, so it is measured in their unit: the
+  // lambda of a unit density error in a full neighbourhood. Taken raw
+  // (Macklin and Mueller's k = 0.1) it would outweigh lambdas by ~1e4 at a
+  // 2 cm kernel and blow the fluid apart.
+  const float inv_lattice_grad2 = 1.0f / lattice_grad2;
+  const int ap_n = params.fluid.artificial_pressure_n;
+  kernel("fluid_position_delta", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    const Vec3 pk = sorted.predicted[k];
+    corrected[k] = pk;
+    const uint32_t phk = sorted.phase[k];
+    if ((phk & kPhaseRetired) || sorted.inverse_mass[k] <= 0.0f) return;
+    if (kBodies && (phk & kPhaseRigid)) {
+      // The fluid's pressure on this cell, back onto the body: the mirror of
+      // the push the cell's share of density gives each fluid neighbour.
+      const Mat3 R = quat_to_mat(rigid.now[surface.body[k]].rotation);
+      const Mat3 Rt = transpose(R);
+      const float wk = sorted.inverse_mass[k];
+      Vec3 dp{0, 0, 0};
+      gv.for_each_candidate(pk, [&](int j) {
+        const uint32_t phj = sorted.phase[j];
+        if (!(phj & kPhaseFluid) || (phj & kPhaseRetired) || sorted.inverse_mass[j] <= 0.0f || fluid.lambda[j] == 0.0f) return;
+        Vec3 gu;
+        if (cell_weight(Rt * (sorted.predicted[j] - pk), r_particle, gu) <= 0.0f) return;
+        dp -= R * gu * (bw * fluid.lambda[j] * wk / sorted.inverse_mass[j]);
+      });
+      corrected[k] = pk + dp;
+      return;
+    }
+    if (!(phk & kPhaseFluid)) return;
+    const float lk = fluid.lambda[k];
+    Vec3 dp{0, 0, 0};
+    if (lk != 0.0f) dp += fluid.scene_grad[k] * lk;
+    nb.for_each(k, pk, [&](int j) {
+      if (j == k) return;
+      if (kBodies && (sorted.phase[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
+        if (lk == 0.0f) return;
+        const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
+        Vec3 gu;
+        if (cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
+        return;
+      }
+      const Vec3 d = pk - sorted.predicted[j];
+      const float r2 = dot(d, d);
+      if (r2 >= h * h) return;
+      const float scorr = ap_k > 0.0f ? artificial_pressure(sph.poly6(r2), inv_w_dq, ap_k, ap_n, inv_lattice_grad2) : 0.0f;
+      dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + fluid.lambda[j] + scorr) * inv_lattice);
+    });
+    corrected[k] = pk + dp;
+  });
+  std::swap(sp, sp_next);
+}
+
+// Contact-line friction of fluid against the scene, after the velocity
+// update: a fluid particle touching the scene at the fluid's edge (below its
+// rest density: a thin sheet, a puddle's rim) loses tangential speed as
+// Coulomb's friction of its own weight's load on the surface would take it,
+// mu g cos(slope) h a substep. Fluid in the bulk (at rest density, or pressed:
+// a film under a sinking body, a dam break's surge) slides free; the edge's
+// friction fades in linearly as the density falls to half its rest value.
+void ParticleSolver::Impl::fluid_scene_friction(float h) {
+  const SortedParticles sorted = sorted_view();
+  const FluidState fluid = fluid_state();
+  const scene::SceneSdf sdf = scene;
+  const float reach = 1.1f * (params.radius + params.collision_margin);
+  const float mu = params.fluid.scene_friction;
+  const Vec3 g = params.gravity;
+  kernel("fluid_scene_friction", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+    const float edge = fminf(fmaxf(2.0f * (1.0f - fluid.density[k]), 0.0f), 1.0f);
+    if (!(edge > 0.0f)) return;
+    float d;
+    Vec3 nrm;
+    if (!sdf.query_within(sorted.predicted[k], reach, d, nrm)) return;
+    const float load = -dot(g, nrm);  // the weight's component into the surface
+    if (!(load > 0.0f)) return;
+    const Vec3 v = sorted.velocity[k];
+    const Vec3 vt = v - nrm * dot(v, nrm);
+    const float speed = norm(vt);
+    if (!(speed > 0.0f)) return;
+    const float dv = fminf(speed, mu * edge * load * h);
+    sorted.velocity[k] = v - vt * (dv / speed);
+  });
+}
+
+void ParticleSolver::Impl::fluid_velocity_passes(float h) {
+  const SortedParticles sorted = sorted_view();
+  const FluidState fluid = fluid_state();
+  const FluidNeighbours nb = fluid_neighbours();
+  const float hk = h_kernel();
+  // The lists hold live fluid and, where bodies exist, rigid cells.
+  const bool with_bodies = !bodies.empty();
+  const SphKernels sph(hk);
+  const float inv_lattice = 1.0f / lattice_sum;
+  const FluidParams fp = params.fluid;
+  if (fp.vorticity > 0.0f) {
+    kernel("fluid_vorticity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      Vec3 om{0, 0, 0};
+      if (is_live_fluid(sorted.phase[k])) {
+        const Vec3 pk = sorted.predicted[k], vk = sorted.velocity[k];
+        nb.for_each(k, pk, [&](int j) {
+          if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+          const Vec3 d = pk - sorted.predicted[j];
+          const float r = norm(d);
+          if (r >= hk) return;
+          // curl v = sum_j (v_j - v_i) x grad_j W_ij, grad_j W = -grad_i W.
+          om += cross(sorted.velocity[j] - vk, -sph.spiky_gradient(d, r)) * inv_lattice;
+        });
+      }
+      fluid.vorticity[k] = om;
+    });
+    const float eps = fp.vorticity;
+    kernel("fluid_confinement", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+      const Vec3 pk = sorted.predicted[k];
+      const float mk = norm(fluid.vorticity[k]);
+      Vec3 eta{0, 0, 0};
+      nb.for_each(k, pk, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+        const Vec3 d = pk - sorted.predicted[j];
+        const float r = norm(d);
+        if (r >= hk) return;
+        eta += sph.spiky_gradient(d, r) * ((norm(fluid.vorticity[j]) - mk) * inv_lattice);
+      });
+      const float el = norm(eta);
+      if (el < 1e-9f) return;
+      // f = eps (N x omega), N = eta / |eta| (Fedkiw et al. 2001).
+      sorted.velocity[k] = sorted.velocity[k] + cross(eta / el, fluid.vorticity[k]) * (eps * h);
+    });
+  }
+  if (fp.cohesion > 0.0f || fp.surface_tension > 0.0f) {
+    kernel("fluid_normals", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      Vec3 nk{0, 0, 0};
+      if (is_live_fluid(sorted.phase[k])) {
+        const Vec3 pk = sorted.predicted[k];
+        nb.for_each(k, pk, [&](int j) {
+          if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+          const Vec3 d = pk - sorted.predicted[j];
+          const float r = norm(d);
+          if (r >= hk) return;
+          // Akinci 2013 eq. 6: n_i = h sum_j (m_j / rho_j) grad W_ij.
+          nk += sph.spiky_gradient(d, r) * (hk * inv_lattice / fmaxf(fluid.density[j], 0.1f));
+        });
+      }
+      fluid.normal[k] = nk;
+    });
+    const float gc = fp.cohesion, gs = fp.surface_tension;
+    const float h3 = hk * hk * hk;
+    kernel("fluid_cohesion", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+      const Vec3 pk = sorted.predicted[k], nk = fluid.normal[k];
+      const float dk = fluid.density[k];
+      Vec3 acc{0, 0, 0};
+      nb.for_each(k, pk, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+        const Vec3 d = pk - sorted.predicted[j];
+        const float r = norm(d);
+        if (r >= hk || r < 1e-9f) return;
+        // Akinci 2013 eq. 1-4, per unit mass, volumes in lattice units;
+        // K corrects the particle deficiency at the surface.
+        const float kij = 2.0f / fmaxf(dk + fluid.density[j], 0.1f);
+        const Vec3 coh = d * (-gc * akinci_cohesion(r, hk) * h3 * inv_lattice / r);
+        const Vec3 curv = (nk - fluid.normal[j]) * (-gs);
+        acc += (coh + curv) * kij;
+      });
+      sorted.velocity[k] = sorted.velocity[k] + acc * h;
+    });
+  }
+  if (fp.viscosity > 0.0f) {
+    Vec3* smoothed = sv_next.data();  // the velocities after the pass, swapped in
+    const float c = fp.viscosity;
+    kernel("fluid_viscosity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      const Vec3 vk = sorted.velocity[k];
+      smoothed[k] = vk;
+      if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+      const Vec3 pk = sorted.predicted[k];
+      Vec3 dv{0, 0, 0};
+      nb.for_each(k, pk, [&](int j) {
+        if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+        const Vec3 d = pk - sorted.predicted[j];
+        const float r2 = dot(d, d);
+        if (r2 >= hk * hk) return;
+        // XSPH (Schechter and Bridson 2012 as used by Macklin and Mueller 2013).
+        dv += (sorted.velocity[j] - vk) * (sph.poly6(r2) * inv_lattice);
+      });
+      smoothed[k] = vk + dv * c;
+    });
+    std::swap(sv, sv_next);
+  }
+}
+
+}  // namespace arsim::solver
