@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
   CLI::App app{"arsim-server: fuses an RGB-D stream into a 3D model of the room (KinectFusion)"};
   std::string config_file, source, trajectory_file, groundtruth_file, mesh_file, stats_file, scene_file, dump_dir;
   int frames = -1;
-  bool loop = false, no_stream = false, print_config = false, quiet = false;
+  bool loop = false, no_stream = false, print_config = false, quiet = false, solver_stage_times = false;
   std::string voxel_size, dims, center, icp_iterations, intrinsics, tum_camera, initial_pose, recovery, truncation;
   std::string depth_units, max_depth, freenect_lib;
   StreamSettings stream;
@@ -111,6 +111,8 @@ int main(int argc, char** argv) {
   app.add_flag("--print-config", print_config, "print the effective configuration as JSON and exit");
   app.add_flag("--quiet", quiet, "no progress line");
   app.add_option("--scene", scene_file, "simulate the virtual objects of this scene file (docs/scenes.md) in the fused scene");
+  app.add_flag("--solver-stage-times", solver_stage_times,
+               "time each of the particle solver's stages on the device (slower: a timed frame is not replayed)");
   app.add_option("--dump-particles", dump_dir, "write every frame's particles as PLY files into this folder (needs --scene)");
   CLI11_PARSE(app, argc, argv);
 
@@ -198,6 +200,7 @@ int main(int argc, char** argv) {
     // A server that streams always simulates: clients spawn into it.
     if (!scene_file.empty()) sim = std::make_unique<SimRunner>(load_scene_file(scene_file), dump_dir);
     else if (stream.serve) sim = std::make_unique<SimRunner>(SceneSpec{}, "");
+    if (sim && solver_stage_times) sim->set_stage_timers(true);
 
     if (stream.serve || !stream.record_file.empty()) session = std::make_unique<StreamSession>(stream, cfg.source, sim.get());
   } catch (const std::exception& e) {

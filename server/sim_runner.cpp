@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
@@ -38,10 +39,13 @@ void SimRunner::advance(double timestamp, const fusion::TsdfVolume& volume) {
       spdlog::error("scene object refused at t = {:.2f} s: {}", t, e.what());
     }
   }
+  const auto started = std::chrono::steady_clock::now();
   solver_->step(float(dt));
+  // step() returns once the frame is launched; last_stats() waits for it.
   const solver::StepStats& st = solver_->last_stats();
-  times_.add("solver", st.total_ms);
-  for (const auto& s : st.stages) times_.add("solver." + s.name, s.ms);
+  times_.add("solver", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count());
+  if (st.timed)
+    for (const auto& s : st.stages) times_.add("solver." + s.name, s.ms);
   if (!dump_dir_.empty()) {
     try {
       dump(frames_);

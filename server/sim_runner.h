@@ -20,6 +20,9 @@ class SimRunner {
 
   // One frame: timestamp in seconds (the source's), volume the fused scene.
   void advance(double timestamp, const fusion::TsdfVolume& volume);
+  // The solver's stages in the timing table and the stats ("solver.STAGE");
+  // a timed frame runs its launches one by one instead of replaying them.
+  void set_stage_timers(bool on) { solver_->set_stage_timers(on); }
 
   // While running (commands from clients): each throws std::invalid_argument
   // naming the field and leaves the simulation as it was.

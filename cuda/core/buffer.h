@@ -3,6 +3,7 @@
 // CUDA, host memory under the OpenMP backend). Host code moves data in and out
 // with upload()/download(); kernels take the raw pointer.
 #include <cstddef>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -31,6 +32,8 @@ class DeviceBuffer {
   // Contents are undefined after a resize that changes the size.
   void resize(std::size_t n) {
     if (n == size_) return;
+    // A captured launch may hold the old pointer.
+    if (backend::LaunchGraph::capturing()) throw std::logic_error("DeviceBuffer: resized while a LaunchGraph captures");
     backend::release(ptr_);
     ptr_ = n ? static_cast<T*>(backend::allocate(n * sizeof(T))) : nullptr;
     size_ = n;

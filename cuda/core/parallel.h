@@ -54,18 +54,33 @@ struct LaunchRange {
 // The policy of launches whose results the host does not read at once. On
 // the GPU Thrust would otherwise wait for every for_each to finish; launches
 // on the one stream stay in order, and copies to the host wait for them.
+// The stream is the default one, or a LaunchGraph's while it captures.
 inline auto launch_policy() {
 #if defined(ARSIM_BACKEND_CUDA)
-  return thrust::cuda::par_nosync;
+  return thrust::cuda::par_nosync.on(static_cast<cudaStream_t>(backend::launch_stream()));
 #else
   return thrust::device;
 #endif
+}
+
+// A result the host reads at once cannot be part of a captured graph.
+inline void refuse_in_capture(const char* kernel) {
+  if (backend::LaunchGraph::capturing())
+    throw std::logic_error(std::string(kernel) + ": the host reads its result, so it cannot be captured");
 }
 
 // Runs f(i) for i in [0, n).
 template <class F>
 void parallel_for(const char* kernel, int n, F f) {
   if (n <= 0) return;
+#if !defined(ARSIM_BACKEND_CUDA)
+  if (auto* recording = backend::launch_recording()) {
+    recording->push_back([n, f] {
+      thrust::for_each(thrust::device, thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
+    });
+    return;
+  }
+#endif
   LaunchRange range(kernel);
   thrust::for_each(launch_policy(), thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
   check_launch(kernel);
@@ -87,6 +102,7 @@ void parallel_for_2d(const char* kernel, int width, int height, F f) {
 template <class T, class F, class Op>
 T transform_reduce(const char* kernel, int n, F f, T init, Op op) {
   if (n <= 0) return init;
+  refuse_in_capture(kernel);
   LaunchRange range(kernel);
   T r = thrust::transform_reduce(thrust::device, thrust::counting_iterator<int>(0),
                                  thrust::counting_iterator<int>(n), f, init, op);
@@ -117,16 +133,25 @@ inline void sort_pairs(const char* kernel, DeviceBuffer<uint32_t>& keys, DeviceB
   cub::DoubleBuffer<uint32_t> k(keys.data(), scratch.keys.data());
   cub::DoubleBuffer<int> v(values.data(), scratch.values.data());
   std::size_t bytes = 0;
-  cub::DeviceRadixSort::SortPairs(nullptr, bytes, k, v, n, 0, key_bits);
+  const cudaStream_t stream = static_cast<cudaStream_t>(backend::launch_stream());
+  cub::DeviceRadixSort::SortPairs(nullptr, bytes, k, v, n, 0, key_bits, stream);
   if (scratch.temp.size() < bytes) scratch.temp.resize(bytes);
-  cub::DeviceRadixSort::SortPairs(scratch.temp.data(), bytes, k, v, n, 0, key_bits);
+  cub::DeviceRadixSort::SortPairs(scratch.temp.data(), bytes, k, v, n, 0, key_bits, stream);
   check_launch(kernel);
   if (k.Current() != keys.data()) std::swap(keys, scratch.keys);
   if (v.Current() != values.data()) std::swap(values, scratch.values);
 #else
   (void)key_bits;
   (void)scratch;
-  thrust::stable_sort_by_key(thrust::device, keys.data(), keys.data() + n, values.data());
+  uint32_t* key_data = keys.data();
+  int* value_data = values.data();
+  if (auto* recording = backend::launch_recording()) {
+    recording->push_back([key_data, value_data, n] {
+      thrust::stable_sort_by_key(thrust::device, key_data, key_data + n, value_data);
+    });
+    return;
+  }
+  thrust::stable_sort_by_key(thrust::device, key_data, key_data + n, value_data);
 #endif
 }
 
@@ -134,6 +159,7 @@ inline void sort_pairs(const char* kernel, DeviceBuffer<uint32_t>& keys, DeviceB
 template <class T>
 T exclusive_scan_total(const char* kernel, T* data, int n) {
   if (n <= 0) return T(0);
+  refuse_in_capture(kernel);
   T last{};
   backend::copy_to_host(&last, data + n - 1, sizeof(T));
   thrust::exclusive_scan(thrust::device, data, data + n, data);

@@ -14,6 +14,7 @@ void ParticleSolver::Impl::allocate() {
     b->resize(c);
   contact_normal.resize(c);
   moved_count.resize(1);
+  retired_count.resize(1);
   phase.resize(c), sphase.resize(c), keys.resize(c), surface_open.resize(c), ssurface_open.resize(c);
   for (auto* b : {&material, &smat, &order, &rank, &rigid_particle_body, &contact_count, &sbody, &neighbour_count,
                   &pair_contacts})
@@ -53,6 +54,7 @@ void ParticleSolver::Impl::append(const HostParticles& h) {
   backend::copy_to_device(material.data() + n, h.material.data(), sizeof(int) * m);
   n += m;
   sorted_valid = false;
+  changed();
 }
 
 int ParticleSolver::Impl::new_object(const std::string& name, ObjectKind kind, int count) {
@@ -76,6 +78,8 @@ int ParticleSolver::Impl::new_object(const std::string& name, ObjectKind kind, i
 
 int ParticleSolver::add_rigid(const RigidDesc& d) {
   Impl& s = *impl_;
+  s.settle();
+  s.changed();
   const std::string what = "rigid '" + d.name + "'";
   validate(d.material, what + ".material");
   require(std::isfinite(d.stiffness) && d.stiffness > 0.0f && d.stiffness <= 1.0f, what + ".stiffness: (0, 1]");
@@ -145,6 +149,8 @@ int ParticleSolver::add_rigid(const RigidDesc& d) {
 
 int ParticleSolver::add_cloth(const ClothDesc& d) {
   Impl& s = *impl_;
+  s.settle();
+  s.changed();
   const std::string what = "cloth '" + d.name + "'";
   validate(d.material, what + ".material");
   require(d.nu >= 2 && d.nv >= 2, what + ".resolution: at least 2 x 2 particles");
@@ -241,6 +247,8 @@ int ParticleSolver::add_cloth(const ClothDesc& d) {
 
 int ParticleSolver::add_fluid(const FluidDesc& d) {
   Impl& s = *impl_;
+  s.settle();
+  s.changed();
   const std::string what = "fluid '" + d.name + "'";
   validate(d.material, what + ".material");
   require(finite3(d.velocity), what + ".velocity: must be finite");
@@ -257,6 +265,8 @@ int ParticleSolver::add_fluid(const FluidDesc& d) {
 
 int ParticleSolver::add_emitter(const EmitterDesc& d) {
   Impl& s = *impl_;
+  s.settle();
+  s.changed();
   const std::string what = "emitter '" + d.name + "'";
   validate(d.material, what + ".material");
   require(finite3(d.position), what + ".position: must be finite");
@@ -277,6 +287,7 @@ int ParticleSolver::add_emitter(const EmitterDesc& d) {
 }
 
 void ParticleSolver::Impl::compact(const std::vector<char>& drop) {
+  changed();
   std::vector<int> new_index(std::size_t(n), -1), old_of;
   old_of.reserve(std::size_t(n));
   for (int i = 0; i < n; ++i)
@@ -370,7 +381,11 @@ void ParticleSolver::Impl::compact(const std::vector<char>& drop) {
 
   n = kept;
   sorted_valid = false;
-  retired = n == 0 ? 0 : count_retired();
+  retired = 0;
+  if (n > 0) {
+    count_retired();
+    retired_count.download(&retired);
+  }
 }
 
 void ParticleSolver::Impl::reclaim_retired_fluid() {
@@ -387,6 +402,8 @@ void ParticleSolver::Impl::reclaim_retired_fluid() {
 
 void ParticleSolver::remove(int object) {
   Impl& s = *impl_;
+  s.settle();
+  s.changed();
   require(object >= 0 && object < int(s.objects.size()), "remove: no object " + std::to_string(object));
   ObjectInfo& o = s.objects[object];
   require(!o.removed, "remove: object " + std::to_string(object) + " ('" + o.name + "') is removed already");

@@ -92,18 +92,70 @@ StepPlan ParticleSolver::Impl::plan_step() const {
   plan.simulate = n > 0 && any_awake;
   plan.contacts = solids >= 2 || (solids >= 1 && any_fluid) || (plan.cloth && cloth_self_collision);
   plan.grid = plan.contacts || plan.fluid;
+  for (const auto& o : objects) plan.wake_test = plan.wake_test || (o.asleep && !o.removed);
   return plan;
 }
 
+// A frame: emission on the host, then the launches of the stages that what
+// is present and awake calls for (frame), captured once and replayed while
+// nothing that shapes them changes. Nothing here waits for the device: what
+// the host learns of the frame (sleep, retired particles, stage times) is
+// taken in by settle() before the next step or the next read of the state.
 void ParticleSolver::Impl::step(float dt) {
   require(std::isfinite(dt) && dt > 0.0f && dt <= 1.0f, "step: dt must be in (0, 1] seconds");
+  settle();
   stats = StepStats{};
   stage_marks.clear();  // of a step that threw
   timeline.clear();
+  launches = 0;
+  items = 0;
   const auto t0 = std::chrono::steady_clock::now();
   if (!emitters.empty()) stage("emit", [&] { emit(dt); });
+  const int host_launches_before = launches;
 
   const StepPlan plan = plan_step();
+  const FrameKey key{version, n, dt, plan};
+  if (stage_timers || !(key == last_key)) {
+    // The first frame of a new shape runs launch by launch: its buffers take
+    // their sizes, and a capture may not resize them.
+    frame_graph.clear();
+    frame(plan, dt);
+    stats.host_launches = launches;
+  } else {
+    std::vector<StageStat> stages = std::move(stats.stages);  // the host's (emission)
+    if (frame_graph.empty()) {
+      stats.stages.clear();
+      frame_graph.capture([&] { frame(plan, dt); });
+      graph_stages = stats.stages;
+    }
+    stages.insert(stages.end(), graph_stages.begin(), graph_stages.end());
+    stats.stages = std::move(stages);
+    frame_graph.launch();
+    stats.host_launches = host_launches_before + 1;
+    stats.replayed = true;
+  }
+  last_key = key;
+  stats.timed = stage_timers;
+  // After the frame: what the host learns of it, queued behind its launches.
+  const std::size_t objects_bytes = sizeof(int) * objects.size();
+  report.queue(0, retired_count.data(), sizeof(int));
+  report.queue(sizeof(int), object_speed.data(), objects_bytes);
+  report.queue(sizeof(int) + objects_bytes, object_wake.data(), objects_bytes);
+  report.finish();
+  object_wake.fill_zero();  // for the next frame's contacts and wake test, after the copy
+  stats.host_launches += 4;
+  report_simulated = plan.simulate;
+  time += dt;
+
+  if (plan.simulate) sorted_valid = true;
+  stats.particles = n;
+  stats.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// The launches of a frame. Host code here runs once when the frame is
+// captured, not at its replays: it decides what to launch from what the
+// plan and the host's state say, and never reads the device.
+void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
   if (plan.simulate) {
     rigid_awake = plan.rigid;
     contacts_on = plan.contacts;
@@ -119,13 +171,14 @@ void ParticleSolver::Impl::step(float dt) {
         });
       // Deep overlap (a spawn into another object) takes passes, each
       // followed by the bodies' match, until nothing moves; they run in the
-      // frame's first substep only, and without overlap it is one pass.
+      // frame's first substep only, and without overlap it is one pass. The
+      // device decides when to stop (a loop on moved_count).
       if (plan.contacts && s == 0)
         stage("particle_stabilise", [&] {
-          for (int pass = 0; pass < kMaxStabilisePasses; ++pass) {
-            if (particle_contacts(true) == 0) break;
-            if (plan.rigid) shape_matching(true);
-          }
+          backend::LaunchGraph::loop(kMaxStabilisePasses, moved_count.data(), [&] {
+            particle_contacts(true);
+            if (plan.rigid) shape_matching(true, moved_count.data());
+          });
         });
       for (int it = 0; it < params.iterations; ++it) {
         if (scene.present) stage("scene_contacts", [&] {
@@ -170,27 +223,41 @@ void ParticleSolver::Impl::step(float dt) {
       if (plan.cloth && params.air_density > 0.0f) stage("cloth_aerodynamics", [&] { cloth_aerodynamics(h); });
     }
   }
-  for (const auto& o : objects)
-    if (o.asleep) {
-      stage("wake_test", [&] { wake_test(); });
-      break;
-    }
-  stage("sleep", [&] { update_sleep(); });
-  time += dt;
+  if (plan.wake_test) stage("wake_test", [&] { wake_test(); });
+  stage("sleep", [&] {
+    measure_sleep();
+    // Particles retire only while simulated: a sleeping scene keeps its count.
+    if (plan.simulate) count_retired();
+  });
+}
 
-  if (plan.simulate) sorted_valid = true;
-  stats.particles = n;
+// Takes in what the host learns of the last frame: stage times (when timed),
+// the retired count, and the sleep decisions, whose changes (phases of the
+// particles of objects that fell asleep or woke) are launched here, before
+// the next frame, as they were at the end of the frame before.
+void ParticleSolver::Impl::settle() {
+  if (!report.pending()) return;
+  const unsigned char* host = report.wait();
+  if (!stage_marks.empty()) {
+    timeline.wait();
+    for (const StageMarks& m : stage_marks) stats.stages[m.stage].ms += timeline.ms(m.begin, m.end);
+    stage_marks.clear();
+    timeline.clear();
+  }
+  if (report_simulated) std::memcpy(&retired, host, sizeof retired);
+  const std::size_t count = objects.size();
+  std::vector<int> speed_bits(count), wake(count);
+  std::memcpy(speed_bits.data(), host + sizeof(int), sizeof(int) * count);
+  std::memcpy(wake.data(), host + sizeof(int) * (1 + count), sizeof(int) * count);
+  apply_sleep(speed_bits.data(), wake.data());
+  stats.objects = stats.asleep_objects = stats.awake_particles = 0;
   for (const auto& o : objects) {
     if (o.removed) continue;
     ++stats.objects;
     if (o.asleep) ++stats.asleep_objects;
     else stats.awake_particles += o.count;
   }
-  // Particles retire only while simulated: a sleeping scene keeps its count.
-  if (plan.simulate) retired = count_retired();
   stats.retired_particles = retired;
-  read_stage_times();
-  stats.total_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 // --- public interface ---------------------------------------------------------
@@ -212,22 +279,41 @@ void ParticleSolver::set_params(const SolverParams& params) {
           "solver.radius: cannot change once particles exist (every object is built at one radius)");
   require(params.fluid.rest_distance_ratio == impl_->params.fluid.rest_distance_ratio || impl_->n == 0,
           "fluid.rest_distance_ratio: cannot change once particles exist");
+  impl_->settle();
+  impl_->changed();
   impl_->params = params;
   impl_->compute_lattice_sum();
 }
 const SolverParams& ParticleSolver::params() const { return impl_->params; }
-void ParticleSolver::set_scene(const scene::SceneSdf& s) { impl_->scene = s; }
+void ParticleSolver::set_scene(const scene::SceneSdf& s) {
+  impl_->settle();
+  // The same view again (a fused volume updated in place) keeps the
+  // captured frame: its launches read the grid where it is.
+  if (std::memcmp(&impl_->scene, &s, sizeof s) != 0) impl_->changed();
+  impl_->scene = s;
+}
+void ParticleSolver::set_stage_timers(bool on) {
+  impl_->settle();
+  impl_->stage_timers = on;
+}
 
 void ParticleSolver::step(float dt) { impl_->step(dt); }
 int ParticleSolver::particle_count() const { return impl_->n; }
 int ParticleSolver::capacity() const { return impl_->capacity; }
 double ParticleSolver::time() const { return impl_->time; }
-const std::vector<ObjectInfo>& ParticleSolver::objects() const { return impl_->objects; }
-const StepStats& ParticleSolver::last_stats() const { return impl_->stats; }
+const std::vector<ObjectInfo>& ParticleSolver::objects() const {
+  impl_->settle();
+  return impl_->objects;
+}
+const StepStats& ParticleSolver::last_stats() const {
+  impl_->settle();
+  return impl_->stats;
+}
 float ParticleSolver::fluid_spacing() const { return impl_->fluid_spacing(); }
 float ParticleSolver::kernel_radius() const { return impl_->h_kernel(); }
 
 ParticleSnapshot ParticleSolver::snapshot() const {
+  impl_->settle();
   const Impl& s = *impl_;
   ParticleSnapshot out;
   const std::size_t n = std::size_t(s.n);
@@ -241,6 +327,7 @@ ParticleSnapshot ParticleSolver::snapshot() const {
 }
 
 Rigid3 ParticleSolver::rigid_pose(int object) const {
+  impl_->settle();
   const Impl& s = *impl_;
   require(object >= 0 && object < int(s.objects.size()) && s.object_body[std::size_t(object)] >= 0,
           "rigid_pose: object " + std::to_string(object) + " is not a rigid body");
@@ -252,6 +339,7 @@ Rigid3 ParticleSolver::rigid_pose(int object) const {
 }
 
 void ParticleSolver::positions_and_phases(std::vector<Vec3>& positions, std::vector<uint32_t>& phases) const {
+  impl_->settle();
   const Impl& s = *impl_;
   const std::size_t n = std::size_t(s.n);
   positions.resize(n);
@@ -262,6 +350,7 @@ void ParticleSolver::positions_and_phases(std::vector<Vec3>& positions, std::vec
 }
 
 std::vector<std::pair<int, Rigid3>> ParticleSolver::rigid_poses() const {
+  impl_->settle();
   const Impl& s = *impl_;
   std::vector<std::pair<int, Rigid3>> out;
   if (s.bodies.empty()) return out;
@@ -277,6 +366,7 @@ std::vector<std::pair<int, Rigid3>> ParticleSolver::rigid_poses() const {
 }
 
 std::vector<float> ParticleSolver::fluid_density_ratios() const {
+  impl_->settle();
   const Impl& s = *impl_;
   // density[] is in grid order; map it back to particle order.
   std::vector<float> sorted(std::size_t(s.n)), out(std::size_t(s.n), 0.0f);
@@ -292,6 +382,7 @@ std::vector<float> ParticleSolver::fluid_density_ratios() const {
 }
 
 double ParticleSolver::energy() const {
+  impl_->settle();
   const ParticlesView particles = impl_->particles_view();
   const Vec3 g = impl_->params.gravity;
   return transform_reduce(

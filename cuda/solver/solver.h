@@ -87,8 +87,8 @@ struct ObjectInfo {
 
 struct StageStat {
   std::string name;
-  double ms = 0.0;
-  int launches = 0;
+  double ms = 0.0;    // on the device, when timed (set_stage_timers), else 0
+  int launches = 0;   // kernels and fills it runs (in a replayed frame, as nodes of its graph)
   long long items = 0;  // elements (particles, constraints, bodies, table cells) the launches processed
 };
 
@@ -98,10 +98,16 @@ struct StepStats {
   int awake_particles = 0;
   int retired_particles = 0;  // left the bounds, no longer simulated
   int objects = 0, asleep_objects = 0;
-  double total_ms = 0.0;
+  // What the host issued: kernel launches and fills, the copies of what it
+  // learns of the frame, or, where the frame replayed the one captured
+  // before it, one graph launch in place of all the stages' launches.
+  int host_launches = 0;
+  bool replayed = false;  // the frame was a replay of a captured one
+  bool timed = false;     // the stages' ms were measured (set_stage_timers)
+  double total_ms = 0.0;  // the host's time in step()
   const StageStat* find(const std::string& name) const;
   int launches(const std::string& name) const;
-  int total_launches() const;
+  int total_launches() const;  // the kernels and fills the frame ran, replayed or not
   long long total_items() const;
 };
 
@@ -143,7 +149,14 @@ class ParticleSolver {
   void remove(int object);
 
   // Advances the simulation by dt seconds (substeps x iterations as set).
+  // Returns once the frame is launched, without waiting for the device; the
+  // calls that read the state (objects, last_stats, snapshot ...) wait for
+  // it. A frame shaped like the one before it (the same objects awake, the
+  // same parameters, scene and dt) replays that one's captured launches.
   void step(float dt);
+  // Stage timers (off by default): each stage's time on the device in
+  // last_stats(). A timed frame runs its launches one by one, never a replay.
+  void set_stage_timers(bool on);
 
   int particle_count() const;
   int capacity() const;

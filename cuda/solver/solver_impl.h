@@ -273,6 +273,21 @@ struct StepPlan {
   // collides with itself.
   bool contacts = false;
   bool grid = false;  // the neighbour grid is sorted: for contacts or fluid
+  bool wake_test = false;  // an object sleeps: test whether the scene reached it
+  bool operator==(const StepPlan& o) const {
+    return simulate == o.simulate && fluid == o.fluid && cloth == o.cloth && rigid == o.rigid &&
+           contacts == o.contacts && grid == o.grid && wake_test == o.wake_test;
+  }
+};
+
+// What shapes a frame's launches: while it stays the same, the frame
+// captured once is replayed (ParticleSolver::Impl::step).
+struct FrameKey {
+  long long version = -1;  // ParticleSolver::Impl::version
+  int n = 0;
+  float dt = 0.0f;
+  StepPlan plan;
+  bool operator==(const FrameKey& o) const { return version == o.version && n == o.n && dt == o.dt && plan == o.plan; }
 };
 
 struct FluidNeighbours;
@@ -302,6 +317,7 @@ struct ParticleSolver::Impl {
   DeviceBuffer<uint32_t> surface_open, ssurface_open;
   DeviceBuffer<int> sbody;
   DeviceBuffer<int> moved_count;  // one counter: particles a stabilisation pass moved
+  DeviceBuffer<int> retired_count;  // one counter: particles out of the bounds, counted at a frame's end
   // Friction between bodies, per rigid particle in grid order, for its body
   // to take as a whole (rigid_pair_friction): the tangential slip of its
   // contacts with other bodies and their Coulomb capacities (mu times the
@@ -427,9 +443,11 @@ struct ParticleSolver::Impl {
   GridView grid_view() const;
 
   // --- stage bookkeeping ------------------------------------------------------
-  // Stages are timed by marks on the device's timeline, read once the step
-  // has finished: waiting for each stage to time it left the GPU idle while
-  // the host launched the next (at 10,000 particles most of a frame).
+  // Stage timers are opt-in (set_stage_timers): marks on the device's
+  // timeline around each stage, read after the frame (settle), never inside
+  // step(). A timed frame runs its launches one by one; an untimed one
+  // replays the frame captured before when nothing that shapes it changed.
+  bool stage_timers = false;
   backend::Timeline timeline;
   struct StageMarks {
     std::size_t stage;
@@ -441,22 +459,15 @@ struct ParticleSolver::Impl {
   void stage(const char* name, F&& body) {
     const int before = launches;
     const long long items_before = items;
-    const int begin = timeline.mark();
+    const int begin = stage_timers ? timeline.mark() : -1;
     body();
-    const int end = timeline.mark();
     std::size_t i = 0;
     while (i < stats.stages.size() && stats.stages[i].name != name) ++i;
     if (i == stats.stages.size()) stats.stages.push_back(StageStat{name, 0.0, 0});
     StageStat& s = stats.stages[i];
     s.launches += launches - before;
     s.items += items - items_before;
-    stage_marks.push_back(StageMarks{i, begin, end});
-  }
-  void read_stage_times() {
-    timeline.wait();
-    for (const StageMarks& m : stage_marks) stats.stages[m.stage].ms += timeline.ms(m.begin, m.end);
-    stage_marks.clear();
-    timeline.clear();
+    if (stage_timers) stage_marks.push_back(StageMarks{i, begin, timeline.mark()});
   }
   template <class F>
   void kernel(const char* name, int count, F f) {
@@ -465,6 +476,30 @@ struct ParticleSolver::Impl {
     items += count;
     parallel_for(name, count, f);
   }
+  // A fill of device memory, counted as a launch (it is one on the GPU).
+  template <class T>
+  void zero(DeviceBuffer<T>& buffer) {
+    if (buffer.size() == 0) return;
+    ++launches;
+    buffer.fill_zero();
+  }
+
+  // --- the frame as one launch ------------------------------------------------
+  // Anything that changes what a frame launches (objects, parameters, the
+  // scene, which objects sleep, the buffers' places) bumps the version; a
+  // frame whose key (the version, n, dt, the plan) is its predecessor's
+  // replays the graph captured from it.
+  long long version = 0;
+  void changed() { ++version; }
+  FrameKey last_key;
+  backend::LaunchGraph frame_graph;
+  std::vector<StageStat> graph_stages;  // the captured frame's stages (launches, items)
+  // What the host learns of a frame (sleep speeds, wake flags, retired
+  // particles) arrives in `report` after it; settle() takes it in before
+  // anything reads or changes the state, so step() never waits for it.
+  backend::Readback report;
+  bool report_simulated = false;  // the reported frame was simulated (its retired count holds)
+  void settle();
 
   // --- allocation -------------------------------------------------------------
   void allocate();
@@ -493,6 +528,7 @@ struct ParticleSolver::Impl {
 
   // --- the step -----------------------------------------------------------------
   void step(float dt);
+  void frame(const StepPlan& plan, float dt);  // a frame's launches
   StepPlan plan_step() const;
   void emit(float dt);
   void predict(float h);
@@ -505,21 +541,23 @@ struct ParticleSolver::Impl {
   void rigid_motion();
   void rigid_velocity(float h);
   void rigid_scene_sliding_friction(float h);
-  // Returns, when stabilising, how many particles the pass moved.
-  int particle_contacts(bool stabilise = false, bool cloth_only = false);
+  // When stabilising, moved_count is how many particles the pass moved.
+  void particle_contacts(bool stabilise = false, bool cloth_only = false);
   FluidNeighbours fluid_neighbours();  // valid until sp is swapped
   void fluid_density(bool find_neighbours);
   template <bool kBodies, bool kFind>
   void fluid_density_pass();
   void cloth_constraints();
-  void shape_matching(bool on_start = false);
+  // only_if: with on_start, a device counter: the match runs where it is non-zero.
+  void shape_matching(bool on_start = false, const int* only_if = nullptr);
   void velocity_update(float h);
   void fluid_velocity_passes(float h);
   void fluid_scene_friction(float h);
   void write_back();
   void cloth_aerodynamics(float h);
-  void update_sleep();
-  int count_retired();  // particles that left the bounds, of those present
+  void measure_sleep();  // each object's fastest particle, for settle()
+  void apply_sleep(const int* speed_bits, const int* wake);
+  void count_retired();  // into retired_count: particles that left the bounds, of those present
   void wake_test();
 };
 

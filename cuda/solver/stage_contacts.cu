@@ -76,7 +76,7 @@ void ParticleSolver::Impl::ball_particle_contacts(bool cloth_only) {
   const ObjectFlags object = object_flags();
   const BodiesView rigid = bodies_view();
   const int balls = int(ball_list_host.size());
-  ball_reaction.fill_zero();
+  zero(ball_reaction);
   const float cloth_margin = params.radius, fluid_margin = kFluidRigidMargin * fluid_spacing();
   kernel("ball_particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = sorted.phase[k];
@@ -294,7 +294,7 @@ struct ContactFilter {
 // at the start of the step (objects spawned into each other) is resolved by
 // moving the start and the predicted positions together, so it adds no
 // velocity; without it a half-overlapping spawn leaves at the clamp speed.
-int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
+void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   const SortedParticles sorted = sorted_view();
   const SceneContacts contact = scene_contacts_view();
   const SortedSurface surface = sorted_surface();
@@ -308,7 +308,7 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   int* contact_counts = contact_count.data();
   int* moved_counter = moved_count.data();  // the particles a stabilisation pass moved
   const bool body_friction = !stabilise && !cloth_only;
-  if (stabilise) moved_count.fill_zero();
+  if (stabilise) zero(moved_count);
   const float r_particle = params.radius;
   const GridView gv = grid_view();
   const ContactFilter filter{sorted.rest,
@@ -437,12 +437,14 @@ int ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   });
   if (!stabilise) {
     std::swap(sp, sp_next);
-    return 0;
+    return;
   }
-  std::swap(sx, sp_next);
-  int moved = 0;
-  moved_count.download(&moved);
-  return moved;
+  // The moved starts go back by a copy, not a swap: the passes are a loop
+  // the device ends (LaunchGraph::loop), so each pass must find the buffers
+  // where the one before left them.
+  const Vec3* moved_starts = sp_next.data();
+  Vec3* starts = sorted.start;
+  kernel("stabilise_starts", n, [=] ARSIM_DEVICE_LAMBDA(int k) { starts[k] = moved_starts[k]; });
 }
 
 }  // namespace arsim::solver

@@ -40,6 +40,7 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
     // read from the buffers after it.
     sort_pairs("grid_sort", keys, order, n, key_bits, sort_scratch);
     backend::fill_bytes(cell_start.data(), 0xff, sizeof(int) * table_size);
+    ++launches;
     items += table_size;
     const uint32_t* cell_key = keys.data();
     int* first_of_cell = cell_start.data();

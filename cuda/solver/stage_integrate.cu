@@ -140,37 +140,44 @@ void ParticleSolver::Impl::wake_test() {
   });
 }
 
-int ParticleSolver::Impl::count_retired() {
+void ParticleSolver::Impl::count_retired() {
   const ParticlesView particles = particles_view();
-  return transform_reduce(
-      "count_retired", n,
-      [=] ARSIM_DEVICE_LAMBDA(int i) -> int { return (particles.phase[i] & kPhaseRetired) ? 1 : 0; }, 0,
-      thrust::plus<int>());
+  int* retired_counter = retired_count.data();
+  zero(retired_count);
+  kernel("count_retired", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    if (particles.phase[i] & kPhaseRetired) atomic_add(retired_counter, 1);
+  });
 }
 
-void ParticleSolver::Impl::update_sleep() {
-  const int nobj = int(objects.size());
-  if (nobj == 0) return;
-  object_speed.fill_zero();
+// Each awake object's fastest particle, for the sleep decisions settle()
+// makes once the frame is done.
+void ParticleSolver::Impl::measure_sleep() {
+  if (objects.empty()) return;
   const ParticlesView particles = particles_view();
   const ObjectFlags object = object_flags();
   bool any_awake = false;
   for (const auto& o : objects) any_awake = any_awake || !o.asleep;
   // With everything asleep there is nothing to measure: only wake flags
   // count; with sleeping switched off no speed can put anything to sleep.
-  if (any_awake && params.sleep_speed > 0.0f)
-    kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
-      const uint32_t ph = particles.phase[i];
-      if ((ph & (kPhaseRetired | kPhaseAsleep)) || particles.inverse_mass[i] <= 0.0f) return;
-      atomic_max_nonneg(&object.speed[phase_object(ph)], norm(particles.velocity[i]));
-    });
-  std::vector<int> speed_bits = object_speed.download();
-  std::vector<int> wake = object_wake.download();
+  if (!any_awake || !(params.sleep_speed > 0.0f)) return;
+  zero(object_speed);
+  kernel("sleep_speeds", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const uint32_t ph = particles.phase[i];
+    if ((ph & (kPhaseRetired | kPhaseAsleep)) || particles.inverse_mass[i] <= 0.0f) return;
+    atomic_max_nonneg(&object.speed[phase_object(ph)], norm(particles.velocity[i]));
+  });
+}
+
+// The sleep decisions from the last frame's speeds and wake flags (per
+// object id), and the phases of the particles whose object changed.
+void ParticleSolver::Impl::apply_sleep(const int* speed_bits, const int* wake) {
+  const int nobj = int(objects.size());
+  if (nobj == 0) return;
   for (int o = 0; o < nobj; ++o) {
     ObjectInfo& obj = objects[std::size_t(o)];
     if (obj.removed) continue;
     if (obj.asleep) {
-      if (wake[std::size_t(o)]) {
+      if (wake[o]) {
         obj.asleep = false;
         obj.still_frames = 0;
         asleep_dirty = true;
@@ -178,19 +185,20 @@ void ParticleSolver::Impl::update_sleep() {
       continue;
     }
     float speed;
-    std::memcpy(&speed, &speed_bits[std::size_t(o)], sizeof speed);
+    std::memcpy(&speed, &speed_bits[o], sizeof speed);
     obj.still_frames = speed < params.sleep_speed ? obj.still_frames + 1 : 0;
     if (params.sleep_speed > 0.0f && obj.still_frames >= params.sleep_frames) {
       obj.asleep = true;
       asleep_dirty = true;
     }
   }
-  object_wake.fill_zero();
   if (!asleep_dirty) return;
   asleep_dirty = false;
+  changed();
   std::vector<uint8_t> flags(static_cast<std::size_t>(nobj));
   for (int o = 0; o < nobj; ++o) flags[std::size_t(o)] = objects[std::size_t(o)].asleep ? 1 : 0;
   object_asleep.upload(flags);
+  const ParticlesView particles = particles_view();
   const ObjectFlags uploaded = object_flags();  // after the upload, which may move the buffer
   kernel("sleep_flags", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     const uint32_t ph = particles.phase[i];

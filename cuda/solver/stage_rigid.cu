@@ -314,7 +314,7 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
 // on_start: match the start positions instead (after pre-stabilisation moved
 // some of a body's particles, the rest must follow, or the body's step would
 // turn the push into velocity); the bodies' state is left as it is.
-void ParticleSolver::Impl::shape_matching(bool on_start) {
+void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
   if (on_start) start_bodies.resize(bodies.size());
   if (on_start) body_predicted_step.resize(bodies.size());
   const SortedParticles sorted = sorted_view();
@@ -329,6 +329,7 @@ void ParticleSolver::Impl::shape_matching(bool on_start) {
   RigidBody* matched_bodies = on_start ? rigid.start : rigid.now;
   const float* leading = on_start ? contact.stabilised : contact.push;
   kernel(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+    if (only_if && *only_if == 0) return;
     RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;
     if (on_start) {
@@ -362,6 +363,7 @@ void ParticleSolver::Impl::shape_matching(bool on_start) {
     matched_bodies[b] = body;
   });
   kernel(on_start ? "rigid_goal_start" : "rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    if (only_if && *only_if == 0) return;
     const int b = particles.body[i];
     if (b < 0) return;
     const RigidBody body = matched_bodies[b];

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -52,31 +53,47 @@ FluidDesc block(const ParticleSolver& s, Vec3 half, float height, float radius) 
 struct Timing {
   double median_ms = 0;
   int particles = 0;
-  StepStats last;  // the last timed frame's stages
+  StepStats last;   // the last timed frame's
+  StepStats timed;  // with --stages: one more frame, its stages timed
 };
 
-Timing time_frames(ParticleSolver& s, int warmup, int frames) {
+// A frame's time is from step() until the frame is done on the device
+// (last_stats() waits for it): step() itself returns once it is launched.
+Timing time_frames(ParticleSolver& s, int warmup, int frames, bool stages = false) {
   for (int f = 0; f < warmup; ++f) s.step(kFrame);
+  s.last_stats();
   std::vector<double> ms;
   for (int f = 0; f < frames; ++f) {
+    const auto t0 = std::chrono::steady_clock::now();
     s.step(kFrame);
-    ms.push_back(s.last_stats().total_ms);
+    s.last_stats();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
-  return Timing{median(ms), s.particle_count(), s.last_stats()};
+  Timing t{median(ms), s.particle_count(), s.last_stats(), {}};
+  if (stages) {
+    s.set_stage_timers(true);
+    s.step(kFrame);
+    t.timed = s.last_stats();
+    s.set_stage_timers(false);
+  }
+  return t;
 }
 
-// One row of the workloads table: the frame's median time, the launches the
-// host issued, and the cost of one particle through one constraint iteration
-// (particles x substeps x iterations a frame), the unit SPH solvers quote.
+// One row of the workloads table: the frame's median time, what the host
+// issued (a replayed frame: one graph launch and the copies of what it
+// reads back), the kernels the frame ran, and the cost of one particle
+// through one constraint iteration (particles x substeps x iterations a
+// frame), the unit SPH solvers quote.
 void report_workload(const char* name, const ParticleSolver& s, const Timing& t, const char* seed_ms,
                      std::string& stage_notes, nlohmann::json& out) {
   const double iterations = double(t.particles) * s.params().substeps * s.params().iterations;
   const double us_per_iteration = 1e3 * t.median_ms / iterations;
-  std::printf("| %s | %d | %.2f | %d | %.3f | %.1f | %s |\n", name, t.particles, t.median_ms, t.last.total_launches(),
-              us_per_iteration, iterations / (1e3 * t.median_ms), seed_ms);
+  std::printf("| %s | %d | %.2f | %d%s | %d | %.3f | %.1f | %s |\n", name, t.particles, t.median_ms,
+              t.last.host_launches, t.last.replayed ? " (replayed)" : "", t.last.total_launches(), us_per_iteration,
+              iterations / (1e3 * t.median_ms), seed_ms);
   nlohmann::json stage_list = nlohmann::json::array();
-  stage_notes += std::string("\n") + name + ", last frame by stage:\n\n| stage | ms | launches |\n|---|---|---|\n";
-  for (const StageStat& st : t.last.stages) {
+  stage_notes += std::string("\n") + name + ", one frame with its stages timed:\n\n| stage | ms | launches |\n|---|---|---|\n";
+  for (const StageStat& st : t.timed.stages) {
     stage_list.push_back({{"stage", st.name}, {"ms", st.ms}, {"launches", st.launches}});
     char row[160];
     std::snprintf(row, sizeof row, "| %s | %.3f | %d |\n", st.name.c_str(), st.ms, st.launches);
@@ -84,7 +101,9 @@ void report_workload(const char* name, const ParticleSolver& s, const Timing& t,
   }
   out = {{"particles", t.particles},
          {"median_ms", t.median_ms},
-         {"launches", t.last.total_launches()},
+         {"host_launches", t.last.host_launches},
+         {"replayed", t.last.replayed},
+         {"kernels", t.last.total_launches()},
          {"us_per_particle_iteration", us_per_iteration},
          {"stages", stage_list}};
 }
@@ -116,9 +135,9 @@ int main(int argc, char** argv) {
   if (workloads) {
     std::string stage_notes;
     std::printf(
-        "\n| workload | particles | ms per 60 Hz frame (median) | launches per frame | us per particle-iteration | "
-        "M particle-iterations per s | seed work (Quadro K2000), ms |\n"
-        "|---|---|---|---|---|---|---|\n");
+        "\n| workload | particles | ms per 60 Hz frame (median) | host launches per frame | kernels per frame | "
+        "us per particle-iteration | M particle-iterations per s | seed work (Quadro K2000), ms |\n"
+        "|---|---|---|---|---|---|---|---|\n");
     {
       SolverParams p;
       p.sleep_speed = 0;
@@ -129,7 +148,7 @@ int main(int argc, char** argv) {
       FluidDesc f = block(s, half, 0.4f, p.radius);
       f.positions.resize(std::min<std::size_t>(f.positions.size(), 10000));
       s.add_fluid(f);
-      const Timing t = time_frames(s, 10, frames);
+      const Timing t = time_frames(s, 10, frames, stages);
       report_workload("fluid", s, t, "8.33", stage_notes, out["workloads"]["fluid"]);
     }
     {
@@ -144,7 +163,7 @@ int main(int argc, char** argv) {
       c.edge_v = Vec3{0, 0, 0.8f};
       c.pinned = {0, 39};
       s.add_cloth(c);
-      const Timing t = time_frames(s, 10, frames);
+      const Timing t = time_frames(s, 10, frames, stages);
       report_workload("cloth 40x40", s, t, "1.43", stage_notes, out["workloads"]["cloth"]);
     }
     {
@@ -161,7 +180,7 @@ int main(int argc, char** argv) {
         d.pose = Rigid3{mat3_identity(), Vec3{0.05f * b, 0.2f + 0.1f * b, 0.02f * b}};
         s.add_rigid(d);
       }
-      const Timing t = time_frames(s, 10, frames);
+      const Timing t = time_frames(s, 10, frames, stages);
       report_workload("rigid 4 x (4x4x4)", s, t, "2.27", stage_notes, out["workloads"]["rigid"]);
     }
     if (stages) std::printf("%s", stage_notes.c_str());
@@ -213,17 +232,18 @@ int main(int argc, char** argv) {
       FluidDesc f = block(s, half, 0.3f, p.radius);
       f.positions.resize(std::min<std::size_t>(f.positions.size(), std::size_t(n)));
       s.add_fluid(f);
-      const Timing t = time_frames(s, 3, std::max(3, frames / 3));
+      const Timing t = time_frames(s, 3, std::max(3, frames / 3), true);
       std::printf("| %d | %.2f | %.1f |\n", t.particles, t.median_ms, 1e6 * t.median_ms / t.particles);
       nlohmann::json stages = nlohmann::json::array();
-      for (const StageStat& st : t.last.stages)
+      for (const StageStat& st : t.timed.stages)
         stages.push_back({{"stage", st.name}, {"ms", st.ms}, {"launches", st.launches}});
       out["scaling"].push_back({{"particles", t.particles}, {"median_ms", t.median_ms}, {"stages", stages}});
       largest = t;
     }
     // Where the largest fluid's frame goes (stage times are the device's).
-    std::printf("\n%d particles, last frame by stage:\n\n| stage | ms | launches |\n|---|---|---|\n", largest.particles);
-    for (const StageStat& st : largest.last.stages)
+    std::printf("\n%d particles, one frame with its stages timed:\n\n| stage | ms | launches |\n|---|---|---|\n",
+                largest.particles);
+    for (const StageStat& st : largest.timed.stages)
       std::printf("| %s | %.3f | %d |\n", st.name.c_str(), st.ms, st.launches);
   }
   if (!json_file.empty()) std::ofstream(json_file) << out.dump(2) << "\n";

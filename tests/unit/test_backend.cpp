@@ -1,10 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <numeric>
+#include <stdexcept>
 
 #include "core/buffer.h"
 #include "core/image.h"
 #include "core/stage_timer.h"
+#include "launch_graph_kernels.h"
 
 using namespace arsim;
 
@@ -49,4 +52,84 @@ TEST(StageTimes, MedianAndNearestRankPercentile) {
   EXPECT_DOUBLE_EQ(s.mean_ms, 10.5);
   EXPECT_DOUBLE_EQ(s.max_ms, 20.0);
   EXPECT_EQ(t.summary("missing").count, 0u);
+}
+
+// --- LaunchGraph: a frame's launches captured once and replayed ---------------
+
+TEST(LaunchGraph, ACaptureRecordsWithoutRunningAndEachLaunchRunsItAll) {
+  DeviceBuffer<int> values(100);
+  values.fill_zero();
+  backend::LaunchGraph graph;
+  EXPECT_TRUE(graph.empty());
+  graph.capture([&] {
+    EXPECT_TRUE(backend::LaunchGraph::capturing());
+    test::add_one(values.data(), 100);
+    test::add_one(values.data(), 50);
+  });
+  EXPECT_FALSE(backend::LaunchGraph::capturing());
+  EXPECT_FALSE(graph.empty());
+  for (int v : values.download()) EXPECT_EQ(v, 0) << "the capture ran a launch";
+  for (int replay = 0; replay < 3; ++replay) graph.launch();
+  const std::vector<int> after = values.download();
+  for (int i = 0; i < 100; ++i) EXPECT_EQ(after[std::size_t(i)], i < 50 ? 6 : 3) << i;
+}
+
+TEST(LaunchGraph, AFillIsRecordedInOrderWithTheKernels) {
+  DeviceBuffer<int> values(10);
+  values.fill_zero();
+  backend::LaunchGraph graph;
+  graph.capture([&] {
+    test::add_one(values.data(), 10);
+    values.fill_zero();
+    test::add_one(values.data(), 5);
+  });
+  graph.launch();
+  graph.launch();
+  const std::vector<int> after = values.download();
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(after[std::size_t(i)], i < 5 ? 1 : 0) << i;
+}
+
+TEST(LaunchGraph, ALoopRunsItsBodyUntilTheDeviceClearsTheFlag) {
+  DeviceBuffer<int> counter(1), again(1);
+  for (const int limit : {4, 1, 100}) {
+    // Runs while counter < limit: 4 runs, 1 run (a body always runs once),
+    // and at most max_runs = 10 however long the flag stays set.
+    const int expected = std::min(limit, 10);
+    counter.fill_zero();
+    backend::LaunchGraph::loop(10, again.data(), [&] { test::count_towards(counter.data(), again.data(), limit); });
+    EXPECT_EQ(counter.download()[0], expected) << "outside a capture, limit " << limit;
+
+    backend::LaunchGraph graph;
+    graph.capture([&] {
+      counter.fill_zero();
+      backend::LaunchGraph::loop(10, again.data(), [&] { test::count_towards(counter.data(), again.data(), limit); });
+    });
+    EXPECT_EQ(counter.download()[0], expected) << "the capture ran the loop";
+    for (int replay = 0; replay < 2; ++replay) {
+      graph.launch();
+      EXPECT_EQ(counter.download()[0], expected) << "replay " << replay << ", limit " << limit;
+    }
+  }
+}
+
+TEST(LaunchGraph, WhatACaptureCannotHoldIsRefused) {
+  DeviceBuffer<int> values(10);
+  values.fill_zero();
+  backend::LaunchGraph graph;
+  // A copy to the host inside a capture would happen once, not at each replay.
+  EXPECT_THROW(graph.capture([&] {
+    test::add_one(values.data(), 10);
+    values.download();
+  }),
+               std::logic_error);
+  EXPECT_FALSE(backend::LaunchGraph::capturing());
+  EXPECT_TRUE(graph.empty());
+  EXPECT_THROW(graph.launch(), std::logic_error);
+  // A resize would free memory a recorded launch holds.
+  EXPECT_THROW(graph.capture([&] { values.resize(20); }), std::logic_error);
+  EXPECT_EQ(values.size(), 10u);
+  // After a refused capture the next one works.
+  graph.capture([&] { test::add_one(values.data(), 10); });
+  graph.launch();
+  for (int v : values.download()) EXPECT_EQ(v, 1);
 }

@@ -3,7 +3,9 @@
 // scenes cost a wake test, and bad input is refused with the field named.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <memory>
 
@@ -176,6 +178,145 @@ void expect_refused(F f, const std::string& field) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find(field), std::string::npos) << e.what();
   }
+}
+
+namespace {
+
+// A scene of every kind: a box spawned half into another (the stabilisation
+// passes loop), a pinned sheet and a block of water over a floor, and with
+// with_ball a ball. A ball sums the particles' pushes on it with atomic adds
+// (as the sheet's aerodynamics do its forces), whose order the device does
+// not keep from one run to the next.
+void populate(ParticleSolver& s, float radius, bool with_ball) {
+  s.add_rigid(box_at(Vec3{0, 0.05f, 0}, radius));
+  s.add_rigid(box_at(Vec3{0.02f, 0.07f, 0}, radius));  // deep in the first: several passes
+  if (with_ball) {
+    RigidDesc ball = box_at(Vec3{-0.05f, 0.3f, 0.05f}, radius);
+    ball.name = "ball";
+    ball.local_points = sphere_points(0.03f, 2 * radius);
+    ball.collision_radius = 0.03f;
+    s.add_rigid(ball);
+  }
+  ClothDesc c;
+  c.name = "napkin";
+  c.origin = Vec3{-0.1f, 0.2f, -0.1f};
+  c.edge_u = Vec3{0.2f, 0, 0};
+  c.edge_v = Vec3{0, 0, 0.2f};
+  c.nu = c.nv = 12;
+  c.pinned = {0, 11};
+  s.add_cloth(c);
+  FluidDesc f;
+  f.name = "water";
+  f.positions = fluid_block_points(Vec3{0.1f, 0.02f, -0.1f}, Vec3{0.18f, 0.1f, -0.02f}, s.fluid_spacing());
+  s.add_fluid(f);
+}
+
+// Steps one solver launch by launch (stage timers on) and one replaying
+// each frame captured from the one before; returns the largest difference
+// of their particles' positions over the frames, and checks the replays.
+float replay_against_direct(const SolverParams& p, bool with_ball, bool bitwise) {
+  auto grid = floor_grid();
+  ParticleSolver direct(p, 4000), replayed(p, 4000);
+  direct.set_stage_timers(true);
+  for (ParticleSolver* s : {&direct, &replayed}) {
+    s->set_scene(grid->view());
+    populate(*s, p.radius, with_ball);
+  }
+  int replays = 0;
+  float worst = 0.0f;
+  for (int f = 0; f < 40; ++f) {
+    direct.step(1.0f / 60.0f);
+    replayed.step(1.0f / 60.0f);
+    EXPECT_FALSE(direct.last_stats().replayed);
+    if (replayed.last_stats().replayed) {
+      ++replays;
+      // A replayed frame is one graph launch and the copies of what the
+      // host reads back, whatever the scene.
+      EXPECT_LE(replayed.last_stats().host_launches, 10) << "frame " << f;
+      // The same kernels, but for the stabilisation passes: the graph holds
+      // their loop's body once, however many times the device runs it.
+      for (const StageStat& st : replayed.last_stats().stages)
+        if (st.name != "particle_stabilise")
+          EXPECT_EQ(st.launches, direct.last_stats().launches(st.name)) << st.name << ", frame " << f;
+    }
+    const ParticleSnapshot a = direct.snapshot(), b = replayed.snapshot();
+    EXPECT_EQ(a.positions.size(), b.positions.size());
+    if (a.positions.size() != b.positions.size()) return 1e30f;
+    for (std::size_t i = 0; i < a.positions.size(); ++i) {
+      worst = std::max(worst, norm(a.positions[i] - b.positions[i]));
+      if (!bitwise) continue;
+      EXPECT_EQ(std::memcmp(&a.positions[i], &b.positions[i], sizeof(Vec3)), 0) << "frame " << f << ", particle " << i;
+      EXPECT_EQ(std::memcmp(&a.velocities[i], &b.velocities[i], sizeof(Vec3)), 0) << "frame " << f << ", particle " << i;
+      EXPECT_EQ(a.phases[i], b.phases[i]) << "frame " << f << ", particle " << i;
+      if (::testing::Test::HasFailure()) return worst;
+    }
+  }
+  // The first frame runs launch by launch (its buffers take their sizes),
+  // the second captures; a frame whose shape changes (an object falls
+  // asleep) runs launch by launch again.
+  EXPECT_GE(replays, 30);
+  // With its stages timed a frame reports where its time went.
+  EXPECT_TRUE(direct.last_stats().timed);
+  double timed_ms = 0.0;
+  for (const StageStat& st : direct.last_stats().stages) timed_ms += st.ms;
+  EXPECT_GT(timed_ms, 0.0);
+  return worst;
+}
+
+}  // namespace
+
+TEST(SolverFrame, AReplayedFrameDoesWhatItsLaunchesDidOneByOne) {
+  // Without sums in atomic order (no ball, no air) the state must be the
+  // same to the bit, frame after frame: a replay re-runs the recorded
+  // launches on the buffers they were recorded with.
+  SolverParams p;
+  p.air_density = 0.0f;
+  replay_against_direct(p, false, true);
+}
+
+TEST(SolverFrame, ABallAndAirReplayAsTheirLaunchesRunOneByOne) {
+  // With them, two runs differ by the rounding of the atomic sums' order,
+  // replayed or not: within a micrometre after 40 frames, against the
+  // millimetres a wrong or stale launch would move a particle.
+  SolverParams p;
+  EXPECT_LT(replay_against_direct(p, true, false), 1e-6f);
+}
+
+TEST(SolverFrame, ChangesThatReshapeAFrameAreNotReplayedFromTheOldOne) {
+  auto grid = floor_grid();
+  SolverParams p;
+  ParticleSolver s(p, 4000);
+  s.set_scene(grid->view());
+  const int box = s.add_rigid(box_at(Vec3{0, 0.05f, 0}, p.radius));
+  s.step(1.0f / 60.0f);
+  EXPECT_FALSE(s.last_stats().replayed);  // first of its shape
+  s.step(1.0f / 60.0f);
+  EXPECT_TRUE(s.last_stats().replayed);
+  // A new object, new parameters, another dt, a removal: each frame after
+  // the change runs launch by launch, and the next one replays it.
+  auto expect_fresh_then_replayed = [&](const char* what, float dt) {
+    s.step(dt);
+    EXPECT_FALSE(s.last_stats().replayed) << what;
+    s.step(dt);
+    EXPECT_TRUE(s.last_stats().replayed) << what;
+  };
+  const int dropped = s.add_rigid(box_at(Vec3{0.2f, 0.3f, 0}, p.radius));
+  expect_fresh_then_replayed("an added box", 1.0f / 60.0f);
+  SolverParams q = p;
+  q.gravity = Vec3{0, -5.0f, 0};
+  s.set_params(q);
+  expect_fresh_then_replayed("new parameters", 1.0f / 60.0f);
+  expect_fresh_then_replayed("another dt", 1.0f / 30.0f);
+  s.remove(box);
+  expect_fresh_then_replayed("a removed box", 1.0f / 30.0f);
+  // The same scene view again (a fused volume updated in place) keeps it.
+  s.set_scene(grid->view());
+  s.step(1.0f / 30.0f);
+  EXPECT_TRUE(s.last_stats().replayed);
+  // Replayed frames move the dropped box as gravity says: it falls onto the
+  // floor and rests there, its centre half its 8 cm side up.
+  for (int f = 0; f < 30; ++f) s.step(1.0f / 30.0f);
+  EXPECT_NEAR(s.rigid_pose(dropped).t.y, 0.04f, 0.003f);
 }
 
 TEST(SolverInput, InvalidParametersAreRefusedNamingTheField) {
