@@ -51,10 +51,7 @@ struct DenseGridView {
       if (v.weight == 0) return false;
       c[i] = tsdf_of(v);
     }
-    const float c00 = c[0] + (c[1] - c[0]) * fx, c10 = c[2] + (c[3] - c[2]) * fx;
-    const float c01 = c[4] + (c[5] - c[4]) * fx, c11 = c[6] + (c[7] - c[6]) * fx;
-    const float c0 = c00 + (c10 - c00) * fy, c1 = c01 + (c11 - c01) * fy;
-    tsdf = c0 + (c1 - c0) * fz;
+    tsdf = blend(c, fx, fy, fz);
     return true;
   }
 
@@ -92,22 +89,60 @@ struct DenseGridView {
     return true;
   }
 
+  // The trilinear blend of a cell's corners, c[i] at corner (i & 1, (i >> 1)
+  // & 1, i >> 2), at the fractions f: along x, then y, then z.
+  ARSIM_HD static float blend(const float c[8], float fx, float fy, float fz) {
+    const float c00 = c[0] + (c[1] - c[0]) * fx, c10 = c[2] + (c[3] - c[2]) * fx;
+    const float c01 = c[4] + (c[5] - c[4]) * fx, c11 = c[6] + (c[7] - c[6]) * fx;
+    const float c0 = c00 + (c10 - c00) * fy, c1 = c01 + (c11 - c01) * fy;
+    return c0 + (c1 - c0) * fz;
+  }
+
   // TSDF gradient in TSDF units (the truncation distance) per metre, by
   // central differences of trilinear samples one voxel apart; where the
   // observed band is too thin for that stencil, the analytic gradient of the
   // trilinear cell containing p. Times the truncation distance it is the
   // gradient of the distance itself: 1 for a metric distance field.
+  // The samples at p +- one voxel along an axis blend p's own fractions over
+  // the cells beside p's, so the six of them read the 32 voxels of p's cell
+  // and the layers either side of it along each axis once each (48 reads as
+  // six separate lookups): most of a scene query's cost.
   ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
-    const float h = voxel_size;
-    float xp, xm, yp, ym, zp, zm;
-    if (trilinear(p + Vec3{h, 0, 0}, xp) && trilinear(p - Vec3{h, 0, 0}, xm) &&
-        trilinear(p + Vec3{0, h, 0}, yp) && trilinear(p - Vec3{0, h, 0}, ym) &&
-        trilinear(p + Vec3{0, 0, h}, zp) && trilinear(p - Vec3{0, 0, h}, zm)) {
-      g = Vec3{xp - xm, yp - ym, zp - zm} / (2.0f * h);
-      return true;
+    const Vec3 q = to_grid(p);
+    const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
+    if (x0 >= 1 && y0 >= 1 && z0 >= 1 && x0 + 2 < dims.x && y0 + 2 < dims.y && z0 + 2 < dims.z) {
+      const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
+      // Corner (a, b, c) of the 4 x 4 x 4 block from (x0 - 1, y0 - 1, z0 - 1);
+      // only the cross through the middle 2 x 2 x 2 is read.
+      bool observed = true;
+      auto at = [&](int a, int b, int c) {
+        const Voxel v = voxels[index(x0 - 1 + a, y0 - 1 + b, z0 - 1 + c)];
+        observed = observed && v.weight != 0;
+        return tsdf_of(v);
+      };
+      float centre[8];
+      for (int i = 0; i < 8; ++i) centre[i] = at(1 + (i & 1), 1 + ((i >> 1) & 1), 1 + ((i >> 2) & 1));
+      float xp[8], xm[8], yp[8], ym[8], zp[8], zm[8];
+      for (int i = 0; i < 8; ++i) {
+        const int a = i & 1, b = (i >> 1) & 1, c = (i >> 2) & 1;
+        // The cell one voxel up along x has p's cell's upper x corners as its
+        // lower ones, and so on.
+        xp[i] = a ? at(3, 1 + b, 1 + c) : centre[i | 1];
+        xm[i] = a ? centre[i & ~1] : at(0, 1 + b, 1 + c);
+        yp[i] = b ? at(1 + a, 3, 1 + c) : centre[i | 2];
+        ym[i] = b ? centre[i & ~2] : at(1 + a, 0, 1 + c);
+        zp[i] = c ? at(1 + a, 1 + b, 3) : centre[i | 4];
+        zm[i] = c ? centre[i & ~4] : at(1 + a, 1 + b, 0);
+      }
+      if (observed) {
+        g = Vec3{blend(xp, fx, fy, fz) - blend(xm, fx, fy, fz), blend(yp, fx, fy, fz) - blend(ym, fx, fy, fz),
+                 blend(zp, fx, fy, fz) - blend(zm, fx, fy, fz)} /
+            (2.0f * voxel_size);
+        return true;
+      }
     }
     if (!cell_gradient(p, g)) return false;
-    g = g / h;
+    g = g / voxel_size;
     return true;
   }
 

@@ -113,3 +113,57 @@ TEST(SceneSdf, FarFromTheSurfaceTheNormalIsTakenWhereTheSurfaceWasMeasured) {
   EXPECT_GT(n.y, std::cos(1.0f * 3.14159265f / 180.0f));
   EXPECT_NEAR(d, 0.02f, 5e-4f);
 }
+
+TEST(DenseGrid, TheGradientIsTheCentralDifferenceOfTrilinearSamples) {
+  // A field of no particular shape (a product of sines) on an 8^3 grid with
+  // one unobserved voxel: the gradient, where its stencil lies in observed
+  // voxels, is (T(p + h e) - T(p - h e)) / 2h along each axis of the
+  // trilinear field T, h one voxel; elsewhere the cell's own gradient.
+  const Int3 dims{8, 8, 8};
+  std::vector<Voxel> voxels(512);
+  DenseGridView g{voxels.data(), nullptr, dims, 0.02f, Vec3{-0.05f, 0.1f, 0.2f}};
+  for (int z = 0; z < 8; ++z)
+    for (int y = 0; y < 8; ++y)
+      for (int x = 0; x < 8; ++x)
+        voxels[std::size_t(g.index(x, y, z))] =
+            Voxel{int16_t(kTsdfScale * 0.9f * std::sin(0.9f * x + 0.3f) * std::cos(0.7f * y - 0.2f * z)), 1};
+  voxels[std::size_t(g.index(5, 2, 3))].weight = 0;
+  int stencils = 0, cells = 0;
+  for (int i = 0; i < 2000; ++i) {
+    // Points over the whole grid, the edges included, never at a whole
+    // voxel coordinate (where a sample one voxel away may round into the
+    // cell on either side, and either gradient is right).
+    const Vec3 p = g.origin + Vec3{0.16f * (float((i * 37) % 101) + 0.37f) / 101.0f,
+                                   0.16f * (float((i * 53) % 97) + 0.61f) / 97.0f,
+                                   0.16f * (float((i * 71) % 89) + 0.23f) / 89.0f};
+    Vec3 got;
+    const bool ok = g.gradient(p, got);
+    const float h = g.voxel_size;
+    float s[6];
+    const Vec3 axes[3] = {{h, 0, 0}, {0, h, 0}, {0, 0, h}};
+    bool stencil = true;
+    for (int a = 0; a < 3; ++a)
+      stencil = stencil && g.trilinear(p + axes[a], s[2 * a]) && g.trilinear(p - axes[a], s[2 * a + 1]);
+    Vec3 cell;
+    if (stencil) {
+      ++stencils;
+      ASSERT_TRUE(ok) << i;
+      const Vec3 want = Vec3{s[0] - s[1], s[2] - s[3], s[4] - s[5]} / (2.0f * h);
+      // The samples' fractions round differently by a few ulps of a grid
+      // coordinate below 8: 1e-6 of a voxel, 1e-4 of a unit slope here.
+      EXPECT_NEAR(got.x, want.x, 1e-3f) << i;
+      EXPECT_NEAR(got.y, want.y, 1e-3f) << i;
+      EXPECT_NEAR(got.z, want.z, 1e-3f) << i;
+    } else if (g.cell_gradient(p, cell)) {
+      ++cells;
+      ASSERT_TRUE(ok) << i;
+      EXPECT_FLOAT_EQ(got.x, cell.x / h) << i;
+      EXPECT_FLOAT_EQ(got.y, cell.y / h) << i;
+      EXPECT_FLOAT_EQ(got.z, cell.z / h) << i;
+    } else {
+      EXPECT_FALSE(ok) << i;
+    }
+  }
+  EXPECT_GT(stencils, 200);  // both paths are exercised
+  EXPECT_GT(cells, 100);
+}
