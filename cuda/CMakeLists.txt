@@ -25,6 +25,7 @@ arsim_kernel_library(arsim_solver
   solver/stage_fluid.cu
   solver/stage_cloth.cu
   solver/stage_rigid.cu
+  solver/readout.cu
   solver/shapes.cpp
 )
 target_link_libraries(arsim_solver PUBLIC arsim_kernels)

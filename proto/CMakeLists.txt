@@ -24,6 +24,8 @@ add_library(arsim_wire STATIC
   wire/stream_server.cpp
   wire/stream_client.cpp
   wire/recording.cpp)
+# core/fixed16.h: the quantisation both the codec and the solver's device readout use.
+target_include_directories(arsim_wire PRIVATE ${PROJECT_SOURCE_DIR}/cuda)
 target_include_directories(arsim_wire PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}
   ${ZMQ_INCLUDE_DIR} ${CPPZMQ_INCLUDE_DIR} ${Protobuf_INCLUDE_DIRS} ${ZSTD_INCLUDE_DIR})
 target_link_libraries(arsim_wire PUBLIC ${Protobuf_LIBRARIES} ${ZMQ_LIBRARY} arsim_mcap PRIVATE spdlog::spdlog fmt::fmt Threads::Threads ${ZSTD_LIBRARY})

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <random>
 
 #include "arsim_version.h"
@@ -275,23 +276,39 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
   if (sim_) {
     const solver::ParticleSolver& s = sim_->solver();
     f.set_sim_time(s.time());
-    s.positions_and_phases(positions_, phases_);
-    const std::size_t n = positions_.size();
-    retired_.resize(n);
     auto* particles = f.mutable_particles();
-    wire::RunBuilder runs;
-    for (std::size_t i = 0; i < n; ++i) {
-      const uint32_t ph = phases_[i];
-      retired_[i] = (ph & solver::kPhaseRetired) != 0;
-      runs.add(solver::phase_object(ph), kind_of_phase(ph), retired_[i]);
-    }
-    runs.finish(*particles);
     const fusion::Box b = fusion.volume().bounds();
     wire::Box box;
     for (int a = 0; a < 3; ++a) box.min[a] = (&b.min.x)[a], box.max[a] = (&b.max.x)[a];
-    static_assert(sizeof(Vec3) == 12, "Vec3 is three packed floats");
-    wire::encode_positions(reinterpret_cast<const float*>(positions_.data()), n, retired_.data(), settings_.encoding,
-                           box, *particles);
+    wire::RunBuilder runs;
+    if (settings_.encoding == v1::PARTICLE_ENCODING_FLOAT32) {
+      s.positions_and_phases(positions_, phases_);
+      const std::size_t n = positions_.size();
+      for (std::size_t i = 0; i < n; ++i) {
+        const uint32_t ph = phases_[i];
+        runs.add(solver::phase_object(ph), kind_of_phase(ph), (ph & solver::kPhaseRetired) != 0);
+      }
+      static_assert(sizeof(Vec3) == 12, "Vec3 is three packed floats");
+      wire::encode_positions(reinterpret_cast<const float*>(positions_.data()), n, nullptr, settings_.encoding, box,
+                             *particles);
+    } else {
+      // Fixed point is made on the device: 6 bytes a particle and the runs
+      // cross to the host, not every particle's position and phase.
+      Vec3 lo, hi;
+      const bool any = s.live_bounds(lo, hi);
+      const float inf = std::numeric_limits<float>::infinity();
+      const float live_min[3] = {any ? lo.x : inf, any ? lo.y : inf, any ? lo.z : inf};
+      const float live_max[3] = {any ? hi.x : -inf, any ? hi.y : -inf, any ? hi.z : -inf};
+      const wire::Box q = wire::fixed16_box(box, live_min, live_max);
+      float scale[3];
+      wire::fixed16_scales(q, scale);
+      s.quantised_positions(Vec3{q.min[0], q.min[1], q.min[2]}, Vec3{scale[0], scale[1], scale[2]}, steps_);
+      for (const solver::ParticleRun& r : s.particle_runs())
+        runs.add(solver::phase_object(r.label), kind_of_phase(r.label), (r.label & solver::kPhaseRetired) != 0,
+                 uint32_t(r.count));
+      wire::encode_fixed16(steps_.data(), steps_.size() / 3, q, settings_.encoding, *particles);
+    }
+    runs.finish(*particles);
     const auto& objects = s.objects();
     for (const auto& [id, pose] : s.rigid_poses()) {
       if (objects[std::size_t(id)].removed) continue;

@@ -97,9 +97,9 @@ class StreamSession {
   uint64_t frames_read_ = 0, tracked_ = 0, lost_ = 0;
   double last_source_time_ = 0;
   // Kept between frames: a million particles' worth is not reallocated each time.
-  std::vector<Vec3> positions_;
+  std::vector<Vec3> positions_;  // FLOAT32: the positions and phases as they are
   std::vector<uint32_t> phases_;
-  std::vector<uint8_t> retired_;
+  std::vector<uint16_t> steps_;  // FIXED16: the positions quantised on the device
   StageTimes times_;
 };
 

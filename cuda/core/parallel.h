@@ -2,6 +2,7 @@
 // The launch helpers every kernel goes through. Include only from .cu files:
 // they are compiled by nvcc for the GPU, or by the host compiler with Thrust's
 // OpenMP backend for the CPU, and the code below is the same for both.
+#include <thrust/copy.h>
 #include <thrust/execution_policy.h>
 #include <thrust/for_each.h>
 #include <thrust/iterator/counting_iterator.h>
@@ -108,6 +109,19 @@ T transform_reduce(const char* kernel, int n, F f, T init, Op op) {
                                  thrust::counting_iterator<int>(n), f, init, op);
   check_launch(kernel);
   return r;
+}
+
+// Writes the indices i in [0, n) where pred(i) holds, in order, to out;
+// returns how many.
+template <class Pred>
+int select_indices(const char* kernel, int n, Pred pred, int* out) {
+  if (n <= 0) return 0;
+  refuse_in_capture(kernel);
+  LaunchRange range(kernel);
+  int* end = thrust::copy_if(thrust::device, thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), out,
+                             pred);
+  check_launch(kernel);
+  return int(end - out);
 }
 
 // What sort_pairs keeps between calls.

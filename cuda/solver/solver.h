@@ -111,6 +111,13 @@ struct StepStats {
   long long total_items() const;
 };
 
+// Particles in a row (particle order) of one label: the object id, its kind
+// flag and kPhaseRetired if they left the bounds (no other phase flag).
+struct ParticleRun {
+  uint32_t label = 0;
+  int count = 0;
+};
+
 // Host copy of the particle state, in particle order.
 struct ParticleSnapshot {
   std::vector<Vec3> positions, velocities;
@@ -171,6 +178,14 @@ class ParticleSolver {
   // every rigid body's transform by object id.
   void positions_and_phases(std::vector<Vec3>& positions, std::vector<uint32_t>& phases) const;
   std::vector<std::pair<int, Rigid3>> rigid_poses() const;
+  // What the stream sends of the particles, read on the device so that only
+  // it crosses to the host: the bounds of the particles that have not
+  // retired (false: none), their positions as 16-bit steps over the box
+  // from lo with scale steps per metre (core/fixed16.h; 3 per particle,
+  // 6 bytes against 16 for positions and phases), and the runs of one label.
+  bool live_bounds(Vec3& lo, Vec3& hi) const;
+  void quantised_positions(Vec3 lo, Vec3 scale, std::vector<uint16_t>& steps) const;
+  std::vector<ParticleRun> particle_runs() const;
   // Fluid density of each particle at the last step, divided by the rest
   // density (0 for non-fluid particles, and for all until the next step once
   // particles have been added or removed).

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 
 #include "core/atomic.h"
@@ -363,6 +364,11 @@ struct ParticleSolver::Impl {
   std::vector<int> rigid_particle_body_host;
   DeviceBuffer<int> rigid_particle_body;  // per particle: its body, or -1
   DeviceBuffer<int> compact_map;          // compaction: each survivor's old index
+  // The stream's readout (readout.cu): quantised positions, the runs' first
+  // particles and their labels.
+  DeviceBuffer<uint16_t> readout_steps;
+  DeviceBuffer<int> readout_run_starts;
+  DeviceBuffer<uint32_t> readout_run_labels;
 
   std::vector<DistanceConstraint> stretch_host;
   std::vector<BendConstraint> bend_host;

@@ -9,6 +9,8 @@
 
 #include <zstd.h>
 
+#include "core/fixed16.h"
+
 namespace arsim::wire {
 namespace {
 
@@ -17,7 +19,16 @@ static_assert(sizeof(float) == 4, "float32 on the wire");
 #error "the wire format is little-endian; add byte swapping for this host"
 #endif
 
-constexpr float kSteps = 65535.0f;
+// b grown to hold the finite bounds lo, hi of the particles present.
+Box grown(Box b, const float lo[3], const float hi[3]) {
+  for (int a = 0; a < 3; ++a) {
+    // An infinite coordinate (a diverged particle) would take every step: it
+    // is clamped instead, as retired ones are.
+    if (std::isfinite(lo[a]) && lo[a] < b.min[a]) b.min[a] = lo[a];
+    if (std::isfinite(hi[a]) && hi[a] > b.max[a]) b.max[a] = hi[a];
+  }
+  return b;
+}
 
 Box grown_to_hold(Box b, const float* xyz, std::size_t n, const uint8_t* retired) {
   // Comparisons pass over NaN (they are false) and compile to min/max
@@ -31,13 +42,7 @@ Box grown_to_hold(Box b, const float* xyz, std::size_t n, const uint8_t* retired
       hi[a] = v > hi[a] ? v : hi[a];
     }
   }
-  for (int a = 0; a < 3; ++a) {
-    // An infinite coordinate (a diverged particle) would take every step: it
-    // is clamped instead, as retired ones are.
-    if (std::isfinite(lo[a])) b.min[a] = lo[a];
-    if (std::isfinite(hi[a])) b.max[a] = hi[a];
-  }
-  return b;
+  return grown(b, lo, hi);
 }
 
 // FIXED16_ZSTD's layout: differences from the previous particle, in byte planes.
@@ -90,6 +95,33 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
   if (encoding != v1::PARTICLE_ENCODING_FIXED16 && encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
     throw std::invalid_argument("particle encoding: unspecified");
   const Box b = grown_to_hold(bounds, xyz, n, retired);
+  float scale[3];
+  fixed16_scales(b, scale);
+  std::vector<uint16_t> q(n * 3);
+  const float lo0 = b.min[0], lo1 = b.min[1], lo2 = b.min[2];
+  const float s0 = scale[0], s1 = scale[1], s2 = scale[2];
+  for (std::size_t i = 0; i < n; ++i) {
+    q[3 * i] = fixed16_step(xyz[3 * i], lo0, s0);
+    q[3 * i + 1] = fixed16_step(xyz[3 * i + 1], lo1, s1);
+    q[3 * i + 2] = fixed16_step(xyz[3 * i + 2], lo2, s2);
+  }
+  encode_fixed16(q.data(), n, b, encoding, out);
+}
+
+Box fixed16_box(const Box& bounds, const float live_min[3], const float live_max[3]) {
+  return grown(bounds, live_min, live_max);
+}
+
+void fixed16_scales(const Box& b, float scale[3]) {
+  for (int a = 0; a < 3; ++a) scale[a] = b.max[a] > b.min[a] ? kFixed16Steps / (b.max[a] - b.min[a]) : 0.0f;
+}
+
+void encode_fixed16(const uint16_t* steps, std::size_t n, const Box& b, v1::ParticleEncoding encoding,
+                    v1::Particles& out) {
+  if (encoding != v1::PARTICLE_ENCODING_FIXED16 && encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
+    throw std::invalid_argument("particle encoding: not a FIXED16 encoding");
+  out.set_count(uint32_t(n));
+  out.set_encoding(encoding);
   auto* qb = out.mutable_quantisation_bounds();
   qb->mutable_min()->set_x(b.min[0]);
   qb->mutable_min()->set_y(b.min[1]);
@@ -97,24 +129,13 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
   qb->mutable_max()->set_x(b.max[0]);
   qb->mutable_max()->set_y(b.max[1]);
   qb->mutable_max()->set_z(b.max[2]);
-  float scale[3];
-  for (int a = 0; a < 3; ++a) scale[a] = b.max[a] > b.min[a] ? kSteps / (b.max[a] - b.min[a]) : 0.0f;
-  bytes->resize(n * 6);
-  auto* q = reinterpret_cast<uint16_t*>(bytes->data());
-  const float lo0 = b.min[0], lo1 = b.min[1], lo2 = b.min[2];
-  const float s0 = scale[0], s1 = scale[1], s2 = scale[2];
-  // Clamped by comparisons, which also send NaN to the low end; the loop vectorises.
-  auto quantise = [](float v) {
-    v = v > 0.0f ? v : 0.0f;
-    return uint16_t(int(v < kSteps ? v : kSteps));
-  };
-  for (std::size_t i = 0; i < n; ++i) {
-    q[3 * i] = quantise((xyz[3 * i] - lo0) * s0 + 0.5f);
-    q[3 * i + 1] = quantise((xyz[3 * i + 1] - lo1) * s1 + 0.5f);
-    q[3 * i + 2] = quantise((xyz[3 * i + 2] - lo2) * s2 + 0.5f);
+  std::string* bytes = out.mutable_positions();
+  if (encoding == v1::PARTICLE_ENCODING_FIXED16) {
+    bytes->resize(n * 6);
+    std::memcpy(bytes->data(), steps, n * 6);
+    return;
   }
-  if (encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD) return;
-  const std::string planes = delta_planes(q, n);
+  const std::string planes = delta_planes(steps, n);
   bytes->resize(ZSTD_compressBound(planes.size()));
   // Level 1: the fastest; the planes do the work.
   thread_local std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
@@ -173,7 +194,7 @@ std::vector<float> decode_positions(const v1::Particles& p) {
   float step[3];
   for (int a = 0; a < 3; ++a) {
     if (hi[a] < lo[a]) throw std::invalid_argument("particles.quantisation_bounds: max below min");
-    step[a] = (hi[a] - lo[a]) / kSteps;
+    step[a] = (hi[a] - lo[a]) / kFixed16Steps;
   }
   std::vector<float> xyz(3 * n);
   const char* src = zstd ? unpacked.data() : bytes.data();  // not necessarily aligned for uint16_t: memcpy, which compiles to loads
@@ -201,7 +222,7 @@ std::vector<uint32_t> object_ids(const v1::Particles& p) {
 float fixed16_resolution(const Box& b) {
   float longest = 0;
   for (int a = 0; a < 3; ++a) longest = std::max(longest, b.max[a] - b.min[a]);
-  return 0.5f * longest / kSteps;
+  return 0.5f * longest / kFixed16Steps;
 }
 
 }  // namespace arsim::wire

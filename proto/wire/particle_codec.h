@@ -25,6 +25,16 @@ struct Box {
 void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v1::ParticleEncoding encoding,
                       const Box& bounds, v1::Particles& out);
 
+// FIXED16 from positions quantised elsewhere (on the device: the solver's
+// quantised_positions): fixed16_box is `bounds` grown to hold the particles
+// not retired, whose bounds are live_min, live_max (the box encode_positions
+// quantises over), fixed16_scales its steps per metre, and encode_fixed16
+// fills out from n x 3 steps over box b (encoding FIXED16 or FIXED16_ZSTD).
+Box fixed16_box(const Box& bounds, const float live_min[3], const float live_max[3]);
+void fixed16_scales(const Box& b, float scale[3]);
+void encode_fixed16(const uint16_t* steps, std::size_t n, const Box& b, v1::ParticleEncoding encoding,
+                    v1::Particles& out);
+
 // The positions of a received message as n x 3 floats. Throws
 // std::invalid_argument naming the field when sizes, encoding, bounds or runs
 // do not agree.
@@ -35,13 +45,14 @@ std::vector<float> decode_positions(const v1::Particles& p);
 // changes (a million particles are a few runs).
 class RunBuilder {
  public:
-  void add(uint32_t object_id, v1::ObjectKind kind, bool retired) {
+  void add(uint32_t object_id, v1::ObjectKind kind, bool retired, uint32_t count = 1) {
+    if (count == 0) return;
     if (count_ && object_id == object_ && kind == kind_ && retired == retired_) {
-      ++count_;
+      count_ += count;
       return;
     }
     flush();
-    object_ = object_id, kind_ = kind, retired_ = retired, count_ = 1;
+    object_ = object_id, kind_ = kind, retired_ = retired, count_ = count;
   }
   // Writes the runs into p (after those it has).
   void finish(v1::Particles& p) {

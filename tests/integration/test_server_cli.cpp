@@ -72,11 +72,12 @@ TEST(ServerCli, SimulatesASceneAndDumpsEveryFramesParticles) {
   std::string out;
   const int rc = server("--no-stream --quiet --source synthetic:room --initial-pose groundtruth --frames 12"
                         " --config " + std::string(ARSIM_CONFIG_DIR) + "/synthetic_room.json --scene " +
-                        std::string(ARSIM_CONFIG_DIR) + "/../scenes/desk_drop.json --dump-particles " + tmp.file("p"),
+                        std::string(ARSIM_CONFIG_DIR) + "/../scenes/desk_drop.json --dump-particles " + tmp.file("p") +
+                        " --solver-stage-times",
                         out);
   ASSERT_EQ(rc, 0) << out;
   EXPECT_TRUE(contains(out, "solver: 12 frames")) << out;
-  EXPECT_TRUE(contains(out, "solver.scene_contacts")) << out;
+  EXPECT_TRUE(contains(out, "solver.scene_contacts")) << out;  // stage timers asked for
   const std::string ply = test::read_text(tmp.file("p/particles_000011.ply"));
   EXPECT_EQ(ply.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
   // Frame 11 is 0.37 s in: the crate (125 particles), the napkin (441) and the

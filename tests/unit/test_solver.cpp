@@ -9,6 +9,7 @@
 #include <limits>
 #include <memory>
 
+#include "core/fixed16.h"
 #include "scene/sdf_grid.h"
 #include "solver/shapes.h"
 #include "solver/solver.h"
@@ -364,4 +365,78 @@ TEST(SolverInput, ParticlesLeavingTheBoundsAreRetiredNotLost) {
   for (int f = 0; f < 10; ++f) s.step(1.0f / 60.0f);
   EXPECT_EQ(s.last_stats().retired_particles, s.particle_count());
   for (const Vec3& q : s.snapshot().positions) EXPECT_TRUE(std::isfinite(q.x) && std::isfinite(q.y));
+}
+
+TEST(SolverReadout, TheDeviceReadoutIsWhatTheHostWouldMakeOfTheParticles) {
+  // The stream's readout against the same made on the host from a snapshot:
+  // the live particles' bounds, 16-bit steps over a box (core/fixed16.h) and
+  // the runs of one object, kind and retired flag.
+  auto grid = floor_grid();
+  SolverParams p;
+  p.bounds_min = Vec3{-1, -1, -1};
+  p.bounds_max = Vec3{1, 1, 1};
+  ParticleSolver s(p, 4000);
+  s.set_scene(grid->view());
+  populate(s, p.radius, true);
+  RigidDesc thrown = box_at(Vec3{0.3f, 0.3f, 0}, p.radius);
+  thrown.velocity = Vec3{10.0f, 0, 0};  // out of the bounds in a few frames: retired
+  s.add_rigid(thrown);
+  for (int f = 0; f < 20; ++f) s.step(1.0f / 60.0f);
+  ASSERT_GT(s.last_stats().retired_particles, 0);
+  const ParticleSnapshot snap = s.snapshot();
+  const std::size_t n = snap.positions.size();
+
+  const float inf = std::numeric_limits<float>::infinity();
+  Vec3 want_lo{inf, inf, inf}, want_hi{-inf, -inf, -inf};
+  for (std::size_t i = 0; i < n; ++i) {
+    if (snap.phases[i] & kPhaseRetired) continue;
+    const Vec3 q = snap.positions[i];
+    want_lo = Vec3{std::min(want_lo.x, q.x), std::min(want_lo.y, q.y), std::min(want_lo.z, q.z)};
+    want_hi = Vec3{std::max(want_hi.x, q.x), std::max(want_hi.y, q.y), std::max(want_hi.z, q.z)};
+  }
+  Vec3 lo, hi;
+  ASSERT_TRUE(s.live_bounds(lo, hi));
+  EXPECT_EQ(lo.x, want_lo.x);
+  EXPECT_EQ(lo.y, want_lo.y);
+  EXPECT_EQ(lo.z, want_lo.z);
+  EXPECT_EQ(hi.x, want_hi.x);
+  EXPECT_EQ(hi.y, want_hi.y);
+  EXPECT_EQ(hi.z, want_hi.z);
+
+  // A box around the scene: retired particles far outside clamp to its ends.
+  const Vec3 box_lo{-0.5f, -0.1f, -0.5f}, box_hi{0.5f, 0.6f, 0.5f};
+  const Vec3 scale{kFixed16Steps / (box_hi.x - box_lo.x), kFixed16Steps / (box_hi.y - box_lo.y),
+                   kFixed16Steps / (box_hi.z - box_lo.z)};
+  std::vector<uint16_t> steps;
+  s.quantised_positions(box_lo, scale, steps);
+  ASSERT_EQ(steps.size(), 3 * n);
+  int off_by_one = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 q = snap.positions[i];
+    const uint16_t want[3] = {fixed16_step(q.x, box_lo.x, scale.x), fixed16_step(q.y, box_lo.y, scale.y),
+                              fixed16_step(q.z, box_lo.z, scale.z)};
+    for (int a = 0; a < 3; ++a) {
+      // The device may fuse the multiply and add: a value on a half step
+      // rounds either way.
+      const int diff = std::abs(int(steps[3 * i + std::size_t(a)]) - int(want[a]));
+      EXPECT_LE(diff, 1) << "particle " << i << ", axis " << a;
+      off_by_one += diff;
+    }
+  }
+  EXPECT_LT(off_by_one, int(n) / 100 + 1);
+
+  std::vector<ParticleRun> want_runs;
+  const uint32_t label_bits = kPhaseObjectMask | kPhaseFluid | kPhaseRigid | kPhaseCloth | kPhaseRetired;
+  for (std::size_t i = 0; i < n; ++i) {
+    const uint32_t label = snap.phases[i] & label_bits;
+    if (want_runs.empty() || want_runs.back().label != label) want_runs.push_back(ParticleRun{label, 0});
+    ++want_runs.back().count;
+  }
+  const std::vector<ParticleRun> runs = s.particle_runs();
+  ASSERT_EQ(runs.size(), want_runs.size());
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    EXPECT_EQ(runs[r].label, want_runs[r].label) << r;
+    EXPECT_EQ(runs[r].count, want_runs[r].count) << r;
+  }
+  EXPECT_GE(runs.size(), 6u);  // five objects and the thrown box's retired run at least
 }
