@@ -44,14 +44,16 @@ if [ -z "$ncu" ]; then
   exit 1
 fi
 metrics=gpu__time_duration.sum,dram__bytes_read.sum,dram__bytes_write.sum,dram__throughput.avg.pct_of_peak_sustained_elapsed,lts__t_bytes.sum
-# Each launch is in an NVTX range of its kernel's name (cuda/core/parallel.h).
-# Skip the first frames' launches so the tank has settled into its steady state.
+# Each launch is in an NVTX range of its kernel's name (cuda/core/parallel.h);
+# --launch-by-launch keeps the solver from replaying frames as graphs, whose
+# kernels carry no range. Skip the first frames' launches so the tank has
+# settled into its steady state.
 # The neighbour loops of a fluid (a fluid alone has no particle_contacts launch).
 status=0
 for k in fluid_lambda_neighbours fluid_lambda fluid_position_delta fluid_viscosity; do
   timeout 45 "$ncu" --clock-control none --nvtx --nvtx-include "$k/" --launch-skip 30 --launch-count 3 \
     --metrics "$metrics" --csv --page raw \
-    "$solver" --scaling --min-particles "$n" --max-particles "$n" --frames 3 \
+    "$solver" --launch-by-launch --scaling --min-particles "$n" --max-particles "$n" --frames 3 \
     >"$out/ncu_$k.csv" 2>"$out/ncu_$k.err"
   rc=$?
   echo "bandwidth: ncu $k: rc $rc"

@@ -57,9 +57,15 @@ struct Timing {
   StepStats timed;  // with --stages: one more frame, its stages timed
 };
 
+// --launch-by-launch: every frame runs its launches one by one (stage timers
+// on), each in its NVTX range, for profilers that pick kernels by those
+// ranges: a replayed graph's kernels carry none.
+bool g_launch_by_launch = false;
+
 // A frame's time is from step() until the frame is done on the device
 // (last_stats() waits for it): step() itself returns once it is launched.
 Timing time_frames(ParticleSolver& s, int warmup, int frames, bool stages = false) {
+  if (g_launch_by_launch) s.set_stage_timers(true);
   for (int f = 0; f < warmup; ++f) s.step(kFrame);
   s.last_stats();
   std::vector<double> ms;
@@ -74,7 +80,7 @@ Timing time_frames(ParticleSolver& s, int warmup, int frames, bool stages = fals
     s.set_stage_timers(true);
     s.step(kFrame);
     t.timed = s.last_stats();
-    s.set_stage_timers(false);
+    s.set_stage_timers(g_launch_by_launch);
   }
   return t;
 }
@@ -117,6 +123,8 @@ int main(int argc, char** argv) {
   std::string json_file;
   app.add_flag("--workloads", workloads, "the seed work's three workloads");
   app.add_flag("--stages", stages, "with --workloads: each workload's stages (ms and launches of its last frame)");
+  app.add_flag("--launch-by-launch", g_launch_by_launch,
+               "run every frame launch by launch (stage timers on) instead of replaying it: for profilers");
   app.add_flag("--sweep", sweep, "fluid density error against iterations x substeps");
   app.add_flag("--scaling", scaling, "fluid frame time from 10^4 particles up to --max-particles");
   app.add_option("--frames", frames, "timed frames per run (after a warm-up)");
