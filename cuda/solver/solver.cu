@@ -115,24 +115,37 @@ void ParticleSolver::Impl::step(float dt) {
 
   const StepPlan plan = plan_step();
   const FrameKey key{version, n, dt, plan};
-  if (stage_timers || !(key == last_key)) {
+  bool replay = !stage_timers && key == last_key && !(key == uncapturable_key);
+  std::vector<StageStat> host_stages = stats.stages;  // emission's
+  if (replay && frame_graph.empty()) {
+    stats.stages.clear();
+    try {
+      frame_graph.capture([&] { frame(plan, dt); });
+      graph_stages = stats.stages;
+    } catch (const std::exception&) {
+      // A frame the device cannot hold as a graph still runs, launch by
+      // launch, and is not offered again while its shape stays. The capture
+      // ran only host code: what it swapped are the substep's working
+      // copies, which every substep rebuilds.
+      frame_graph.clear();
+      uncapturable_key = key;
+      replay = false;
+      stats.stages = host_stages;
+      launches = host_launches_before;
+    }
+  }
+  if (replay) {
+    host_stages.insert(host_stages.end(), graph_stages.begin(), graph_stages.end());
+    stats.stages = std::move(host_stages);
+    frame_graph.launch();
+    stats.host_launches = host_launches_before + 1;
+    stats.replayed = true;
+  } else {
     // The first frame of a new shape runs launch by launch: its buffers take
     // their sizes, and a capture may not resize them.
     frame_graph.clear();
     frame(plan, dt);
     stats.host_launches = launches;
-  } else {
-    std::vector<StageStat> stages = std::move(stats.stages);  // the host's (emission)
-    if (frame_graph.empty()) {
-      stats.stages.clear();
-      frame_graph.capture([&] { frame(plan, dt); });
-      graph_stages = stats.stages;
-    }
-    stages.insert(stages.end(), graph_stages.begin(), graph_stages.end());
-    stats.stages = std::move(stages);
-    frame_graph.launch();
-    stats.host_launches = host_launches_before + 1;
-    stats.replayed = true;
   }
   last_key = key;
   stats.timed = stage_timers;

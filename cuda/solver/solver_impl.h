@@ -498,6 +498,7 @@ struct ParticleSolver::Impl {
   long long version = 0;
   void changed() { ++version; }
   FrameKey last_key;
+  FrameKey uncapturable_key;  // a frame whose capture failed: run launch by launch
   backend::LaunchGraph frame_graph;
   std::vector<StageStat> graph_stages;  // the captured frame's stages (launches, items)
   // What the host learns of a frame (sleep speeds, wake flags, retired
