@@ -47,7 +47,10 @@ if [ "$own_source" = 0 ]; then
               --scene deploy/scenes/desk_demo.json)
 fi
 video_args=()
-if "$bin/arsim-server" --help | grep -q -- "--video "; then
+# The help text is read whole first: with pipefail, grep -q leaving early
+# would fail the server's write (SIGPIPE) and the test with it.
+server_help=$("$bin/arsim-server" --help)
+if grep -q -- "--video " <<<"$server_help"; then
   video_args=(--video "$out/room.mp4")
 else
   echo "demo: this build has no video (it needs FFmpeg's libraries and EGL): no MP4" >&2

@@ -81,12 +81,40 @@ void check_vec3(const v1::Vec3& v, const char* field) {
 
 }  // namespace
 
-void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v1::ParticleEncoding encoding,
-                      const Box& bounds, v1::Particles& out) {
+namespace {
+
+void set_fixed16(const Box& b, std::size_t n, v1::ParticleEncoding encoding, v1::Particles& out) {
   out.set_count(uint32_t(n));
   out.set_encoding(encoding);
+  auto* qb = out.mutable_quantisation_bounds();
+  qb->mutable_min()->set_x(b.min[0]);
+  qb->mutable_min()->set_y(b.min[1]);
+  qb->mutable_min()->set_z(b.min[2]);
+  qb->mutable_max()->set_x(b.max[0]);
+  qb->mutable_max()->set_y(b.max[1]);
+  qb->mutable_max()->set_z(b.max[2]);
+}
+
+// FIXED16_ZSTD: the steps as delta planes, compressed into bytes (which q
+// may point into: the planes are made first).
+void compress_steps(const uint16_t* q, std::size_t n, std::string* bytes) {
+  const std::string planes = delta_planes(q, n);
+  bytes->resize(ZSTD_compressBound(planes.size()));
+  // Level 1: the fastest; the planes do the work.
+  thread_local std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
+  const std::size_t z = ZSTD_compressCCtx(cctx.get(), bytes->data(), bytes->size(), planes.data(), planes.size(), 1);
+  if (ZSTD_isError(z)) throw std::runtime_error(std::string("particle positions: zstd: ") + ZSTD_getErrorName(z));
+  bytes->resize(z);
+}
+
+}  // namespace
+
+void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v1::ParticleEncoding encoding,
+                      const Box& bounds, v1::Particles& out) {
   std::string* bytes = out.mutable_positions();
   if (encoding == v1::PARTICLE_ENCODING_FLOAT32) {
+    out.set_count(uint32_t(n));
+    out.set_encoding(encoding);
     out.clear_quantisation_bounds();
     bytes->resize(n * 12);
     std::memcpy(bytes->data(), xyz, n * 12);
@@ -95,9 +123,11 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
   if (encoding != v1::PARTICLE_ENCODING_FIXED16 && encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
     throw std::invalid_argument("particle encoding: unspecified");
   const Box b = grown_to_hold(bounds, xyz, n, retired);
+  set_fixed16(b, n, encoding, out);
   float scale[3];
   fixed16_scales(b, scale);
-  std::vector<uint16_t> q(n * 3);
+  bytes->resize(n * 6);
+  auto* q = reinterpret_cast<uint16_t*>(bytes->data());
   const float lo0 = b.min[0], lo1 = b.min[1], lo2 = b.min[2];
   const float s0 = scale[0], s1 = scale[1], s2 = scale[2];
   for (std::size_t i = 0; i < n; ++i) {
@@ -105,7 +135,7 @@ void encode_positions(const float* xyz, std::size_t n, const uint8_t* retired, v
     q[3 * i + 1] = fixed16_step(xyz[3 * i + 1], lo1, s1);
     q[3 * i + 2] = fixed16_step(xyz[3 * i + 2], lo2, s2);
   }
-  encode_fixed16(q.data(), n, b, encoding, out);
+  if (encoding == v1::PARTICLE_ENCODING_FIXED16_ZSTD) compress_steps(q, n, bytes);
 }
 
 Box fixed16_box(const Box& bounds, const float live_min[3], const float live_max[3]) {
@@ -120,28 +150,11 @@ void encode_fixed16(const uint16_t* steps, std::size_t n, const Box& b, v1::Part
                     v1::Particles& out) {
   if (encoding != v1::PARTICLE_ENCODING_FIXED16 && encoding != v1::PARTICLE_ENCODING_FIXED16_ZSTD)
     throw std::invalid_argument("particle encoding: not a FIXED16 encoding");
-  out.set_count(uint32_t(n));
-  out.set_encoding(encoding);
-  auto* qb = out.mutable_quantisation_bounds();
-  qb->mutable_min()->set_x(b.min[0]);
-  qb->mutable_min()->set_y(b.min[1]);
-  qb->mutable_min()->set_z(b.min[2]);
-  qb->mutable_max()->set_x(b.max[0]);
-  qb->mutable_max()->set_y(b.max[1]);
-  qb->mutable_max()->set_z(b.max[2]);
+  set_fixed16(b, n, encoding, out);
   std::string* bytes = out.mutable_positions();
-  if (encoding == v1::PARTICLE_ENCODING_FIXED16) {
-    bytes->resize(n * 6);
-    std::memcpy(bytes->data(), steps, n * 6);
-    return;
-  }
-  const std::string planes = delta_planes(steps, n);
-  bytes->resize(ZSTD_compressBound(planes.size()));
-  // Level 1: the fastest; the planes do the work.
-  thread_local std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> cctx(ZSTD_createCCtx(), ZSTD_freeCCtx);
-  const std::size_t z = ZSTD_compressCCtx(cctx.get(), bytes->data(), bytes->size(), planes.data(), planes.size(), 1);
-  if (ZSTD_isError(z)) throw std::runtime_error(std::string("particle positions: zstd: ") + ZSTD_getErrorName(z));
-  bytes->resize(z);
+  if (encoding == v1::PARTICLE_ENCODING_FIXED16_ZSTD) return compress_steps(steps, n, bytes);
+  bytes->resize(n * 6);
+  std::memcpy(bytes->data(), steps, n * 6);
 }
 
 std::vector<float> decode_positions(const v1::Particles& p) {
