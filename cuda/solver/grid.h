@@ -55,9 +55,9 @@ struct GridView {
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const uint32_t h = hash(Int3{c.x + dx, c.y + dy, c.z + dz});
-          const int start = cell_start[h];
-          if (start < 0) continue;
-          const int end = cell_end[h];
+          // An empty cell's end is stale: its start (-1) ends it.
+          const int start = cell_start[h], stored_end = cell_end[h];
+          const int end = start < 0 ? start : stored_end;
           for (int k = start; k < end; ++k) f(k);
         }
   }

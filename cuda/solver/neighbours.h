@@ -51,18 +51,34 @@ struct NeighbourList {
 
   // Stores k's neighbours among the grid candidates: accept(j) says which
   // ones, in the grid's order (so sums over the list add in the same order
-  // as sums over the grid). visit(j) is called on each, so that the first
-  // pass of a substep runs while the list is found.
+  // as sums over the grid). visit(j) is then called on each, so that the
+  // first pass of a substep runs as the list is found. The scan of the ~160
+  // candidates does not branch on accept (one in four is taken: a branch
+  // mispredicts), and the pass visits the list after it, not each
+  // neighbour as it is found: on the GPU the threads of a warp would
+  // otherwise run the pass's body for every candidate any of them took.
   template <class Accept, class Visit>
   ARSIM_HD void build(int k, Vec3 pk, const GridView& grid, Accept&& accept, Visit&& visit) const {
     int c = 0;
     grid.for_each_candidate(pk, [&](int j) {
-      if (!accept(j)) return;
-      if (c < kMaxNeighbours) index[c * stride + k] = j;
-      ++c;
-      visit(j);
+      const bool take = accept(j);
+      int* slot = &index[(c < kMaxNeighbours ? c : kMaxNeighbours - 1) * stride + k];
+#if defined(ARSIM_BACKEND_CUDA)
+      if (take) *slot = j;  // predicated
+#else
+      *slot = j;  // a slot past the list's end is overwritten by the next one taken
+#endif
+      c += take ? 1 : 0;
     });
-    count[k] = c <= kMaxNeighbours ? c : kUseGrid;
+    if (c > kMaxNeighbours) {
+      count[k] = kUseGrid;
+      grid.for_each_candidate(pk, [&](int j) {
+        if (accept(j)) visit(j);
+      });
+      return;
+    }
+    count[k] = c;
+    for (int s = 0; s < c; ++s) visit(index[s * stride + k]);
   }
   // Marks k as having no list (it scans the grid).
   ARSIM_HD void skip(int k) const { count[k] = kUseGrid; }

@@ -13,6 +13,8 @@ void ParticleSolver::Impl::allocate() {
                   &ssurface_depth, &pair_static_cap, &pair_kinetic_cap})
     b->resize(c);
   contact_normal.resize(c);
+  plane_normal.resize(c);
+  plane_offset.resize(c);
   moved_count.resize(1);
   retired_count.resize(1);
   phase.resize(c), sphase.resize(c), keys.resize(c), surface_open.resize(c), ssurface_open.resize(c);

@@ -203,6 +203,34 @@ struct SceneContacts {
   float* stabilised;  // 1 where a stabilisation pass really pushed the particle
 };
 
+// Per grid slot: the real scene near the particle this substep, as the
+// tangent plane of its distance where the particle starts the substep, found
+// by the substep's first pass (scene_contacts on start, with the query its
+// pre-stabilisation makes) and read by every later pass of the substep that
+// asks how far the scene is: the contacts of each iteration, the scene's
+// share of the fluid's density, the fluid's last contacts and its friction.
+// Unified particle solvers find contacts against shapes once per step the
+// same way (Macklin et al. 2014; FleX's shape collision margin); a query of
+// the fused field walks to its zero crossing and reads its gradient twice
+// (scene_sdf.h), and a fluid particle by the scene asked for seven of them a
+// substep. The plane is found out to a reach beyond any of those passes' by
+// the particle's way to its prediction and a particle radius more, the room
+// the iterations have to move it; a particle that travels farther than its
+// radius in a substep is swept against the field itself (scene_contacts).
+struct ScenePlanes {
+  Vec3* normal;   // the outward unit normal; zero where the scene is out of reach or unknown
+  float* offset;  // the plane's signed distance at p is dot(normal, p) + offset
+
+  // The distance and normal at p, if the scene has a plane here and p is
+  // within reach of it (as SceneSdf::query_within).
+  ARSIM_HD bool distance(int k, Vec3 p, float reach, float& d, Vec3& nrm) const {
+    nrm = normal[k];
+    if (nrm.x == 0.0f && nrm.y == 0.0f && nrm.z == 0.0f) return false;
+    d = dot(nrm, p) + offset[k];
+    return d < reach;
+  }
+};
+
 // A rigid particle's place in its body (rigid_surface), in grid order: the
 // world normal, the depth below the surface, the cell's open faces, the body.
 struct SortedSurface {
@@ -310,6 +338,8 @@ struct ParticleSolver::Impl {
   DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, aero_force;
   DeviceBuffer<float> sw, lambda, density, scene_push, contact_depth, stabilised;
   DeviceBuffer<Vec3> contact_normal;
+  DeviceBuffer<Vec3> plane_normal;  // ScenePlanes
+  DeviceBuffer<float> plane_offset;
   // Rigid particles' place in their body (rigid_surface): body-frame normal,
   // depth and open cell faces per particle; in grid order for the contacts,
   // the world normal, the depth, the open faces and the particle's body.
@@ -428,6 +458,14 @@ struct ParticleSolver::Impl {
   }
   SceneContacts scene_contacts_view() {
     return SceneContacts{scene_push.data(), contact_depth.data(), contact_normal.data(), stabilised.data()};
+  }
+  ScenePlanes scene_planes_view() { return ScenePlanes{plane_normal.data(), plane_offset.data()}; }
+  // How far from the scene ScenePlanes are found: the farthest any pass
+  // reads them (the contacts' 1.1 contact distances, the fluid density's
+  // face of the scene plus its radius), and a particle radius more.
+  float scene_plane_reach() const {
+    const float contact = params.radius + params.collision_margin;
+    return std::max(1.1f * contact, contact - 0.5f * fluid_spacing() + params.radius) + params.radius;
   }
   SortedSurface sorted_surface() {
     return SortedSurface{ssurface_normal.data(), ssurface_depth.data(), ssurface_open.data(), sbody.data()};

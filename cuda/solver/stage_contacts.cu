@@ -115,21 +115,32 @@ void ParticleSolver::Impl::ball_particle_contacts(bool cloth_only) {
 void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fluid_only) {
   const SortedParticles sorted = sorted_view();
   const SceneContacts contact = scene_contacts_view();
+  const ScenePlanes planes = scene_planes_view();
   const scene::SceneSdf sdf = scene;
   const float r = params.radius + params.collision_margin;
   const Material scene_material = scene_surface();
   if (stabilise) {
-    // Pre-stabilisation (Macklin 2014, 4.4): penetration already present at
-    // the start of the step (a spawn into the scene, the scene moving) is
-    // resolved by moving both the start and the predicted position, so the
-    // push-out adds no velocity.
+    const float plane_reach = scene_plane_reach();
     kernel("scene_stabilise", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+      planes.normal[k] = Vec3{0, 0, 0};
       if (sorted.inverse_mass[k] <= 0.0f || (sorted.phase[k] & kPhaseSceneAsBody)) return;
+      // The substep's plane of the scene is found where the particle starts,
+      // which is known to be in front of the surface it meets: a prediction
+      // may already lie behind a thin wall, whose far side would then push
+      // it through. Its reach takes in the way to the prediction.
+      const Vec3 xk = sorted.start[k];
       float d;
       Vec3 nrm;
-      if (!sdf.query_within(sorted.start[k], r, d, nrm)) return;
+      if (!sdf.query_within(xk, plane_reach + norm(sorted.predicted[k] - xk), d, nrm)) return;
+      planes.normal[k] = nrm;
+      planes.offset[k] = d - dot(nrm, xk);
+      // Pre-stabilisation (Macklin 2014, 4.4): penetration already present
+      // at the start of the step (a spawn into the scene, the scene moving)
+      // is resolved by moving both the start and the predicted position, so
+      // the push-out adds no velocity.
+      if (!(d < r)) return;
       const Vec3 push = nrm * (r - d);
-      sorted.start[k] = sorted.start[k] + push;
+      sorted.start[k] = xk + push;
       sorted.predicted[k] = sorted.predicted[k] + push;
       // Only a real push makes the particle lead its body's match: one that
       // merely rests on the surface (quantisation puts it a hair inside)
@@ -153,6 +164,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
     // its motion.
     const Vec3 travel = pk - xk;
     const float len = norm(travel);
+    bool swept = false;
     if (len > r) {
       float d_start = 1e30f;
       // Beyond 1.1 r, d_start - 0.1 r exceeds any d < r that the test below sees.
@@ -162,12 +174,13 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
         const Vec3 q = xk + travel * (float(s) / float(samples));
         if (sdf.query_within(q, r, d, nrm) && d < d_start - 0.1f * r) {
           pk = q;
+          swept = true;
           break;
         }
       }
     }
     // Beyond 1.1 r neither a new contact nor a kept one (below) acts.
-    if (!sdf.query_within(pk, 1.1f * r, d, nrm)) {
+    if (!swept && !planes.distance(k, pk, 1.1f * r, d, nrm)) {
       sorted.predicted[k] = pk;
       return;
     }

@@ -36,14 +36,16 @@ void ParticleSolver::Impl::compute_lattice_sum() {
 // The real scene's share of a fluid particle's density, as a face of solid
 // cells (face_weight) at `face` from the scene's surface: half a fluid
 // spacing beyond where the scene's contacts keep the particles, as for a body.
+// The scene is the substep's plane at the particle (ScenePlanes).
 struct SceneShare {
-  scene::SceneSdf sdf;
+  ScenePlanes planes;
+  bool present;
   float face, radius, weight;
 
-  ARSIM_HD float operator()(Vec3 p, Vec3& grad) const {
+  ARSIM_HD float operator()(int k, Vec3 p, Vec3& grad) const {
     float d;
     Vec3 nrm;
-    if (!sdf.query_within(p, face + radius, d, nrm)) return 0.0f;
+    if (!present || !planes.distance(k, p, face + radius, d, nrm)) return 0.0f;
     grad = nrm * (-weight * biweight((d - face) / radius) / radius);
     return weight * face_weight(d - face, radius);
   }
@@ -56,11 +58,12 @@ struct ListedNeighbour {
   const Vec3* predicted;  // grid order
   const uint32_t* phase;
   float fluid_r2, rigid_r2;
+  // Without branches (NeighbourList::build).
   ARSIM_HD bool operator()(Vec3 pk, int j) const {
     const uint32_t phj = phase[j];
-    if ((phj & kPhaseRetired) || !(phj & (kPhaseFluid | kPhaseRigid))) return false;
     const Vec3 d = pk - predicted[j];
-    return dot(d, d) < ((phj & kPhaseFluid) ? fluid_r2 : rigid_r2);
+    const float limit = (phj & kPhaseFluid) ? fluid_r2 : rigid_r2;
+    return ((phj & (kPhaseFluid | kPhaseRigid)) != 0u) & ((phj & kPhaseRetired) == 0u) & (dot(d, d) < limit);
   }
 };
 
@@ -120,8 +123,8 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float inv_lattice = 1.0f / lattice_sum;
   const float bw = boundary_weight;
   const float eps = params.fluid.relaxation / (h * h);
-  const SceneShare scene_share{scene, params.radius + params.collision_margin - 0.5f * fluid_spacing(),
-                               params.radius, bw};
+  const SceneShare scene_share{scene_planes_view(), scene.present,
+                               params.radius + params.collision_margin - 0.5f * fluid_spacing(), params.radius, bw};
   kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = sorted.phase[k];
     if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
@@ -160,7 +163,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
     if (kFind) nb.build(k, pk, visit);
     else nb.for_each(k, pk, visit);
     Vec3 g_scene{0, 0, 0};
-    const float ratio = sum_w * inv_lattice + bw * solid + scene_share(pk, g_scene);
+    const float ratio = sum_w * inv_lattice + bw * solid + scene_share(k, pk, g_scene);
     grad_k += g_scene;
     fluid.scene_grad[k] = g_scene;
     grad2 += dot(grad_k, grad_k);
@@ -232,7 +235,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
 void ParticleSolver::Impl::fluid_scene_friction(float h) {
   const SortedParticles sorted = sorted_view();
   const FluidState fluid = fluid_state();
-  const scene::SceneSdf sdf = scene;
+  const ScenePlanes planes = scene_planes_view();
   const float reach = 1.1f * (params.radius + params.collision_margin);
   const float mu = params.fluid.scene_friction;
   const Vec3 g = params.gravity;
@@ -242,7 +245,7 @@ void ParticleSolver::Impl::fluid_scene_friction(float h) {
     if (!(edge > 0.0f)) return;
     float d;
     Vec3 nrm;
-    if (!sdf.query_within(sorted.predicted[k], reach, d, nrm)) return;
+    if (!planes.distance(k, sorted.predicted[k], reach, d, nrm)) return;
     const float load = -dot(g, nrm);  // the weight's component into the surface
     if (!(load > 0.0f)) return;
     const Vec3 v = sorted.velocity[k];
