@@ -10,7 +10,13 @@
 //
 // The list keeps what lies within the kernel radius plus a skin, so a pair
 // that closes in during the iterations is still listed; the passes test the
-// distance as before. Rigid cells reach a fluid particle along the body's
+// distance as before. The skin is thin, a twentieth of the radius (1 mm at
+// 1 cm particles): a list lives one substep, whose iterations move a
+// particle by its density corrections only, and a pair that closes in from
+// farther than the skin still sits where the kernels have all but vanished
+// (poly6 at 0.95 h is 0.1% of its peak, the spiky gradient 0.25% of its largest).
+// Every pass reads the whole list: with a skin of 0.15 h it held half as many
+// pairs again as lie within h. Rigid cells reach a fluid particle along the body's
 // axes (pbd.h cell_weight), up to sqrt(3) kernel radii away, and are listed
 // to that reach. A particle with more neighbours than fit is marked and
 // scans the grid instead, so nothing is lost.
@@ -24,7 +30,7 @@ namespace arsim::solver {
 
 struct NeighbourList {
   static constexpr int kMaxNeighbours = 64;
-  static constexpr float kSkin = 0.15f;  // of the kernel radius
+  static constexpr float kSkin = 0.05f;  // of the kernel radius
   static constexpr int kUseGrid = -1;    // count of a particle whose neighbours did not fit
 
   // Neighbour s of sorted particle k at index[s * stride + k]: the threads of

@@ -62,6 +62,7 @@ TEST(NeighbourList, HoldsExactlyTheParticlesWithinReachInGridOrder) {
   HostGrid g(pts, cell);
   const int n = int(g.p.size());
   HostList l(n);
+  std::vector<std::vector<int>> visited_by_build(static_cast<std::size_t>(n));
   for (int k = 0; k < n; ++k)
     l.view.build(
         k, g.p[k], g.view,
@@ -69,7 +70,7 @@ TEST(NeighbourList, HoldsExactlyTheParticlesWithinReachInGridOrder) {
           const Vec3 d = g.p[k] - g.p[j];
           return dot(d, d) < reach * reach;
         },
-        [](int) {});
+        [&](int j) { visited_by_build[std::size_t(k)].push_back(j); });
   int listed = 0;
   for (int k = 0; k < n; ++k) {
     ASSERT_NE(l.count[k], NeighbourList::kUseGrid) << k;
@@ -89,6 +90,8 @@ TEST(NeighbourList, HoldsExactlyTheParticlesWithinReachInGridOrder) {
     });
     ASSERT_EQ(std::set<int>(from_list.begin(), from_list.end()), brute) << "particle " << k;
     ASSERT_EQ(from_list, from_grid) << "the list must keep the grid's order, particle " << k;
+    // The pass that finds the list visits what it found, in the same order.
+    ASSERT_EQ(visited_by_build[std::size_t(k)], from_grid) << "particle " << k;
     listed += int(from_list.size());
   }
   EXPECT_GT(listed, 5 * n);  // a real neighbourhood, not a handful of pairs
@@ -108,7 +111,10 @@ TEST(NeighbourList, ACrowdThatDoesNotFitFallsBackToTheGrid) {
     const Vec3 d = g.p[k] - g.p[j];
     return dot(d, d) < 0.02f * 0.02f;  // the whole crowd, 14 mm across
   };
-  for (int k = 0; k < n; ++k) l.view.build(k, g.p[k], g.view, [&](int j) { return near(k, j); }, [](int) {});
+  std::vector<std::vector<int>> visited_by_build(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k)
+    l.view.build(k, g.p[k], g.view, [&](int j) { return near(k, j); },
+                 [&](int j) { visited_by_build[std::size_t(k)].push_back(j); });
   int crowded = 0;
   for (int k = 0; k < n; ++k) {
     // Listed or not, a particle visits the same neighbours: those the rule admits.
@@ -118,6 +124,7 @@ TEST(NeighbourList, ACrowdThatDoesNotFitFallsBackToTheGrid) {
       if (near(k, j)) admitted.push_back(j);
     });
     EXPECT_EQ(visited, admitted) << k;
+    EXPECT_EQ(visited_by_build[std::size_t(k)], admitted) << k;
     crowded += l.count[k] == NeighbourList::kUseGrid;
   }
   EXPECT_EQ(crowded, 125);
