@@ -123,11 +123,13 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
     const float plane_reach = scene_plane_reach();
     kernel("scene_stabilise", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
       planes.normal[k] = Vec3{0, 0, 0};
-      if (sorted.inverse_mass[k] <= 0.0f || (sorted.phase[k] & kPhaseSceneAsBody)) return;
+      if (sorted.phase[k] & kPhaseSceneAsBody) return;
       // The substep's plane of the scene is found where the particle starts,
       // which is known to be in front of the surface it meets: a prediction
       // may already lie behind a thin wall, whose far side would then push
-      // it through. Its reach takes in the way to the prediction.
+      // it through. Its reach takes in the way to the prediction. Particles
+      // that do not move (asleep, pinned) get theirs too: the density of
+      // sleeping water beside awake water takes in the scene's share.
       const Vec3 xk = sorted.start[k];
       float d;
       Vec3 nrm;
@@ -138,7 +140,7 @@ void ParticleSolver::Impl::scene_contacts(bool stabilise, int iteration, bool fl
       // at the start of the step (a spawn into the scene, the scene moving)
       // is resolved by moving both the start and the predicted position, so
       // the push-out adds no velocity.
-      if (!(d < r)) return;
+      if (sorted.inverse_mass[k] <= 0.0f || !(d < r)) return;
       const Vec3 push = nrm * (r - d);
       sorted.start[k] = xk + push;
       sorted.predicted[k] = sorted.predicted[k] + push;
