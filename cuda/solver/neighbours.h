@@ -18,8 +18,9 @@
 // Every pass reads the whole list: with a skin of 0.15 h it held half as many
 // pairs again as lie within h. Rigid cells reach a fluid particle along the body's
 // axes (pbd.h cell_weight), up to sqrt(3) kernel radii away, and are listed
-// to that reach. A particle with more neighbours than fit is marked and
-// scans the grid instead, so nothing is lost.
+// to that reach. A particle with more neighbours than fit (kMaxNeighbours - 1:
+// the last slot is the scan's scratch) is marked and scans the grid instead,
+// so nothing is lost.
 #include <cstdint>
 
 #include "core/hd.h"
@@ -68,15 +69,18 @@ struct NeighbourList {
     int c = 0;
     grid.for_each_candidate(pk, [&](int j) {
       const bool take = accept(j);
+      // Slot c is past the list's end until a candidate is taken into it; the
+      // last slot is never part of a list, so the scan may write it freely
+      // once the list is full (and then has overflowed).
       int* slot = &index[(c < kMaxNeighbours ? c : kMaxNeighbours - 1) * stride + k];
 #if defined(ARSIM_BACKEND_CUDA)
       if (take) *slot = j;  // predicated
 #else
-      *slot = j;  // a slot past the list's end is overwritten by the next one taken
+      *slot = j;
 #endif
       c += take ? 1 : 0;
     });
-    if (c > kMaxNeighbours) {
+    if (c >= kMaxNeighbours) {
       count[k] = kUseGrid;
       grid.for_each_candidate(pk, [&](int j) {
         if (accept(j)) visit(j);

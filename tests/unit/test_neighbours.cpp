@@ -129,3 +129,29 @@ TEST(NeighbourList, ACrowdThatDoesNotFitFallsBackToTheGrid) {
   }
   EXPECT_EQ(crowded, 125);
 }
+
+// A list filled to its last slot, with candidates the rule rejects scanned
+// after it: they must not take the place of the last one taken.
+TEST(NeighbourList, AFullListKeepsItsLastNeighbour) {
+  const float cell = 0.02f;
+  std::vector<Vec3> pts;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j)
+      for (int k = 0; k < 6; ++k) pts.push_back(Vec3{i * 0.002f, j * 0.002f, k * 0.002f});  // 150, one cell
+  HostGrid g(pts, cell);
+  const int n = int(g.p.size());
+  for (int taken = NeighbourList::kMaxNeighbours - 2; taken <= NeighbourList::kMaxNeighbours + 1; ++taken) {
+    HostList l(n);
+    auto rule = [&](int j) { return j < taken; };  // the first `taken` of the cell, then only rejects
+    std::vector<int> visited_by_build, visited, admitted;
+    l.view.build(0, g.p[0], g.view, rule, [&](int j) { visited_by_build.push_back(j); });
+    l.view.for_each(0, g.p[0], g.view, rule, [&](int j) { visited.push_back(j); });
+    g.view.for_each_candidate(g.p[0], [&](int j) {
+      if (rule(j)) admitted.push_back(j);
+    });
+    ASSERT_EQ(int(admitted.size()), taken);
+    EXPECT_EQ(visited_by_build, admitted) << taken << " taken";
+    EXPECT_EQ(visited, admitted) << taken << " taken";
+    EXPECT_EQ(l.count[0] == NeighbourList::kUseGrid, taken >= NeighbourList::kMaxNeighbours) << taken << " taken";
+  }
+}
