@@ -465,8 +465,11 @@ struct ParticleSolver::Impl {
   // face of the scene plus its radius), and a particle radius more.
   float scene_plane_reach() const {
     const float contact = params.radius + params.collision_margin;
-    return std::max(1.1f * contact, contact - 0.5f * fluid_spacing() + params.radius) + params.radius;
+    return std::max(1.1f * contact, scene_share_face() + params.radius) + params.radius;
   }
+  // Where the scene's share of a fluid particle's density sits as a face of
+  // solid cells (SceneShare): half a fluid spacing beyond the contact distance.
+  float scene_share_face() const { return params.radius + params.collision_margin - 0.5f * fluid_spacing(); }
   SortedSurface sorted_surface() {
     return SortedSurface{ssurface_normal.data(), ssurface_depth.data(), ssurface_open.data(), sbody.data()};
   }

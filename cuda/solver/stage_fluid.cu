@@ -123,8 +123,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float inv_lattice = 1.0f / lattice_sum;
   const float bw = boundary_weight;
   const float eps = params.fluid.relaxation / (h * h);
-  const SceneShare scene_share{scene_planes_view(), scene.present,
-                               params.radius + params.collision_margin - 0.5f * fluid_spacing(), params.radius, bw};
+  const SceneShare scene_share{scene_planes_view(), scene.present, scene_share_face(), params.radius, bw};
   kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     const uint32_t phk = sorted.phase[k];
     if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
