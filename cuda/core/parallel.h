@@ -11,10 +11,12 @@
 #include <thrust/sort.h>
 #include <thrust/transform_reduce.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include "core/backend.h"
 #include "core/buffer.h"
@@ -85,6 +87,112 @@ void parallel_for(const char* kernel, int n, F f) {
   LaunchRange range(kernel);
   thrust::for_each(launch_policy(), thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
   check_launch(kernel);
+}
+
+// Phases of one kernel run in order, each seeing what the phases before it
+// wrote: phase p runs f(e) for e in [first, first + count). Gauss-Seidel by
+// colour is this shape: the constraints of a colour share no particle and
+// run side by side, the colours one after another.
+struct PhaseSpan {
+  int first = 0, count = 0;
+};
+
+// The phases on both sides: the host's list decides how to launch them, the
+// device's copy is what a launch reads.
+class PhaseTable {
+ public:
+  void assign(std::vector<PhaseSpan> phases) {
+    host_ = std::move(phases);
+    largest_ = 0;
+    items_ = 0;
+    for (const PhaseSpan& phase : host_) {
+      largest_ = std::max(largest_, phase.count);
+      items_ += phase.count;
+    }
+    device_.upload(host_);
+  }
+  void clear() { assign({}); }
+  const std::vector<PhaseSpan>& host() const { return host_; }
+  const PhaseSpan* device() const { return device_.data(); }
+  int largest() const { return largest_; }
+  long long items() const { return items_; }
+  bool empty() const { return host_.empty(); }
+
+ private:
+  std::vector<PhaseSpan> host_;
+  DeviceBuffer<PhaseSpan> device_;
+  int largest_ = 0;
+  long long items_ = 0;
+};
+
+// Phases whose largest fits two rounds of one thread block run in one
+// launch on the GPU, one block with a barrier between phases: a launch per
+// phase costs more than a small phase's work. A round of the block through a
+// phase costs about what a launch does (the latency of its loads, one after
+// another), so phases longer than that launch one by one across the card.
+constexpr int kPhaseBlockThreads = 512;
+constexpr int kPhaseBlockItems = 2 * kPhaseBlockThreads;
+constexpr int kPhasesPerBlockLaunch = 256;
+
+#if defined(ARSIM_BACKEND_CUDA)
+template <class F>
+__global__ void __launch_bounds__(kPhaseBlockThreads) phases_in_one_block(const PhaseSpan* phases, int count, F f) {
+  __shared__ PhaseSpan local[kPhasesPerBlockLaunch];
+  for (int p = int(threadIdx.x); p < count; p += int(blockDim.x)) local[p] = phases[p];
+  __syncthreads();
+  for (int p = 0; p < count; ++p) {
+    const PhaseSpan phase = local[p];
+    for (int e = int(threadIdx.x); e < phase.count; e += int(blockDim.x)) f(phase.first + e);
+    // Global memory written before the barrier is seen by the whole block after it.
+    __syncthreads();
+  }
+}
+#else
+// On the CPU: one parallel region, the phases' loops shared out in it with
+// the barrier at the end of each (a region per phase costs more than a
+// small phase's work).
+template <class F>
+void run_phases_on_host(const std::vector<PhaseSpan>& phases, const F& f) {
+#pragma omp parallel
+  for (const PhaseSpan& phase : phases) {
+#pragma omp for schedule(static)
+    for (int e = 0; e < phase.count; ++e) f(phase.first + e);
+  }
+}
+#endif
+
+// Runs the table's phases; returns the launches it took.
+template <class F>
+int parallel_phases(const char* kernel, const PhaseTable& table, F f) {
+  if (table.empty()) return 0;
+#if defined(ARSIM_BACKEND_CUDA)
+  if (table.largest() > kPhaseBlockItems) {
+    int launches = 0;
+    for (const PhaseSpan& phase : table.host()) {
+      if (phase.count <= 0) continue;
+      const int first = phase.first;
+      parallel_for(kernel, phase.count, [=] ARSIM_DEVICE_LAMBDA(int e) { f(first + e); });
+      ++launches;
+    }
+    return launches;
+  }
+  LaunchRange range(kernel);
+  const int count = int(table.host().size());
+  const cudaStream_t stream = static_cast<cudaStream_t>(backend::launch_stream());
+  int launches = 0;
+  for (int p = 0; p < count; p += kPhasesPerBlockLaunch, ++launches)
+    phases_in_one_block<<<1, kPhaseBlockThreads, 0, stream>>>(table.device() + p,
+                                                              std::min(kPhasesPerBlockLaunch, count - p), f);
+  check_launch(kernel);
+  return launches;
+#else
+  if (auto* recording = backend::launch_recording()) {
+    recording->push_back([phases = table.host(), f] { run_phases_on_host(phases, f); });
+    return 1;
+  }
+  run_phases_on_host(table.host(), f);
+  return 1;
+#endif
 }
 
 // Runs f(x, y) over a width x height grid.

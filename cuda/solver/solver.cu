@@ -294,8 +294,10 @@ void ParticleSolver::set_params(const SolverParams& params) {
           "fluid.rest_distance_ratio: cannot change once particles exist");
   impl_->settle();
   impl_->changed();
+  const bool stretch_passes_changed = params.cloth_stretch_passes != impl_->params.cloth_stretch_passes;
   impl_->params = params;
   impl_->compute_lattice_sum();
+  if (stretch_passes_changed) impl_->build_cloth_phases();
 }
 const SolverParams& ParticleSolver::params() const { return impl_->params; }
 void ParticleSolver::set_scene(const scene::SceneSdf& s) {

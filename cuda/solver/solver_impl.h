@@ -404,7 +404,8 @@ struct ParticleSolver::Impl {
   std::vector<BendConstraint> bend_host;
   std::vector<int> stretch_colours, bend_colours;  // offsets of each colour's run
   std::vector<Tether> tether_host;
-  std::vector<int> tether_groups;  // offsets of each pin's run (one launch each: no particle twice)
+  std::vector<int> tether_groups;  // offsets of each pin's run (a phase each: no particle twice)
+  PhaseTable cloth_phases;          // an iteration's constraints, phase by phase (build_cloth_phases)
   DeviceBuffer<Tether> tethers;
   std::vector<AeroTriangle> aero_host;
   DeviceBuffer<DistanceConstraint> stretch;
@@ -523,6 +524,12 @@ struct ParticleSolver::Impl {
     items += count;
     parallel_for(name, count, f);
   }
+  // Phases of one kernel in order (parallel_phases), counted by the launches they take.
+  template <class F>
+  void phases(const char* name, const PhaseTable& table, F f) {
+    launches += parallel_phases(name, table, f);
+    items += table.items();
+  }
   // A fill of device memory, counted as a launch (it is one on the GPU).
   template <class T>
   void zero(DeviceBuffer<T>& buffer) {
@@ -571,6 +578,7 @@ struct ParticleSolver::Impl {
   void compact(const std::vector<char>& drop);
   void reclaim_retired_fluid();
   void upload_cloth_constraints();
+  void build_cloth_phases();
   std::vector<uint8_t> object_self_collide;  // per object id: a cloth that collides with itself
   bool sorted_valid = false;  // the grid-order arrays (density, order) describe the particles now present
 

@@ -6,40 +6,33 @@ namespace arsim::solver {
 
 void ParticleSolver::Impl::cloth_constraints() {
   // Gauss-Seidel by colour: the constraints of one colour share no particle,
-  // so each colour is projected in place in one launch, at full strength. A
-  // Jacobi average over a particle's ~10 constraints would make the cloth
-  // ten times softer for the same iterations.
+  // so each colour is projected in place, at full strength, and the colours
+  // one after another (a phase each, cloth_phases). A Jacobi average over a
+  // particle's ~10 constraints would make the cloth ten times softer for the
+  // same iterations.
   const SortedParticles sorted = sorted_view();
   const ClothView cloth = cloth_view();
-  for (int pass = 0; pass < params.cloth_stretch_passes; ++pass) {
-    for (std::size_t c = 0; c + 1 < stretch_colours.size(); ++c) {
-      const int first = stretch_colours[c];
-      kernel("cloth_stretch", stretch_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
-        const DistanceConstraint dc = cloth.stretch[first + e];
-        const int i = sorted.rank[dc.i], j = sorted.rank[dc.j];
-        const float wi = sorted.inverse_mass[i], wj = sorted.inverse_mass[j];
-        if (wi + wj <= 0.0f) return;
-        const Vec3 pi = sorted.predicted[i], pj = sorted.predicted[j];
-        sorted.predicted[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
-        sorted.predicted[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
-      });
-    }
-  }
-  for (std::size_t g = 0; g + 1 < tether_groups.size(); ++g) {
-    const int first = tether_groups[g];
-    kernel("cloth_tethers", tether_groups[g + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
-      const Tether t = cloth.tethers[first + e];
+  // The phases index the stretch constraints, then the tethers, then the bends.
+  const int tethers_from = int(stretch_host.size());
+  const int bends_from = tethers_from + int(tether_host.size());
+  phases("cloth_constraints", cloth_phases, [=] ARSIM_DEVICE_LAMBDA(int e) {
+    if (e < tethers_from) {
+      const DistanceConstraint dc = cloth.stretch[e];
+      const int i = sorted.rank[dc.i], j = sorted.rank[dc.j];
+      const float wi = sorted.inverse_mass[i], wj = sorted.inverse_mass[j];
+      if (wi + wj <= 0.0f) return;
+      const Vec3 pi = sorted.predicted[i], pj = sorted.predicted[j];
+      sorted.predicted[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
+      sorted.predicted[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
+    } else if (e < bends_from) {
+      const Tether t = cloth.tethers[e - tethers_from];
       const int i = sorted.rank[t.i];
       if (sorted.inverse_mass[i] <= 0.0f) return;
       const Vec3 d = sorted.predicted[i] - sorted.predicted[sorted.rank[t.pin]];
       const float len = norm(d);
       if (len > t.rest) sorted.predicted[i] = sorted.predicted[i] - d * ((len - t.rest) / len);
-    });
-  }
-  for (std::size_t c = 0; c + 1 < bend_colours.size(); ++c) {
-    const int first = bend_colours[c];
-    kernel("cloth_bend", bend_colours[c + 1] - first, [=] ARSIM_DEVICE_LAMBDA(int e) {
-      const BendConstraint bc = cloth.bend[first + e];
+    } else {
+      const BendConstraint bc = cloth.bend[e - bends_from];
       int idx[4];
       Vec3 q[4];
       float wq[4];
@@ -51,8 +44,23 @@ void ParticleSolver::Impl::cloth_constraints() {
       Vec3 dp[4];
       if (!bending_corrections(q, wq, bc.rest, bc.stiffness, dp)) return;
       for (int a = 0; a < 4; ++a) sorted.predicted[idx[a]] = q[a] + dp[a];
-    });
-  }
+    }
+  });
+}
+
+// An iteration's cloth phases: the stretch colours (cloth_stretch_passes
+// times), each pin's tethers (a particle has one tether per pin), the bend
+// colours.
+void ParticleSolver::Impl::build_cloth_phases() {
+  std::vector<PhaseSpan> list;
+  auto add_runs = [&](const std::vector<int>& offsets, int base) {
+    for (std::size_t c = 0; c + 1 < offsets.size(); ++c)
+      list.push_back(PhaseSpan{base + offsets[c], offsets[c + 1] - offsets[c]});
+  };
+  for (int pass = 0; pass < params.cloth_stretch_passes; ++pass) add_runs(stretch_colours, 0);
+  add_runs(tether_groups, int(stretch_host.size()));
+  add_runs(bend_colours, int(stretch_host.size() + tether_host.size()));
+  cloth_phases.assign(std::move(list));
 }
 
 // Greedy colouring of constraints so that no two of one colour share a
@@ -126,7 +134,7 @@ void ParticleSolver::Impl::cloth_aerodynamics(float h) {
 }
 
 // The cloth's constraints on the device, coloured (no two of a colour share
-// a particle) and the tethers grouped by pin (one launch each: no particle
+// a particle) and the tethers grouped by pin (a phase each: no particle
 // twice), from the host's lists.
 void ParticleSolver::Impl::upload_cloth_constraints() {
   stretch_colours = colour_constraints(stretch_host, n, [](const DistanceConstraint& c) {
@@ -146,6 +154,7 @@ void ParticleSolver::Impl::upload_cloth_constraints() {
   stretch.upload(stretch_host);
   bend.upload(bend_host);
   aero.upload(aero_host);
+  build_cloth_phases();
   cloth_self_collision = false;
   for (std::size_t o = 0; o < objects.size(); ++o)
     cloth_self_collision = cloth_self_collision || (object_self_collide[o] && !objects[o].removed);

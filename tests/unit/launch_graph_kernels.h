@@ -8,4 +8,13 @@ void add_one(int* values, int n);
 // One launch: *counter += 1, then *again = (*counter < limit).
 void count_towards(int* counter, int* again, int limit);
 
+// Phases of `width` elements each, phase p over [p * width, (p + 1) * width):
+// element k of phase p sets values to one more than element (k + 1) % width
+// of phase p - 1 (phase 0 to 1), so every value is its phase's number plus
+// one only if each phase saw all the writes of the one before. The phases
+// are set outside a capture (their table is uploaded), then run; running
+// returns the launches it took.
+void set_chain_of_phases(int phases, int width);
+int chain_of_phases(int* values);
+
 }  // namespace arsim::test

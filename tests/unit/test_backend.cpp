@@ -112,6 +112,36 @@ TEST(LaunchGraph, ALoopRunsItsBodyUntilTheDeviceClearsTheFlag) {
   }
 }
 
+// Phases (Gauss-Seidel by colour): each sees every write of the one before,
+// small phases (one launch for many on the GPU), large ones (a launch each),
+// more phases than one launch holds, and inside a capture.
+TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
+  struct Shape {
+    int phases, width;
+  };
+  for (const Shape shape : {Shape{31, 300}, Shape{3, 5000}, Shape{600, 7}, Shape{1, 1}}) {
+    const int total = shape.phases * shape.width;
+    DeviceBuffer<int> values{static_cast<std::size_t>(total)};
+    values.fill_zero();
+    test::set_chain_of_phases(shape.phases, shape.width);
+    const int launches = test::chain_of_phases(values.data());
+    EXPECT_GE(launches, 1);
+    EXPECT_LE(launches, shape.phases);
+    std::vector<int> after = values.download();
+    for (int e = 0; e < total; ++e)
+      ASSERT_EQ(after[std::size_t(e)], e / shape.width + 1) << shape.phases << " x " << shape.width << ", element " << e;
+
+    values.fill_zero();
+    backend::LaunchGraph graph;
+    graph.capture([&] { test::chain_of_phases(values.data()); });
+    for (int v : values.download()) ASSERT_EQ(v, 0) << "the capture ran the phases";
+    graph.launch();
+    after = values.download();
+    for (int e = 0; e < total; ++e)
+      ASSERT_EQ(after[std::size_t(e)], e / shape.width + 1) << "replayed, " << shape.phases << " x " << shape.width;
+  }
+}
+
 TEST(LaunchGraph, WhatACaptureCannotHoldIsRefused) {
   DeviceBuffer<int> values(10);
   values.fill_zero();
