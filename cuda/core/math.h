@@ -69,6 +69,11 @@ ARSIM_HD inline Mat3 operator*(const Mat3& a, const Mat3& b) {
       c.m[3 * r + k] = a.m[3 * r] * b.m[k] + a.m[3 * r + 1] * b.m[3 + k] + a.m[3 * r + 2] * b.m[6 + k];
   return c;
 }
+ARSIM_HD inline Mat3 operator+(const Mat3& a, const Mat3& b) {
+  Mat3 c;
+  for (int k = 0; k < 9; ++k) c.m[k] = a.m[k] + b.m[k];
+  return c;
+}
 ARSIM_HD inline Mat3 transpose(const Mat3& a) {
   return Mat3{{a.m[0], a.m[3], a.m[6], a.m[1], a.m[4], a.m[7], a.m[2], a.m[5], a.m[8]}};
 }

@@ -21,6 +21,7 @@
 #include "core/backend.h"
 #include "core/buffer.h"
 #include "core/hd.h"
+#include "core/lanes.h"
 
 #if defined(ARSIM_BACKEND_CUDA)
 #include <cub/device/device_radix_sort.cuh>
@@ -125,13 +126,13 @@ class PhaseTable {
   long long items_ = 0;
 };
 
-// Phases whose largest fits two rounds of one thread block run in one
-// launch on the GPU, one block with a barrier between phases: a launch per
-// phase costs more than a small phase's work. A round of the block through a
-// phase costs about what a launch does (the latency of its loads, one after
-// another), so phases longer than that launch one by one across the card.
+// On the GPU a run of phases of up to eight rounds of one thread block each
+// is one launch, one block with a barrier between phases: a small phase
+// costs the block less than a launch of its own costs the card (measured in
+// docs/performance.md; a block of 1024 threads was slower than one of 512).
+// A longer phase is a launch of its own across the card.
 constexpr int kPhaseBlockThreads = 512;
-constexpr int kPhaseBlockItems = 2 * kPhaseBlockThreads;
+constexpr int kPhaseBlockItems = 8 * kPhaseBlockThreads;
 constexpr int kPhasesPerBlockLaunch = 256;
 
 #if defined(ARSIM_BACKEND_CUDA)
@@ -166,24 +167,24 @@ template <class F>
 int parallel_phases(const char* kernel, const PhaseTable& table, F f) {
   if (table.empty()) return 0;
 #if defined(ARSIM_BACKEND_CUDA)
-  if (table.largest() > kPhaseBlockItems) {
-    int launches = 0;
-    for (const PhaseSpan& phase : table.host()) {
-      if (phase.count <= 0) continue;
-      const int first = phase.first;
-      parallel_for(kernel, phase.count, [=] ARSIM_DEVICE_LAMBDA(int e) { f(first + e); });
-      ++launches;
-    }
-    return launches;
-  }
   LaunchRange range(kernel);
-  const int count = int(table.host().size());
+  const std::vector<PhaseSpan>& phases = table.host();
+  const int count = int(phases.size());
   const cudaStream_t stream = static_cast<cudaStream_t>(backend::launch_stream());
   int launches = 0;
-  for (int p = 0; p < count; p += kPhasesPerBlockLaunch, ++launches)
-    phases_in_one_block<<<1, kPhaseBlockThreads, 0, stream>>>(table.device() + p,
-                                                              std::min(kPhasesPerBlockLaunch, count - p), f);
-  check_launch(kernel);
+  for (int p = 0; p < count;) {
+    if (phases[std::size_t(p)].count > kPhaseBlockItems) {
+      const int first = phases[std::size_t(p)].first;
+      parallel_for(kernel, phases[std::size_t(p)].count, [=] ARSIM_DEVICE_LAMBDA(int e) { f(first + e); });
+      ++launches, ++p;
+      continue;
+    }
+    int end = p + 1;
+    while (end < count && end - p < kPhasesPerBlockLaunch && phases[std::size_t(end)].count <= kPhaseBlockItems) ++end;
+    phases_in_one_block<<<1, kPhaseBlockThreads, 0, stream>>>(table.device() + p, end - p, f);
+    check_launch(kernel);
+    ++launches, p = end;
+  }
   return launches;
 #else
   if (auto* recording = backend::launch_recording()) {
@@ -192,6 +193,29 @@ int parallel_phases(const char* kernel, const PhaseTable& table, F f) {
   }
   run_phases_on_host(table.host(), f);
   return 1;
+#endif
+}
+
+// Runs f(g, lanes) for each group g in [0, groups), the group's loops
+// through lanes (core/lanes.h): on the GPU a block of kGroupLanes threads a
+// group (a rigid body's sums over its particles, which one thread a body ran
+// one particle after another), on the CPU one thread a group.
+#if defined(ARSIM_BACKEND_CUDA)
+template <class F>
+__global__ void __launch_bounds__(kGroupLanes) groups_in_blocks(F f) {
+  __shared__ __align__(16) unsigned char scratch[kGroupLanes * kGroupScratchBytes];
+  f(int(blockIdx.x), BlockLanes{scratch});
+}
+#endif
+template <class F>
+void parallel_groups(const char* kernel, int groups, F f) {
+  if (groups <= 0) return;
+#if defined(ARSIM_BACKEND_CUDA)
+  LaunchRange range(kernel);
+  groups_in_blocks<<<groups, kGroupLanes, 0, static_cast<cudaStream_t>(backend::launch_stream())>>>(f);
+  check_launch(kernel);
+#else
+  parallel_for(kernel, groups, [=](int g) { f(g, SerialLanes{}); });
 #endif
 }
 

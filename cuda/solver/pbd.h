@@ -6,6 +6,7 @@
 #include <cstdint>
 
 #include "core/hd.h"
+#include "core/lanes.h"
 #include "core/math.h"
 #include "solver/types.h"
 
@@ -276,12 +277,15 @@ ARSIM_HD inline float point_covariance(const Mat3& sum_sq, float inv, Vec3 mean,
   return dot(a, sum_sq * b) * inv - dot(a, mean) * dot(b, mean);
 }
 
-// sum_sq += q q^T: a point's share of the sum of outer products above.
-ARSIM_HD inline void add_outer_product(Mat3& sum_sq, Vec3 q) {
+// q q^T: a point's share of the sum of outer products above.
+ARSIM_HD inline Mat3 outer_product(Vec3 q) {
   const float v[3] = {q.x, q.y, q.z};
+  Mat3 product;
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) sum_sq.m[3 * r + c] += v[r] * v[c];
+    for (int c = 0; c < 3; ++c) product.m[3 * r + c] = v[r] * v[c];
+  return product;
 }
+ARSIM_HD inline void add_outer_product(Mat3& sum_sq, Vec3 q) { sum_sq = sum_sq + outer_product(q); }
 
 ARSIM_HD inline bool contacts_pin_the_body(Vec3 sum, const Mat3& sum_sq, int count, Vec3 n, float spacing) {
   if (count < 3) return false;
@@ -545,13 +549,14 @@ ARSIM_HD inline Vec3 quat_rotation_vector(Quat q) {
   return v * (2.0f * atan2f(s, q.w) / s);
 }
 
-// Adds a point mass m at q (from the centre) to an inertia tensor.
-ARSIM_HD inline void add_point_inertia(Mat3& inertia, Vec3 q, float m) {
+// The inertia tensor of a point mass m at q (from the centre).
+ARSIM_HD inline Mat3 point_inertia(Vec3 q, float m) {
   const float q2 = dot(q, q);
-  inertia.m[0] += m * (q2 - q.x * q.x), inertia.m[4] += m * (q2 - q.y * q.y), inertia.m[8] += m * (q2 - q.z * q.z);
-  inertia.m[1] -= m * q.x * q.y, inertia.m[2] -= m * q.x * q.z, inertia.m[5] -= m * q.y * q.z;
-  inertia.m[3] -= m * q.x * q.y, inertia.m[6] -= m * q.x * q.z, inertia.m[7] -= m * q.y * q.z;
+  const float xy = -(m * q.x * q.y), xz = -(m * q.x * q.z), yz = -(m * q.y * q.z);
+  return Mat3{{m * (q2 - q.x * q.x), xy, xz, xy, m * (q2 - q.y * q.y), yz, xz, yz, m * (q2 - q.z * q.z)}};
 }
+// Adds a point mass m at q (from the centre) to an inertia tensor.
+ARSIM_HD inline void add_point_inertia(Mat3& inertia, Vec3 q, float m) { inertia = inertia + point_inertia(q, m); }
 
 // q turned by the rotation vector r (Rodrigues' formula).
 ARSIM_HD inline Vec3 rotate_by(Vec3 r, Vec3 q) {
@@ -638,31 +643,40 @@ struct ShapeMatch {
 // weighted match. Sums are of offsets from the last centre `ref` rather than
 // of positions: the float rounding of a centroid at ~1 m from the origin is a
 // bias of ~1e-7 m per iteration, which becomes a velocity error of 1e-5 m/s.
-template <class Position, class Rest, class Weight>
-ARSIM_HD inline ShapeMatch match_shape(int first, int count, Vec3 ref, Quat guess, Position position, Rest rest,
-                                       Weight weight) {
-  Vec3 off{0, 0, 0}, rest_off{0, 0, 0};
-  float msum = 0.0f;
-  for (int i = first; i < first + count; ++i) {
+// The sums of a match's first pass.
+struct MatchSums {
+  Vec3 offset, rest_offset;
+  float mass;
+};
+ARSIM_HD inline MatchSums operator+(const MatchSums& a, const MatchSums& b) {
+  return MatchSums{a.offset + b.offset, a.rest_offset + b.rest_offset, a.mass + b.mass};
+}
+
+// The body's sums over its particles go through lanes (core/lanes.h): in
+// order on one thread, or shared by a group of GPU threads.
+template <class Lanes, class Position, class Rest, class Weight>
+ARSIM_HD inline ShapeMatch match_shape(const Lanes& lanes, int first, int count, Vec3 ref, Quat guess,
+                                       Position position, Rest rest, Weight weight) {
+  const MatchSums sums = lanes.template sum<MatchSums>(first, count, [&](int i) {
     const float m = weight(i);
-    off += (position(i) - ref) * m;
-    rest_off += rest(i) * m;
-    msum += m;
-  }
-  off = off / msum;
-  rest_off = rest_off / msum;
-  Mat3 A{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-  for (int i = first; i < first + count; ++i) {
+    return MatchSums{(position(i) - ref) * m, rest(i) * m, m};
+  });
+  const Vec3 off = sums.offset / sums.mass;
+  const Vec3 rest_off = sums.rest_offset / sums.mass;
+  const Mat3 A = lanes.template sum<Mat3>(first, count, [&](int i) {
     const float m = weight(i);
     const Vec3 d = (position(i) - ref - off) * m, q = rest(i) - rest_off;
-    A.m[0] += d.x * q.x, A.m[1] += d.x * q.y, A.m[2] += d.x * q.z;
-    A.m[3] += d.y * q.x, A.m[4] += d.y * q.y, A.m[5] += d.y * q.z;
-    A.m[6] += d.z * q.x, A.m[7] += d.z * q.y, A.m[8] += d.z * q.z;
-  }
+    return Mat3{{d.x * q.x, d.x * q.y, d.x * q.z, d.y * q.x, d.y * q.y, d.y * q.z, d.z * q.x, d.z * q.y, d.z * q.z}};
+  });
   ShapeMatch match;
   match.rotation = extract_rotation(A, guess, 8);
   match.center = ref + off - quat_to_mat(match.rotation) * rest_off;
   return match;
+}
+template <class Position, class Rest, class Weight>
+ARSIM_HD inline ShapeMatch match_shape(int first, int count, Vec3 ref, Quat guess, Position position, Rest rest,
+                                       Weight weight) {
+  return match_shape(SerialLanes{}, first, count, ref, guess, position, rest, weight);
 }
 
 }  // namespace arsim::solver

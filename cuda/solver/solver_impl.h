@@ -41,20 +41,41 @@ struct RigidBody {
 // A body's centre of mass and its particles' mean velocity (if velocities is
 // not null), its particle i read at index(i); masses are by particle order.
 // The sums are of offsets from its last centre: a centroid of positions ~1 m
-// from the origin rounds to ~1e-7 m.
+// from the origin rounds to ~1e-7 m. The sums go through lanes (core/lanes.h).
+struct CentreSums {
+  Vec3 offset, momentum;
+  float mass;
+};
+ARSIM_HD inline CentreSums operator+(const CentreSums& a, const CentreSums& b) {
+  return CentreSums{a.offset + b.offset, a.momentum + b.momentum, a.mass + b.mass};
+}
+template <class Lanes, class Index>
+ARSIM_HD inline void body_centre(const Lanes& lanes, const RigidBody& body, const Vec3* positions,
+                                 const Vec3* velocities, const float* inverse_masses, Index index, Vec3& centre,
+                                 Vec3& velocity) {
+  const CentreSums sums = lanes.template sum<CentreSums>(body.first, body.count, [&](int i) {
+    const float m = 1.0f / inverse_masses[i];
+    return CentreSums{(positions[index(i)] - body.center) * m, velocities ? velocities[index(i)] * m : Vec3{0, 0, 0},
+                      m};
+  });
+  centre = body.center + sums.offset / sums.mass;
+  velocity = sums.momentum / sums.mass;
+}
 template <class Index>
 ARSIM_HD inline void body_centre(const RigidBody& body, const Vec3* positions, const Vec3* velocities,
                                  const float* inverse_masses, Index index, Vec3& centre, Vec3& velocity) {
-  Vec3 off{0, 0, 0}, momentum{0, 0, 0};
-  float mass = 0.0f;
-  for (int i = body.first; i < body.first + body.count; ++i) {
-    const float m = 1.0f / inverse_masses[i];
-    off += (positions[index(i)] - body.center) * m;
-    if (velocities) momentum += velocities[index(i)] * m;
-    mass += m;
-  }
-  centre = body.center + off / mass;
-  velocity = momentum / mass;
+  body_centre(SerialLanes{}, body, positions, velocities, inverse_masses, index, centre, velocity);
+}
+
+// A body's turn about its centre c: the particles' angular momentum, their
+// inertia as points, and the sum of their masses times a cell's own inertia.
+struct TurnSums {
+  Vec3 angular;
+  Mat3 points;
+  float cells;
+};
+ARSIM_HD inline TurnSums operator+(const TurnSums& a, const TurnSums& b) {
+  return TurnSums{a.angular + b.angular, a.points + b.points, a.cells + b.cells};
 }
 
 struct DistanceConstraint {
@@ -523,6 +544,14 @@ struct ParticleSolver::Impl {
     ++launches;
     items += count;
     parallel_for(name, count, f);
+  }
+  // One launch of f(g, lanes) over groups (parallel_groups).
+  template <class F>
+  void groups(const char* name, int count, F f) {
+    if (count <= 0) return;
+    ++launches;
+    items += count;
+    parallel_groups(name, count, f);
   }
   // Phases of one kernel in order (parallel_phases), counted by the launches they take.
   template <class F>

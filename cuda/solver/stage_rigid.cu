@@ -5,6 +5,74 @@
 
 namespace arsim::solver {
 
+// What the per-body passes below sum over a body's particles (through
+// GroupLanes: in order on the CPU, shared by a block's threads on the GPU).
+// The scene contacts waiting for their body's friction: their tangential motion and depth.
+struct ContactSums {
+  Vec3 tangent;
+  float depth;
+  int contacts;
+};
+ARSIM_HD inline ContactSums operator+(const ContactSums& a, const ContactSums& b) {
+  return ContactSums{a.tangent + b.tangent, a.depth + b.depth, a.contacts + b.contacts};
+}
+// The body's contacts with other bodies.
+struct PairSums {
+  Vec3 slip;
+  float cap_s, cap_k;
+  int pairs;
+};
+ARSIM_HD inline PairSums operator+(const PairSums& a, const PairSums& b) {
+  return PairSums{a.slip + b.slip, a.cap_s + b.cap_s, a.cap_k + b.cap_k, a.pairs + b.pairs};
+}
+// The contacts that stuck (at points q from an origin), and whether
+// anything else touched the body.
+struct StuckSums {
+  Vec3 points, normals;
+  Mat3 squares;
+  int stuck, touched;
+};
+ARSIM_HD inline StuckSums operator+(const StuckSums& a, const StuckSums& b) {
+  return StuckSums{a.points + b.points, a.normals + b.normals, a.squares + b.squares, a.stuck + b.stuck,
+                   a.touched + b.touched};
+}
+// The body's mass, momentum and first moment, and its sliding contacts.
+struct SlideSums {
+  Vec3 momentum, moment, normals, points;
+  float mass;
+  int sliding;
+};
+ARSIM_HD inline SlideSums operator+(const SlideSums& a, const SlideSums& b) {
+  return SlideSums{a.momentum + b.momentum, a.moment + b.moment, a.normals + b.normals, a.points + b.points,
+                   a.mass + b.mass, a.sliding + b.sliding};
+}
+// The sliding contacts' summed arm and their lowest point along the normal.
+struct ArmReach {
+  float arm, lowest;
+};
+struct ArmReachOp {
+  ARSIM_HD ArmReach operator()(const ArmReach& a, const ArmReach& b) const {
+    return ArmReach{a.arm + b.arm, fminf(a.lowest, b.lowest)};
+  }
+};
+// How far the resting face reaches ahead of and behind the centre.
+struct FaceReach {
+  float ahead, behind;
+};
+struct FaceReachOp {
+  ARSIM_HD FaceReach operator()(const FaceReach& a, const FaceReach& b) const {
+    return FaceReach{fmaxf(a.ahead, b.ahead), fmaxf(a.behind, b.behind)};
+  }
+};
+// The centre's step predicted for a body, mass-weighted.
+struct StepSums {
+  Vec3 step;
+  float mass;
+};
+ARSIM_HD inline StepSums operator+(const StepSums& a, const StepSums& b) {
+  return StepSums{a.step + b.step, a.mass + b.mass};
+}
+
 // A rigid body's motion at the start of a substep, from its particles'
 // velocities (which rigid_velocity left those of a rigid motion): its centre's
 // velocity, and its angular velocity, the angular momentum over the
@@ -16,29 +84,28 @@ void ParticleSolver::Impl::rigid_motion() {
   start_bodies.resize(bodies.size());
   const ParticlesView particles = particles_view();
   const BodiesView rigid = bodies_view();
-  kernel("rigid_motion", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups("rigid_motion", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
     const RigidBody body = rigid.now[b];
     // Where the step starts from unless a stabilisation moves the start
     // (rigid_match_start then writes its own).
-    rigid.start[b] = body;
+    if (lanes.leader()) rigid.start[b] = body;
     if (particles.phase[body.first] & (kPhaseRetired | kPhaseAsleep)) return;
     Vec3 c, vc;
-    body_centre(body, particles.position, particles.velocity, particles.inverse_mass, [](int i) { return i; }, c, vc);
-    Vec3 angular{0, 0, 0};
-    Mat3 inertia{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    body_centre(lanes, body, particles.position, particles.velocity, particles.inverse_mass, [](int i) { return i; }, c,
+                vc);
+    const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
       const float m = 1.0f / particles.inverse_mass[i];
       const Vec3 q = particles.position[i] - c;
-      angular += cross(q, particles.velocity[i] - vc) * m;
-      add_point_inertia(inertia, q, m);
-    }
+      return TurnSums{cross(q, particles.velocity[i] - vc) * m, point_inertia(q, m), 0.0f};
+    });
     Mat3 inv;
     // A body of collinear particles has no inertia about its line: it turns
     // about the others only.
-    const bool solid = inverse_symmetric(inertia, inv);
+    const bool solid = inverse_symmetric(turn.points, inv);
+    if (!lanes.leader()) return;
     rigid.centroid[b] = c;
     rigid.velocity[b] = vc;
-    rigid.spin[b] = solid ? inv * angular : Vec3{0, 0, 0};
+    rigid.spin[b] = solid ? inv * turn.angular : Vec3{0, 0, 0};
   });
 }
 
@@ -54,16 +121,17 @@ void ParticleSolver::Impl::rigid_velocity(float h) {
   const ObjectFlags object = object_flags();
   const BodiesView rigid = bodies_view();
   const float inv_h = 1.0f / h;
-  kernel("rigid_velocity", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups("rigid_velocity", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
     const RigidBody body = rigid.now[b];
     if (body.stiffness < 1.0f || object.asleep[body.object] || (sorted.phase[sorted.rank[body.first]] & kPhaseRetired)) return;
     Vec3 c, vc;
-    body_centre(body, sorted.predicted, sorted.velocity, particles.inverse_mass, [=](int i) { return sorted.rank[i]; }, c, vc);
+    body_centre(lanes, body, sorted.predicted, sorted.velocity, particles.inverse_mass,
+                [=](int i) { return sorted.rank[i]; }, c, vc);
     const Vec3 spin = quat_rotation_vector(quat_normalized(body.rotation * quat_conjugate(rigid.start[b].rotation))) * inv_h;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    lanes.for_each(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
       sorted.velocity[k] = vc + cross(spin, sorted.predicted[k] - c);
-    }
+    });
   });
 }
 
@@ -81,32 +149,27 @@ void ParticleSolver::Impl::rigid_scene_stick() {
   const ObjectFlags object = object_flags();
   const BodiesView rigid = bodies_view();
   const Material scene_material = scene_surface();
-  kernel("rigid_scene_stick", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups("rigid_scene_stick", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
     const RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;
-    Vec3 t_sum{0, 0, 0};
-    float depth_sum = 0.0f;
-    int contacts = 0;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const ContactSums sums = lanes.sum<ContactSums>(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
-      if (contact.push[k] != kUndecided) continue;
+      if (contact.push[k] != kUndecided) return ContactSums{};
       const Vec3 rel = sorted.predicted[k] - sorted.start[k], nrm = contact.normal[k];
-      t_sum += rel - nrm * dot(rel, nrm);
-      depth_sum += contact.depth[k];
-      ++contacts;
-    }
-    if (contacts == 0) return;
+      return ContactSums{rel - nrm * dot(rel, nrm), contact.depth[k], 1};
+    });
+    if (sums.contacts == 0) return;
     const ContactFriction mu = contact_friction(sorted.material_of(sorted.rank[body.first]), kPhaseRigid, scene_material, 0u);
-    const bool sticks = norm(t_sum) < mu.mu_s * depth_sum;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const bool sticks = norm(sums.tangent) < mu.mu_s * sums.depth;
+    lanes.for_each(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
-      if (contact.push[k] != kUndecided) continue;
+      if (contact.push[k] != kUndecided) return;
       if (sticks) {
         const Vec3 rel = sorted.predicted[k] - sorted.start[k], nrm = contact.normal[k];
         sorted.predicted[k] = sorted.predicted[k] - (rel - nrm * dot(rel, nrm));
       }
       contact.push[k] = sticks ? 1.0f : -1.0f;
-    }
+    });
   });
 }
 
@@ -125,23 +188,18 @@ void ParticleSolver::Impl::rigid_pair_friction() {
   const PairFriction pair = pair_friction_view();
   const ObjectFlags object = object_flags();
   const BodiesView rigid = bodies_view();
-  kernel("rigid_pair_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups("rigid_pair_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
     const RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;  // a ball's particles hold no pairs (particle_contacts)
-    Vec3 slip{0, 0, 0};
-    float cap_s = 0.0f, cap_k = 0.0f;
-    int pairs = 0;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const PairSums sums = lanes.sum<PairSums>(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
-      if (pair.contacts[k] == 0) continue;
-      slip += pair.slip[k];
-      cap_s += pair.static_cap[k];
-      cap_k += pair.kinetic_cap[k];
-      pairs += pair.contacts[k];
-    }
-    if (pairs == 0) return;
-    const Vec3 correction = body_friction_translation(slip, cap_s, cap_k, pairs);
-    for (int i = body.first; i < body.first + body.count; ++i) sorted.predicted[sorted.rank[i]] = sorted.predicted[sorted.rank[i]] + correction;
+      if (pair.contacts[k] == 0) return PairSums{};
+      return PairSums{pair.slip[k], pair.static_cap[k], pair.kinetic_cap[k], pair.contacts[k]};
+    });
+    if (sums.pairs == 0) return;
+    const Vec3 correction = body_friction_translation(sums.slip, sums.cap_s, sums.cap_k, sums.pairs);
+    lanes.for_each(body.first, body.count,
+                   [&](int i) { sorted.predicted[sorted.rank[i]] = sorted.predicted[sorted.rank[i]] + correction; });
   });
 }
 
@@ -163,10 +221,9 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
   const int* touches = contacts_on ? contact_count.data() : nullptr;  // this substep's contact counts
   const float cell_inertia = (2.0f * params.radius) * (2.0f * params.radius) / 6.0f;  // a lattice cube's own, per mass
   const float inv_h = 1.0f / h;
-  kernel("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
     const RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;
-    Vec3 normal_sum{0, 0, 0}, point_sum{0, 0, 0}, momentum{0, 0, 0}, moment{0, 0, 0};
     // A body whose contacts stick was held at the position level
     // (rigid_scene_stick). Pinned by them (contacts_pin_the_body) and touched
     // by nothing else, it is at rest: three points of a rigid body that do
@@ -174,41 +231,40 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     // touches it (a body spawned into it, one leaning on it, fluid) moves it
     // through contacts of its own, whose motion is real.
     const Vec3 origin = sorted.predicted[sorted.rank[body.first]];
-    Vec3 stuck_sum{0, 0, 0}, stuck_normal{0, 0, 0};
-    Mat3 stuck_sq{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-    int stuck = 0;
-    bool touched = false;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const StuckSums stuck = lanes.sum<StuckSums>(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
-      if (touches && touches[k] > 0) touched = true;
-      if (!(contact.push[k] > 0.0f)) continue;
+      StuckSums term{};
+      term.touched = touches && touches[k] > 0 ? 1 : 0;
+      if (!(contact.push[k] > 0.0f)) return term;
       const Vec3 q = sorted.predicted[k] - contact.normal[k] * radius - origin;
-      stuck_sum += q;
-      stuck_normal += contact.normal[k];
-      add_outer_product(stuck_sq, q);
-      ++stuck;
-    }
-    if (stuck > 0) {
+      term.points = q;
+      term.normals = contact.normal[k];
+      term.squares = outer_product(q);
+      term.stuck = 1;
+      return term;
+    });
+    if (stuck.stuck > 0) {
       // A ball touches at a point, and rolls (its own contact, rigid_ball_scene).
-      if (body.collision_radius <= 0.0f && !touched && norm(stuck_normal) > 0.0f &&
-          contacts_pin_the_body(stuck_sum, stuck_sq, stuck, normalized(stuck_normal), 2.0f * particle_radius))
-        for (int i = body.first; i < body.first + body.count; ++i) sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0};
+      if (body.collision_radius <= 0.0f && stuck.touched == 0 && norm(stuck.normals) > 0.0f &&
+          contacts_pin_the_body(stuck.points, stuck.squares, stuck.stuck, normalized(stuck.normals),
+                                2.0f * particle_radius))
+        lanes.for_each(body.first, body.count, [&](int i) { sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0}; });
       return;
     }
-    float mass = 0.0f;
-    int sliding = 0;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const SlideSums slide = lanes.sum<SlideSums>(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
       const float m = 1.0f / particles.inverse_mass[i];
-      mass += m;
-      momentum += sorted.velocity[k] * m;
-      moment += sorted.predicted[k] * m;
+      SlideSums term{sorted.velocity[k] * m, sorted.predicted[k] * m, Vec3{0, 0, 0}, Vec3{0, 0, 0}, m, 0};
       if (contact.push[k] < 0.0f) {
-        normal_sum += contact.normal[k];
-        point_sum += sorted.predicted[k] - contact.normal[k] * radius;
-        ++sliding;
+        term.normals = contact.normal[k];
+        term.points = sorted.predicted[k] - contact.normal[k] * radius;
+        term.sliding = 1;
       }
-    }
+      return term;
+    });
+    const float mass = slide.mass;
+    const int sliding = slide.sliding;
+    const Vec3 normal_sum = slide.normals, point_sum = slide.points, momentum = slide.momentum, moment = slide.moment;
     const float ball_radius = body.collision_radius;
     const bool ball = ball_radius > 0.0f;
     if (ball ? !rigid.ball_touched[b] : sliding == 0) return;
@@ -221,19 +277,16 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     // points (what the angular velocity carried by their velocities is
     // measured against) and as the body's (each particle a lattice cube of
     // its own inertia besides: what an impulse turns).
-    Vec3 angular{0, 0, 0};
-    Mat3 points{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-    float cells = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
       const float m = 1.0f / particles.inverse_mass[i];
       const Vec3 q = sorted.predicted[k] - c;
-      angular += cross(q, sorted.velocity[k] - v) * m;
-      add_point_inertia(points, q, m);
-      cells += m * cell_inertia;
-    }
+      return TurnSums{cross(q, sorted.velocity[k] - v) * m, point_inertia(q, m), m * cell_inertia};
+    });
+    const Vec3 angular = turn.angular;
+    const Mat3 points = turn.points;
     Mat3 inertia = points;
-    inertia.m[0] += cells, inertia.m[4] += cells, inertia.m[8] += cells;
+    inertia.m[0] += turn.cells, inertia.m[4] += turn.cells, inertia.m[8] += turn.cells;
     // A ball turns as the uniform solid ball of its collision radius
     // (2/5 m R^2), which a lattice of particles inside it underestimates
     // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
@@ -259,23 +312,21 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     if (ball) {
       if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
         return;
-      for (int i = body.first; i < body.first + body.count; ++i) {
+      lanes.for_each(body.first, body.count, [&](int i) {
         const int k = sorted.rank[i];
         sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
-      }
+      });
       return;
     }
     // The contacts' mean distance from the point under the centre (the arm
     // of torsional friction, below), and the lowest of them along n.
-    float arm = 0.0f, lowest = 1e30f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const ArmReach reach = lanes.reduce(body.first, body.count, ArmReach{0.0f, 1e30f}, [&](int i) {
       const int k = sorted.rank[i];
-      if (contact.push[k] >= 0.0f) continue;
+      if (contact.push[k] >= 0.0f) return ArmReach{0.0f, 1e30f};
       const Vec3 q = sorted.predicted[k] - c;
-      lowest = fminf(lowest, dot(q, n));
-      arm += norm(q - n * dot(q, n));
-    }
-    arm /= float(sliding);
+      return ArmReach{norm(q - n * dot(q, n)), dot(q, n)};
+    }, ArmReachOp{});
+    const float arm = reach.arm / float(sliding), lowest = reach.lowest;
     // How far the face the body rests on reaches ahead of and behind the
     // point under the centre, along the slip: its particles within a radius
     // of the lowest contact, touching or not. The normal force moves along
@@ -284,15 +335,14 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
     // one substep; the support of those alone left most of the torque
     // unheld, and the box pitched and lost speed in every substep, more the
     // more substeps.
-    float ahead = 0.0f, behind = 0.0f;
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    const FaceReach face = lanes.reduce(body.first, body.count, FaceReach{0.0f, 0.0f}, [&](int i) {
       const Vec3 q = sorted.predicted[sorted.rank[i]] - c;
-      if (dot(q, n) > lowest + radius) continue;
+      if (dot(q, n) > lowest + radius) return FaceReach{0.0f, 0.0f};
       const float along = dot(q, t);
-      ahead = fmaxf(ahead, along), behind = fmaxf(behind, -along);
-    }
-    if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, ahead, behind, dv,
-                                  dw))
+      return FaceReach{along, -along};
+    }, FaceReachOp{});
+    if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, face.ahead,
+                                  face.behind, dv, dw))
       return;
     // Torsional friction: the spin about the normal slows by what mu times
     // the normal impulse, acting at the contacts' mean distance from the
@@ -304,10 +354,10 @@ void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
       const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
       dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
     }
-    for (int i = body.first; i < body.first + body.count; ++i) {
+    lanes.for_each(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
       sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
-    }
+    });
   });
 }
 
@@ -328,21 +378,19 @@ void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
   Vec3* matched = on_start ? sorted.start : sorted.predicted;
   RigidBody* matched_bodies = on_start ? rigid.start : rigid.now;
   const float* leading = on_start ? contact.stabilised : contact.push;
-  kernel(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b) {
+  groups(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(
+                                                                                     int b, const GroupLanes& lanes) {
     if (only_if && *only_if == 0) return;
     RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;
     if (on_start) {
       // The centre's predicted step (every stabilisation moves a start and
       // its prediction together, so it stays what the prediction made it).
-      Vec3 step{0, 0, 0};
-      float mass = 0.0f;
-      for (int i = body.first; i < body.first + body.count; ++i) {
+      const StepSums sums = lanes.sum<StepSums>(body.first, body.count, [&](int i) {
         const float m = 1.0f / particles.inverse_mass[i];
-        step += (sorted.predicted[sorted.rank[i]] - matched[sorted.rank[i]]) * m;
-        mass += m;
-      }
-      rigid.predicted_step[b] = step / mass;
+        return StepSums{(sorted.predicted[sorted.rank[i]] - matched[sorted.rank[i]]) * m, m};
+      });
+      if (lanes.leader()) rigid.predicted_step[b] = sums.step / sums.mass;
     }
     // Particles touching the scene count as much heavier in the match: the
     // body then moves and turns to satisfy its contacts (their push and their
@@ -353,14 +401,14 @@ void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
     // mass scaling, applied to the static scene's contacts; between two
     // bodies it would break the conservation of momentum).
     const ShapeMatch match = match_shape(
-        body.first, body.count, body.center, body.rotation, [&](int i) { return matched[sorted.rank[i]]; },
+        lanes, body.first, body.count, body.center, body.rotation, [&](int i) { return matched[sorted.rank[i]]; },
         [&](int i) { return particles.rest[i]; },
         [&](int i) {
           return (leading[sorted.rank[i]] != 0.0f ? kContactWeight : 1.0f) / particles.inverse_mass[i];
         });
     body.rotation = match.rotation;
     body.center = match.center;
-    matched_bodies[b] = body;
+    if (lanes.leader()) matched_bodies[b] = body;
   });
   kernel(on_start ? "rigid_goal_start" : "rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
     if (only_if && *only_if == 0) return;

@@ -17,21 +17,35 @@ void count_towards(int* counter, int* again, int limit) {
 
 namespace {
 PhaseTable chain_table;
-int chain_width = 1;
+DeviceBuffer<int> chain_element_phase, chain_phase_first, chain_phase_width;
 }  // namespace
 
-void set_chain_of_phases(int phases, int width) {
+void set_chain_of_phases(const std::vector<int>& widths) {
   std::vector<PhaseSpan> spans;
-  for (int p = 0; p < phases; ++p) spans.push_back(PhaseSpan{p * width, width});
+  std::vector<int> element_phase, first;
+  for (std::size_t p = 0; p < widths.size(); ++p) {
+    first.push_back(int(element_phase.size()));
+    spans.push_back(PhaseSpan{first.back(), widths[p]});
+    element_phase.insert(element_phase.end(), std::size_t(widths[p]), int(p));
+  }
   chain_table.assign(std::move(spans));
-  chain_width = width;
+  chain_element_phase.upload(element_phase);
+  chain_phase_first.upload(first);
+  chain_phase_width.upload(widths);
 }
 
 int chain_of_phases(int* values) {
-  const int width = chain_width;
+  const int* element_phase = chain_element_phase.data();
+  const int* phase_first = chain_phase_first.data();
+  const int* phase_width = chain_phase_width.data();
   return parallel_phases("chain_of_phases", chain_table, [=] ARSIM_DEVICE_LAMBDA(int e) {
-    const int phase = e / width, k = e % width;
-    values[e] = phase == 0 ? 1 : values[(phase - 1) * width + (k + 1) % width] + 1;
+    const int phase = element_phase[e];
+    if (phase == 0) {
+      values[e] = 1;
+      return;
+    }
+    const int k = e - phase_first[phase];
+    values[e] = values[phase_first[phase - 1] + (k + 1) % phase_width[phase - 1]] + 1;
   });
 }
 

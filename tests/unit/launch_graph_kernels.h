@@ -1,6 +1,8 @@
 #pragma once
 // Small kernels for the LaunchGraph tests (test_backend.cpp): host functions
 // that launch through the launch helpers, built for the backend under test.
+#include <vector>
+
 namespace arsim::test {
 
 // values[i] += 1 for i in [0, n).
@@ -8,13 +10,13 @@ void add_one(int* values, int n);
 // One launch: *counter += 1, then *again = (*counter < limit).
 void count_towards(int* counter, int* again, int limit);
 
-// Phases of `width` elements each, phase p over [p * width, (p + 1) * width):
-// element k of phase p sets values to one more than element (k + 1) % width
-// of phase p - 1 (phase 0 to 1), so every value is its phase's number plus
-// one only if each phase saw all the writes of the one before. The phases
-// are set outside a capture (their table is uploaded), then run; running
-// returns the launches it took.
-void set_chain_of_phases(int phases, int width);
+// Phases of widths[p] elements, one after another: element k of phase p sets
+// its value to one more than element (k + 1) % widths[p - 1] of phase p - 1
+// (phase 0 to 1), so every value is its phase's number plus one only if each
+// phase saw all the writes of the one before. The phases are set outside a
+// capture (their tables are uploaded), then run; running returns the
+// launches it took.
+void set_chain_of_phases(const std::vector<int>& widths);
 int chain_of_phases(int* values);
 
 }  // namespace arsim::test

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <numeric>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "core/buffer.h"
 #include "core/image.h"
@@ -114,31 +116,29 @@ TEST(LaunchGraph, ALoopRunsItsBodyUntilTheDeviceClearsTheFlag) {
 
 // Phases (Gauss-Seidel by colour): each sees every write of the one before,
 // small phases (one launch for many on the GPU), large ones (a launch each),
-// more phases than one launch holds, and inside a capture.
+// the two mixed, more phases than one launch holds, and inside a capture.
 TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
-  struct Shape {
-    int phases, width;
-  };
-  for (const Shape shape : {Shape{31, 300}, Shape{3, 5000}, Shape{600, 7}, Shape{1, 1}}) {
-    const int total = shape.phases * shape.width;
-    DeviceBuffer<int> values{static_cast<std::size_t>(total)};
+  const std::vector<std::vector<int>> shapes = {std::vector<int>(31, 300), std::vector<int>(3, 5000),
+                                                std::vector<int>(600, 7), {1},
+                                                {300, 5000, 7, 7, 2000, 1, 300, 1024, 1025}};
+  for (const std::vector<int>& widths : shapes) {
+    std::vector<int> expected;
+    for (std::size_t p = 0; p < widths.size(); ++p) expected.insert(expected.end(), std::size_t(widths[p]), int(p) + 1);
+    const std::string shape = std::to_string(widths.size()) + " phases from " + std::to_string(widths.front());
+    DeviceBuffer<int> values{expected.size()};
     values.fill_zero();
-    test::set_chain_of_phases(shape.phases, shape.width);
+    test::set_chain_of_phases(widths);
     const int launches = test::chain_of_phases(values.data());
     EXPECT_GE(launches, 1);
-    EXPECT_LE(launches, shape.phases);
-    std::vector<int> after = values.download();
-    for (int e = 0; e < total; ++e)
-      ASSERT_EQ(after[std::size_t(e)], e / shape.width + 1) << shape.phases << " x " << shape.width << ", element " << e;
+    EXPECT_LE(launches, int(widths.size()));
+    EXPECT_EQ(values.download(), expected) << shape;
 
     values.fill_zero();
     backend::LaunchGraph graph;
     graph.capture([&] { test::chain_of_phases(values.data()); });
     for (int v : values.download()) ASSERT_EQ(v, 0) << "the capture ran the phases";
     graph.launch();
-    after = values.download();
-    for (int e = 0; e < total; ++e)
-      ASSERT_EQ(after[std::size_t(e)], e / shape.width + 1) << "replayed, " << shape.phases << " x " << shape.width;
+    EXPECT_EQ(values.download(), expected) << "replayed, " << shape;
   }
 }
 

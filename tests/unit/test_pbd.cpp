@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "solver/pbd.h"
 #include "solver/shapes.h"
@@ -518,6 +519,71 @@ TEST(Pbd, ShapeMatchFollowsTheParticlesThatTouch) {
       0, 8, Vec3{0, 0, 0}, quat_identity(), [&](int k) { return p[k]; }, [&](int k) { return rest[k]; },
       [](int) { return 1.0f; });
   EXPECT_NEAR(even.center.y, 0.5f * d, 1e-8f);
+}
+
+// Lanes as a GPU block shares a body's loops (BlockLanes, core/lanes.h):
+// lane l takes particles first + l, then every `count` lanes, and the lanes'
+// results combine pairwise (count a power of two).
+struct StridedLanes {
+  int count;
+  bool leader() const { return true; }
+  template <class F>
+  void for_each(int first, int n, F f) const {
+    for (int lane = 0; lane < count; ++lane)
+      for (int i = first + lane; i < first + n; i += count) f(i);
+  }
+  template <class T, class Term, class Op>
+  T reduce(int first, int n, T identity, Term term, Op op) const {
+    std::vector<T> shares(std::size_t(count), identity);
+    for (int lane = 0; lane < count; ++lane)
+      for (int i = first + lane; i < first + n; i += count) shares[std::size_t(lane)] = op(shares[std::size_t(lane)], term(i));
+    for (int stride = count / 2; stride > 0; stride /= 2)
+      for (int lane = 0; lane < stride; ++lane)
+        shares[std::size_t(lane)] = op(shares[std::size_t(lane)], shares[std::size_t(lane + stride)]);
+    return shares[0];
+  }
+  template <class T, class Term>
+  T sum(int first, int n, Term term) const {
+    return reduce(first, n, T{}, term, SumOp{});
+  }
+};
+
+TEST(Pbd, ShapeMatchSharedByLanesGivesTheHandDerivedMatch) {
+  // The two cases above, their sums shared out over 2, 4 and 8 lanes (more
+  // lanes than particles too, as a GPU block of 128 threads has for a small
+  // body): the same rotation and centre as derived by hand there.
+  const float s = 0.05f, d = 0.01f;
+  Vec3 rest[8], p[8];
+  float weight[8];
+  int i = 0;
+  for (int y = -1; y <= 1; y += 2)
+    for (int x = -1; x <= 1; x += 2)
+      for (int z = -1; z <= 1; z += 2, ++i) {
+        rest[i] = Vec3{s * float(x), s * float(y), s * float(z)};
+        p[i] = rest[i] + Vec3{0, y > 0 ? d : 0.0f, 0};
+        weight[i] = y < 0 ? kContactWeight : 1.0f;
+      }
+  const float t = 0.1f;
+  const Vec3 tetra_rest[4] = {{t, t, t}, {t, -t, -t}, {-t, t, -t}, {-t, -t, t}};
+  const Vec3 shift{0.5f, 1.0f, -0.25f};
+  Vec3 tetra[4];
+  for (int k = 0; k < 4; ++k) tetra[k] = shift + Vec3{-tetra_rest[k].y, tetra_rest[k].x, tetra_rest[k].z};
+  for (const int lanes : {2, 4, 8, 16}) {
+    const StridedLanes group{lanes};
+    const ShapeMatch m = match_shape(
+        group, 0, 8, Vec3{0, 0, 0}, quat_identity(), [&](int k) { return p[k]; }, [&](int k) { return rest[k]; },
+        [&](int k) { return weight[k]; });
+    EXPECT_LT(max_abs_diff(quat_to_mat(m.rotation), quat_to_mat(quat_identity())), 1e-6f) << lanes << " lanes";
+    EXPECT_NEAR(m.center.y, d / 10001.0f, 1e-8f) << lanes << " lanes";
+    EXPECT_NEAR(m.center.x, 0.0f, 1e-8f) << lanes << " lanes";
+    const ShapeMatch turn = match_shape(
+        group, 0, 4, shift + Vec3{0.01f, 0, 0}, quat_identity(), [&](int k) { return tetra[k]; },
+        [&](int k) { return tetra_rest[k]; }, [](int) { return 1.0f; });
+    EXPECT_LT(max_abs_diff(quat_to_mat(turn.rotation), rotation_about({0, 0, 1}, 0.5f * kPi)), 1e-5f) << lanes;
+    EXPECT_NEAR(turn.center.x, shift.x, 1e-6f) << lanes << " lanes";
+    EXPECT_NEAR(turn.center.y, shift.y, 1e-6f) << lanes << " lanes";
+    EXPECT_NEAR(turn.center.z, shift.z, 1e-6f) << lanes << " lanes";
+  }
 }
 
 TEST(Shapes, BoxAndSphereFillTheirVolume) {
