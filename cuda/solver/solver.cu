@@ -224,11 +224,11 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
           if (plan.contacts) particle_contacts(false, true);
           if (any_ball()) ball_particle_contacts(true);
         });
-      stage("velocity_update", [&] { velocity_update(h); });
+      // The fluid's friction against the scene is part of the velocity update.
+      const bool fluid_friction = plan.fluid && scene.present && params.fluid.scene_friction > 0.0f;
+      stage("velocity_update", [&] { velocity_update(h, fluid_friction); });
       if (plan.rigid) stage("rigid_velocity", [&] { rigid_velocity(h); });
       if (plan.rigid && scene.present) stage("rigid_scene_friction", [&] { rigid_scene_sliding_friction(h); });
-      if (plan.fluid && scene.present && params.fluid.scene_friction > 0.0f)
-        stage("fluid_scene_friction", [&] { fluid_scene_friction(h); });
       if (plan.fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
         stage("fluid_velocity", [&] { fluid_velocity_passes(h); });

@@ -304,6 +304,41 @@ struct FluidState {
   Vec3* normal;        // Akinci's surface normal
 };
 
+// Contact-line friction of fluid against the scene, in the velocity update
+// (velocity_update): a fluid particle touching the scene at the fluid's edge
+// (below its rest density: a thin sheet, a puddle's rim) loses tangential
+// speed as Coulomb's friction of its own weight's load on the surface would
+// take it, mu g cos(slope) h a substep. Fluid in the bulk (at rest density,
+// or pressed: a film under a sinking body, a dam break's surge) slides free;
+// the edge's friction fades in linearly as the density falls to half its rest
+// value.
+struct FluidSceneFriction {
+  SortedParticles sorted;
+  FluidState fluid;
+  ScenePlanes planes;
+  float reach;  // how far from the scene a particle touches it
+  float mu;     // the fluid's friction coefficient against the scene
+  Vec3 gravity;
+  float h;      // the substep
+
+  ARSIM_HD void apply(int k) const {
+    if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+    const float edge = fminf(fmaxf(2.0f * (1.0f - fluid.density[k]), 0.0f), 1.0f);
+    if (!(edge > 0.0f)) return;
+    float d;
+    Vec3 nrm;
+    if (!planes.distance(k, sorted.predicted[k], reach, d, nrm)) return;
+    const float load = -dot(gravity, nrm);  // the weight's component into the surface
+    if (!(load > 0.0f)) return;
+    const Vec3 v = sorted.velocity[k];
+    const Vec3 vt = v - nrm * dot(v, nrm);
+    const float speed = norm(vt);
+    if (!(speed > 0.0f)) return;
+    const float dv = fminf(speed, mu * edge * load * h);
+    sorted.velocity[k] = v - vt * (dv / speed);
+  }
+};
+
 // The cloth's constraints (coloured, tethers grouped by pin) and the
 // aerodynamic forces accumulated per particle (particle order).
 struct ClothView {
@@ -635,9 +670,9 @@ struct ParticleSolver::Impl {
   void cloth_constraints();
   // only_if: with on_start, a device counter: the match runs where it is non-zero.
   void shape_matching(bool on_start = false, const int* only_if = nullptr);
-  void velocity_update(float h);
+  // fluid_friction: with the fluid's contact-line friction against the scene (FluidSceneFriction).
+  void velocity_update(float h, bool fluid_friction);
   void fluid_velocity_passes(float h);
-  void fluid_scene_friction(float h);
   void write_back();
   void cloth_aerodynamics(float h);
   void measure_sleep();  // each object's fastest particle, for settle()

@@ -224,38 +224,6 @@ void ParticleSolver::Impl::fluid_density_pass() {
   std::swap(sp, sp_next);
 }
 
-// Contact-line friction of fluid against the scene, after the velocity
-// update: a fluid particle touching the scene at the fluid's edge (below its
-// rest density: a thin sheet, a puddle's rim) loses tangential speed as
-// Coulomb's friction of its own weight's load on the surface would take it,
-// mu g cos(slope) h a substep. Fluid in the bulk (at rest density, or pressed:
-// a film under a sinking body, a dam break's surge) slides free; the edge's
-// friction fades in linearly as the density falls to half its rest value.
-void ParticleSolver::Impl::fluid_scene_friction(float h) {
-  const SortedParticles sorted = sorted_view();
-  const FluidState fluid = fluid_state();
-  const ScenePlanes planes = scene_planes_view();
-  const float reach = 1.1f * (params.radius + params.collision_margin);
-  const float mu = params.fluid.scene_friction;
-  const Vec3 g = params.gravity;
-  kernel("fluid_scene_friction", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
-    const float edge = fminf(fmaxf(2.0f * (1.0f - fluid.density[k]), 0.0f), 1.0f);
-    if (!(edge > 0.0f)) return;
-    float d;
-    Vec3 nrm;
-    if (!planes.distance(k, sorted.predicted[k], reach, d, nrm)) return;
-    const float load = -dot(g, nrm);  // the weight's component into the surface
-    if (!(load > 0.0f)) return;
-    const Vec3 v = sorted.velocity[k];
-    const Vec3 vt = v - nrm * dot(v, nrm);
-    const float speed = norm(vt);
-    if (!(speed > 0.0f)) return;
-    const float dv = fminf(speed, mu * edge * load * h);
-    sorted.velocity[k] = v - vt * (dv / speed);
-  });
-}
-
 void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const SortedParticles sorted = sorted_view();
   const FluidState fluid = fluid_state();

@@ -104,11 +104,22 @@ void ParticleSolver::Impl::predict(float h) {
   });
 }
 
-void ParticleSolver::Impl::velocity_update(float h) {
+// The fluid's friction against the scene reads only the particle's own state
+// and the plane of its substep, so it runs in the same pass: the rigid
+// passes between (rigid_velocity, rigid_scene_friction) touch only bodies.
+void ParticleSolver::Impl::velocity_update(float h, bool fluid_friction) {
   const SortedParticles sorted = sorted_view();
   const float inv_h = 1.0f / h;
+  const FluidSceneFriction friction{sorted,
+                                    fluid_state(),
+                                    scene_planes_view(),
+                                    1.1f * (params.radius + params.collision_margin),
+                                    params.fluid.scene_friction,
+                                    params.gravity,
+                                    h};
   kernel("velocity_update", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
     sorted.velocity[k] = sorted.inverse_mass[k] > 0.0f ? (sorted.predicted[k] - sorted.start[k]) * inv_h : Vec3{0, 0, 0};
+    if (fluid_friction) friction.apply(k);
   });
 }
 
