@@ -196,6 +196,84 @@ int parallel_phases(const char* kernel, const PhaseTable& table, F f) {
 #endif
 }
 
+// Phases over a staged span: as parallel_phases, for a kernel whose phases
+// read and write only the elements [span.first, span.first + span.count) of
+// some state (a cloth's particles). f provides
+//   using Item = ...;                          what one element stages
+//   ARSIM_HD Item load(int i) const;           element i from memory
+//   ARSIM_HD void store(int i, const Item&) const;
+//   template <class Stage> ARSIM_HD void operator()(int e, const Stage& stage) const;
+// where the phase element e reads stage.get(i) and writes stage.set(i, item).
+// On the GPU a span that fits a block's shared memory is loaded there once,
+// every phase reads and writes it there (each phase waited on its reads from
+// L2 before), and it is stored back after the last phase; otherwise, and on
+// the CPU, get and set are load and store.
+struct StagedSpan {
+  int first = 0, count = 0;
+};
+
+template <class F>
+struct MemoryStage {
+  const F* f;
+  ARSIM_HD typename F::Item get(int i) const { return f->load(i); }
+  ARSIM_HD void set(int i, const typename F::Item& item) const { f->store(i, item); }
+};
+template <class Item>
+struct SharedStage {
+  Item* items;
+  int first;
+  ARSIM_HD Item get(int i) const { return items[i - first]; }
+  ARSIM_HD void set(int i, const Item& item) const { items[i - first] = item; }
+};
+
+// A span staged in one block holds at most this many bytes: with the phase
+// list beside it, within the 48 KB of shared memory a block has without
+// opting in to more.
+constexpr std::size_t kStagedSpanBytes = 40 * 1024;
+
+#if defined(ARSIM_BACKEND_CUDA)
+template <class F>
+__global__ void __launch_bounds__(kPhaseBlockThreads)
+    staged_phases_in_one_block(const PhaseSpan* phases, int count, StagedSpan span, F f) {
+  using Item = typename F::Item;
+  extern __shared__ __align__(16) unsigned char staged_bytes[];
+  Item* items = reinterpret_cast<Item*>(staged_bytes);
+  __shared__ PhaseSpan local[kPhasesPerBlockLaunch];
+  for (int p = int(threadIdx.x); p < count; p += int(blockDim.x)) local[p] = phases[p];
+  for (int i = int(threadIdx.x); i < span.count; i += int(blockDim.x)) items[i] = f.load(span.first + i);
+  __syncthreads();
+  const SharedStage<Item> stage{items, span.first};
+  for (int p = 0; p < count; ++p) {
+    const PhaseSpan phase = local[p];
+    for (int e = int(threadIdx.x); e < phase.count; e += int(blockDim.x)) f(phase.first + e, stage);
+    __syncthreads();
+  }
+  for (int i = int(threadIdx.x); i < span.count; i += int(blockDim.x)) f.store(span.first + i, items[i]);
+}
+#endif
+
+// Runs the table's phases with the span staged; returns the launches it took.
+template <class F>
+int parallel_staged_phases(const char* kernel, const PhaseTable& table, StagedSpan span, F f) {
+  if (table.empty()) return 0;
+#if defined(ARSIM_BACKEND_CUDA)
+  const std::size_t bytes = std::size_t(span.count) * sizeof(typename F::Item);
+  if (table.largest() <= kPhaseBlockItems && bytes <= kStagedSpanBytes) {
+    LaunchRange range(kernel);
+    const int count = int(table.host().size());
+    const cudaStream_t stream = static_cast<cudaStream_t>(backend::launch_stream());
+    int launches = 0;
+    for (int p = 0; p < count; p += kPhasesPerBlockLaunch, ++launches)
+      staged_phases_in_one_block<<<1, kPhaseBlockThreads, bytes, stream>>>(
+          table.device() + p, std::min(kPhasesPerBlockLaunch, count - p), span, f);
+    check_launch(kernel);
+    return launches;
+  }
+#endif
+  (void)span;
+  return parallel_phases(kernel, table, [=] ARSIM_DEVICE_LAMBDA(int e) { f(e, MemoryStage<F>{&f}); });
+}
+
 // Runs f(g, lanes) for each group g in [0, groups), the group's loops
 // through lanes (core/lanes.h): on the GPU a block of kGroupLanes threads a
 // group (a rigid body's sums over its particles, which one thread a body ran

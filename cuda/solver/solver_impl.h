@@ -462,6 +462,7 @@ struct ParticleSolver::Impl {
   std::vector<Tether> tether_host;
   std::vector<int> tether_groups;  // offsets of each pin's run (a phase each: no particle twice)
   PhaseTable cloth_phases;          // an iteration's constraints, phase by phase (build_cloth_phases)
+  StagedSpan cloth_span;            // the particles they touch, by particle order
   DeviceBuffer<Tether> tethers;
   std::vector<AeroTriangle> aero_host;
   DeviceBuffer<DistanceConstraint> stretch;
@@ -592,6 +593,12 @@ struct ParticleSolver::Impl {
   template <class F>
   void phases(const char* name, const PhaseTable& table, F f) {
     launches += parallel_phases(name, table, f);
+    items += table.items();
+  }
+  // Phases over a staged span (parallel_staged_phases), counted by the launches they take.
+  template <class F>
+  void staged_phases(const char* name, const PhaseTable& table, StagedSpan span, F f) {
+    launches += parallel_staged_phases(name, table, span, f);
     items += table.items();
   }
   // A fill of device memory, counted as a launch (it is one on the GPU).

@@ -4,48 +4,74 @@
 
 namespace arsim::solver {
 
+// The projections of an iteration's cloth constraints, phase by phase
+// (parallel_staged_phases): a sheet's particles staged as their predicted
+// positions and inverse masses, by particle order.
+struct ClothProjection {
+  struct Item {
+    Vec3 position;
+    float inverse_mass;
+  };
+  SortedParticles sorted;
+  ClothView cloth;
+  // The phases index the stretch constraints, then the tethers, then the bends.
+  int tethers_from, bends_from;
+
+  ARSIM_HD Item load(int i) const {
+    const int k = sorted.rank[i];
+    return Item{sorted.predicted[k], sorted.inverse_mass[k]};
+  }
+  ARSIM_HD void store(int i, const Item& item) const { sorted.predicted[sorted.rank[i]] = item.position; }
+
+  template <class Stage>
+  ARSIM_HD void operator()(int e, const Stage& stage) const {
+    if (e < tethers_from) {
+      const DistanceConstraint dc = cloth.stretch[e];
+      Item a = stage.get(dc.i), b = stage.get(dc.j);
+      if (a.inverse_mass + b.inverse_mass <= 0.0f) return;
+      const Vec3 pi = a.position, pj = b.position;
+      a.position = pi + distance_correction(pi, pj, a.inverse_mass, b.inverse_mass, dc.rest, dc.stiffness);
+      b.position = pj + distance_correction(pj, pi, b.inverse_mass, a.inverse_mass, dc.rest, dc.stiffness);
+      stage.set(dc.i, a);
+      stage.set(dc.j, b);
+    } else if (e < bends_from) {
+      const Tether t = cloth.tethers[e - tethers_from];
+      Item a = stage.get(t.i);
+      if (a.inverse_mass <= 0.0f) return;
+      const Vec3 d = a.position - stage.get(t.pin).position;
+      const float len = norm(d);
+      if (!(len > t.rest)) return;
+      a.position = a.position - d * ((len - t.rest) / len);
+      stage.set(t.i, a);
+    } else {
+      const BendConstraint bc = cloth.bend[e - bends_from];
+      Item item[4];
+      Vec3 q[4];
+      float wq[4];
+      for (int v = 0; v < 4; ++v) {
+        item[v] = stage.get(bc.i[v]);
+        q[v] = item[v].position;
+        wq[v] = item[v].inverse_mass;
+      }
+      Vec3 dp[4];
+      if (!bending_corrections(q, wq, bc.rest, bc.stiffness, dp)) return;
+      for (int v = 0; v < 4; ++v) {
+        item[v].position = q[v] + dp[v];
+        stage.set(bc.i[v], item[v]);
+      }
+    }
+  }
+};
+
 void ParticleSolver::Impl::cloth_constraints() {
   // Gauss-Seidel by colour: the constraints of one colour share no particle,
   // so each colour is projected in place, at full strength, and the colours
   // one after another (a phase each, cloth_phases). A Jacobi average over a
   // particle's ~10 constraints would make the cloth ten times softer for the
   // same iterations.
-  const SortedParticles sorted = sorted_view();
-  const ClothView cloth = cloth_view();
-  // The phases index the stretch constraints, then the tethers, then the bends.
-  const int tethers_from = int(stretch_host.size());
-  const int bends_from = tethers_from + int(tether_host.size());
-  phases("cloth_constraints", cloth_phases, [=] ARSIM_DEVICE_LAMBDA(int e) {
-    if (e < tethers_from) {
-      const DistanceConstraint dc = cloth.stretch[e];
-      const int i = sorted.rank[dc.i], j = sorted.rank[dc.j];
-      const float wi = sorted.inverse_mass[i], wj = sorted.inverse_mass[j];
-      if (wi + wj <= 0.0f) return;
-      const Vec3 pi = sorted.predicted[i], pj = sorted.predicted[j];
-      sorted.predicted[i] = pi + distance_correction(pi, pj, wi, wj, dc.rest, dc.stiffness);
-      sorted.predicted[j] = pj + distance_correction(pj, pi, wj, wi, dc.rest, dc.stiffness);
-    } else if (e < bends_from) {
-      const Tether t = cloth.tethers[e - tethers_from];
-      const int i = sorted.rank[t.i];
-      if (sorted.inverse_mass[i] <= 0.0f) return;
-      const Vec3 d = sorted.predicted[i] - sorted.predicted[sorted.rank[t.pin]];
-      const float len = norm(d);
-      if (len > t.rest) sorted.predicted[i] = sorted.predicted[i] - d * ((len - t.rest) / len);
-    } else {
-      const BendConstraint bc = cloth.bend[e - bends_from];
-      int idx[4];
-      Vec3 q[4];
-      float wq[4];
-      for (int a = 0; a < 4; ++a) {
-        idx[a] = sorted.rank[bc.i[a]];
-        q[a] = sorted.predicted[idx[a]];
-        wq[a] = sorted.inverse_mass[idx[a]];
-      }
-      Vec3 dp[4];
-      if (!bending_corrections(q, wq, bc.rest, bc.stiffness, dp)) return;
-      for (int a = 0; a < 4; ++a) sorted.predicted[idx[a]] = q[a] + dp[a];
-    }
-  });
+  const ClothProjection projection{sorted_view(), cloth_view(), int(stretch_host.size()),
+                                   int(stretch_host.size() + tether_host.size())};
+  staged_phases("cloth_constraints", cloth_phases, cloth_span, projection);
 }
 
 // An iteration's cloth phases: the stretch colours (cloth_stretch_passes
@@ -61,6 +87,15 @@ void ParticleSolver::Impl::build_cloth_phases() {
   add_runs(tether_groups, int(stretch_host.size()));
   add_runs(bend_colours, int(stretch_host.size() + tether_host.size()));
   cloth_phases.assign(std::move(list));
+  // The particles the constraints touch, by particle order: a sheet is one
+  // run, and several sheets the runs from the first to the last.
+  int lowest = n, highest = -1;
+  auto touch = [&](int i) { lowest = std::min(lowest, i), highest = std::max(highest, i); };
+  for (const DistanceConstraint& c : stretch_host) touch(c.i), touch(c.j);
+  for (const Tether& t : tether_host) touch(t.i), touch(t.pin);
+  for (const BendConstraint& b : bend_host)
+    for (int v = 0; v < 4; ++v) touch(b.i[v]);
+  cloth_span = highest < lowest ? StagedSpan{} : StagedSpan{lowest, highest - lowest + 1};
 }
 
 // Greedy colouring of constraints so that no two of one colour share a

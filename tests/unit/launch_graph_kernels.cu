@@ -49,4 +49,32 @@ int chain_of_phases(int* values) {
   });
 }
 
+namespace {
+struct StagedChain {
+  using Item = int;
+  int* values;
+  const int* element_phase;
+  const int* phase_first;
+  const int* phase_width;
+  ARSIM_HD int load(int i) const { return values[i]; }
+  ARSIM_HD void store(int i, const int& value) const { values[i] = value; }
+  template <class Stage>
+  ARSIM_HD void operator()(int e, const Stage& stage) const {
+    const int phase = element_phase[e];
+    if (phase == 0) {
+      stage.set(e, 1);
+      return;
+    }
+    const int k = e - phase_first[phase];
+    stage.set(e, stage.get(phase_first[phase - 1] + (k + 1) % phase_width[phase - 1]) + 1);
+  }
+};
+}  // namespace
+
+int chain_of_staged_phases(int* values) {
+  const StagedChain chain{values, chain_element_phase.data(), chain_phase_first.data(), chain_phase_width.data()};
+  return parallel_staged_phases("chain_of_staged_phases", chain_table,
+                                StagedSpan{0, int(chain_element_phase.size())}, chain);
+}
+
 }  // namespace arsim::test

@@ -18,5 +18,7 @@ void count_towards(int* counter, int* again, int limit);
 // launches it took.
 void set_chain_of_phases(const std::vector<int>& widths);
 int chain_of_phases(int* values);
+// The same chain with every value staged (parallel_staged_phases).
+int chain_of_staged_phases(int* values);
 
 }  // namespace arsim::test

@@ -116,7 +116,8 @@ TEST(LaunchGraph, ALoopRunsItsBodyUntilTheDeviceClearsTheFlag) {
 
 // Phases (Gauss-Seidel by colour): each sees every write of the one before,
 // small phases (one launch for many on the GPU), large ones (a launch each),
-// the two mixed, more phases than one launch holds, and inside a capture.
+// the two mixed, more phases than one launch holds, inside a capture, and
+// with the values staged (in shared memory where they fit, on the GPU).
 TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
   const std::vector<std::vector<int>> shapes = {std::vector<int>(31, 300), std::vector<int>(3, 5000),
                                                 std::vector<int>(600, 7), {1},
@@ -139,6 +140,18 @@ TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
     for (int v : values.download()) ASSERT_EQ(v, 0) << "the capture ran the phases";
     graph.launch();
     EXPECT_EQ(values.download(), expected) << "replayed, " << shape;
+
+    // Staged: in a block's shared memory where the values fit (on the GPU).
+    values.fill_zero();
+    const int staged_launches = test::chain_of_staged_phases(values.data());
+    EXPECT_GE(staged_launches, 1);
+    EXPECT_LE(staged_launches, int(widths.size()));
+    EXPECT_EQ(values.download(), expected) << "staged, " << shape;
+    values.fill_zero();
+    backend::LaunchGraph staged_graph;
+    staged_graph.capture([&] { test::chain_of_staged_phases(values.data()); });
+    staged_graph.launch();
+    EXPECT_EQ(values.download(), expected) << "staged and replayed, " << shape;
   }
 }
 
