@@ -112,7 +112,6 @@ class PhaseTable {
     }
     device_.upload(host_);
   }
-  void clear() { assign({}); }
   const std::vector<PhaseSpan>& host() const { return host_; }
   const PhaseSpan* device() const { return device_.data(); }
   int largest() const { return largest_; }

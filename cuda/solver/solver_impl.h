@@ -589,12 +589,6 @@ struct ParticleSolver::Impl {
     items += count;
     parallel_groups(name, count, f);
   }
-  // Phases of one kernel in order (parallel_phases), counted by the launches they take.
-  template <class F>
-  void phases(const char* name, const PhaseTable& table, F f) {
-    launches += parallel_phases(name, table, f);
-    items += table.items();
-  }
   // Phases over a staged span (parallel_staged_phases), counted by the launches they take.
   template <class F>
   void staged_phases(const char* name, const PhaseTable& table, StagedSpan span, F f) {
