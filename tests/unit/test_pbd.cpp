@@ -486,6 +486,20 @@ TEST(Pbd, ShapeMatchRecoversATranslationAndAQuarterTurn) {
   EXPECT_NEAR(m.center.z, t.z, 1e-6f);
 }
 
+// The cube of ShapeMatchFollowsTheParticlesThatTouch: side 2s, its four
+// bottom corners touching (weight kContactWeight) at rest, the four top ones
+// (weight 1) stretched up by d.
+void touching_cube(float s, float d, Vec3 rest[8], Vec3 p[8], float weight[8]) {
+  int i = 0;
+  for (int y = -1; y <= 1; y += 2)
+    for (int x = -1; x <= 1; x += 2)
+      for (int z = -1; z <= 1; z += 2, ++i) {
+        rest[i] = Vec3{s * float(x), s * float(y), s * float(z)};
+        p[i] = rest[i] + Vec3{0, y > 0 ? d : 0.0f, 0};
+        weight[i] = y < 0 ? kContactWeight : 1.0f;
+      }
+}
+
 TEST(Pbd, ShapeMatchFollowsTheParticlesThatTouch) {
   // A cube of side 2s whose four bottom corners (y = -s) touch the scene
   // and weigh kContactWeight = 1e4 in the match, the four top ones 1. The
@@ -500,14 +514,7 @@ TEST(Pbd, ShapeMatchFollowsTheParticlesThatTouch) {
   const float s = 0.05f, d = 0.01f;
   Vec3 rest[8], p[8];
   float weight[8];
-  int i = 0;
-  for (int y = -1; y <= 1; y += 2)
-    for (int x = -1; x <= 1; x += 2)
-      for (int z = -1; z <= 1; z += 2, ++i) {
-        rest[i] = Vec3{s * float(x), s * float(y), s * float(z)};
-        p[i] = rest[i] + Vec3{0, y > 0 ? d : 0.0f, 0};
-        weight[i] = y < 0 ? kContactWeight : 1.0f;
-      }
+  touching_cube(s, d, rest, p, weight);
   const ShapeMatch m = match_shape(
       0, 8, Vec3{0, 0, 0}, quat_identity(), [&](int k) { return p[k]; }, [&](int k) { return rest[k]; },
       [&](int k) { return weight[k]; });
@@ -555,14 +562,7 @@ TEST(Pbd, ShapeMatchSharedByLanesGivesTheHandDerivedMatch) {
   const float s = 0.05f, d = 0.01f;
   Vec3 rest[8], p[8];
   float weight[8];
-  int i = 0;
-  for (int y = -1; y <= 1; y += 2)
-    for (int x = -1; x <= 1; x += 2)
-      for (int z = -1; z <= 1; z += 2, ++i) {
-        rest[i] = Vec3{s * float(x), s * float(y), s * float(z)};
-        p[i] = rest[i] + Vec3{0, y > 0 ? d : 0.0f, 0};
-        weight[i] = y < 0 ? kContactWeight : 1.0f;
-      }
+  touching_cube(s, d, rest, p, weight);
   const float t = 0.1f;
   const Vec3 tetra_rest[4] = {{t, t, t}, {t, -t, -t}, {-t, t, -t}, {-t, -t, t}};
   const Vec3 shift{0.5f, 1.0f, -0.25f};
