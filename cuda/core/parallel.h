@@ -73,6 +73,17 @@ inline void refuse_in_capture(const char* kernel) {
     throw std::logic_error(std::string(kernel) + ": the host reads its result, so it cannot be captured");
 }
 
+#if defined(ARSIM_BACKEND_CUDA)
+// An element a thread. Thrust's for_each (CUB's DeviceFor) runs two
+// elements a thread, one after the other, on half as many threads.
+constexpr int kForEachThreads = 256;
+template <class F>
+__global__ void __launch_bounds__(kForEachThreads) for_each_index(int n, F f) {
+  const int i = int(blockIdx.x) * kForEachThreads + int(threadIdx.x);
+  if (i < n) f(i);
+}
+#endif
+
 // Runs f(i) for i in [0, n).
 template <class F>
 void parallel_for(const char* kernel, int n, F f) {
@@ -86,7 +97,12 @@ void parallel_for(const char* kernel, int n, F f) {
   }
 #endif
   LaunchRange range(kernel);
+#if defined(ARSIM_BACKEND_CUDA)
+  for_each_index<<<(n + kForEachThreads - 1) / kForEachThreads, kForEachThreads, 0,
+                   static_cast<cudaStream_t>(backend::launch_stream())>>>(n, f);
+#else
   thrust::for_each(launch_policy(), thrust::counting_iterator<int>(0), thrust::counting_iterator<int>(n), f);
+#endif
   check_launch(kernel);
 }
 
