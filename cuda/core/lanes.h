@@ -8,6 +8,12 @@
 // Every lane of a group runs the same item code and reaches the same calls:
 // an item's early return must depend only on what the whole group sees (the
 // item's own data, or a reduce's result), never on a lane's share.
+//
+// ItemLanes is the small sibling: a GPU warp an item (a particle's scan of
+// the 27 cells around it, a cell a lane) where the items are too few to fill
+// the card one thread each, else the item's thread alone.
+#include <cstring>
+
 #include "core/hd.h"
 
 namespace arsim {
@@ -39,9 +45,60 @@ struct SerialLanes {
   ARSIM_HD T sum(int first, int count, Term term) const {
     return reduce(first, count, T{}, term, SumOp{});
   }
+  // The lanes' shares combined (one lane: its own).
+  template <class T, class Op>
+  ARSIM_HD T combine(const T& share, Op) const {
+    return share;
+  }
 };
 
 #if defined(ARSIM_BACKEND_CUDA)
+constexpr int kWarpLanes = 32;
+
+// The lanes of a warp, or the item's thread alone (width 1). A warp's lanes
+// combine their shares by exchanging them in registers; op is commutative
+// (its terms are sums), so every lane ends with the same bits.
+struct ItemLanes {
+  int lane = 0, width = 1;
+
+  ARSIM_HD bool leader() const { return lane == 0; }
+  template <class F>
+  ARSIM_HD void for_each(int first, int count, F f) const {
+    for (int i = first + lane; i < first + count; i += width) f(i);
+  }
+  template <class T, class Op>
+  ARSIM_HD T combine(const T& share, Op op) const {
+#if defined(__CUDA_ARCH__)
+    static_assert(sizeof(T) % sizeof(int) == 0, "ItemLanes::combine: a value of whole words");
+    constexpr int kWords = int(sizeof(T) / sizeof(int));
+    T result = share;
+    if (width == 1) return result;
+    for (int mask = width / 2; mask > 0; mask /= 2) {
+      int words[kWords];
+      std::memcpy(words, &result, sizeof(T));
+      for (int w = 0; w < kWords; ++w) words[w] = __shfl_xor_sync(0xffffffffu, words[w], mask);
+      T other;
+      std::memcpy(&other, words, sizeof(T));
+      result = op(result, other);
+    }
+    return result;
+#else
+    (void)op;
+    return share;
+#endif
+  }
+  template <class T, class Term, class Op>
+  ARSIM_HD T reduce(int first, int count, T identity, Term term, Op op) const {
+    T share = identity;
+    for_each(first, count, [&](int i) { share = op(share, term(i)); });
+    return combine(share, op);
+  }
+  template <class T, class Term>
+  ARSIM_HD T sum(int first, int count, Term term) const {
+    return reduce(first, count, T{}, term, SumOp{});
+  }
+};
+
 constexpr int kGroupLanes = 128;        // threads of a group's block
 constexpr int kGroupScratchBytes = 80;  // the largest value a group reduces
 
@@ -95,6 +152,7 @@ struct BlockLanes {
 using GroupLanes = BlockLanes;
 #else
 using GroupLanes = SerialLanes;
+using ItemLanes = SerialLanes;
 #endif
 
 }  // namespace arsim

@@ -312,6 +312,41 @@ void parallel_groups(const char* kernel, int groups, F f) {
 #endif
 }
 
+// Runs f(k, lanes) for k in [0, n), k's loops through lanes (ItemLanes,
+// core/lanes.h). On the GPU, up to kWarpItems items get a warp each: a
+// small scene's particles, one thread each, left most of the card idle while
+// each thread walked its 27 cells one after another, a chain of dependent
+// reads. More items fill the card one thread each. On the CPU one thread an
+// item, its loops in order.
+#if defined(ARSIM_BACKEND_CUDA)
+constexpr int kWarpItems = 8192;
+constexpr int kWarpItemThreads = 256;
+
+template <class F>
+__global__ void __launch_bounds__(kWarpItemThreads) items_in_warps(int n, F f) {
+  const int thread = int(blockIdx.x) * int(blockDim.x) + int(threadIdx.x);
+  const int item = thread / kWarpLanes;
+  if (item >= n) return;  // the whole warp: its item is past the end
+  f(item, ItemLanes{thread % kWarpLanes, kWarpLanes});
+}
+#endif
+template <class F>
+void parallel_for_lanes(const char* kernel, int n, F f) {
+  if (n <= 0) return;
+#if defined(ARSIM_BACKEND_CUDA)
+  if (n <= kWarpItems) {
+    LaunchRange range(kernel);
+    const int blocks = (n * kWarpLanes + kWarpItemThreads - 1) / kWarpItemThreads;
+    items_in_warps<<<blocks, kWarpItemThreads, 0, static_cast<cudaStream_t>(backend::launch_stream())>>>(n, f);
+    check_launch(kernel);
+    return;
+  }
+  parallel_for(kernel, n, [=] ARSIM_DEVICE_LAMBDA(int k) { f(k, ItemLanes{0, 1}); });
+#else
+  parallel_for(kernel, n, [=](int k) { f(k, SerialLanes{}); });
+#endif
+}
+
 // Runs f(x, y) over a width x height grid.
 template <class F>
 struct Index2d {

@@ -47,7 +47,21 @@ struct GridView {
   }
 
   // Calls f(k) for every sorted index k in the 27 cells around p, each once
-  // (their keys differ: see above).
+  // (their keys differ: see above), the cells shared out over lanes
+  // (core/lanes.h): in order on one lane, a cell a lane on a warp.
+  template <class Lanes, class F>
+  ARSIM_HD void for_each_candidate(const Lanes& lanes, Vec3 p, F&& f) const {
+    const Int3 c = cell_of(p);
+    lanes.for_each(0, 27, [&](int cell) {
+      const uint32_t h = hash(Int3{c.x + cell % 3 - 1, c.y + (cell / 3) % 3 - 1, c.z + cell / 9 - 1});
+      // An empty cell's end is stale: its start (-1) ends it.
+      const int start = cell_start[h], stored_end = cell_end[h];
+      const int end = start < 0 ? start : stored_end;
+      for (int k = start; k < end; ++k) f(k);
+    });
+  }
+  // The same on the item's thread alone, the cells' loops nested as the
+  // fluid passes' scans compile best.
   template <class F>
   ARSIM_HD void for_each_candidate(Vec3 p, F&& f) const {
     const Int3 c = cell_of(p);
@@ -55,7 +69,6 @@ struct GridView {
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const uint32_t h = hash(Int3{c.x + dx, c.y + dy, c.z + dz});
-          // An empty cell's end is stale: its start (-1) ends it.
           const int start = cell_start[h], stored_end = cell_end[h];
           const int end = start < 0 ? start : stored_end;
           for (int k = start; k < end; ++k) f(k);

@@ -574,20 +574,27 @@ struct ParticleSolver::Impl {
     s.items += items - items_before;
     if (stage_timers) stage_marks.push_back(StageMarks{i, begin, timeline.mark()});
   }
-  template <class F>
-  void kernel(const char* name, int count, F f) {
-    if (count <= 0) return;
+  // A launch over count elements, counted (none for none).
+  bool count_launch(int count) {
+    if (count <= 0) return false;
     ++launches;
     items += count;
-    parallel_for(name, count, f);
+    return true;
+  }
+  // One launch of f(i) over elements (parallel_for).
+  template <class F>
+  void kernel(const char* name, int count, F f) {
+    if (count_launch(count)) parallel_for(name, count, f);
   }
   // One launch of f(g, lanes) over groups (parallel_groups).
   template <class F>
   void groups(const char* name, int count, F f) {
-    if (count <= 0) return;
-    ++launches;
-    items += count;
-    parallel_groups(name, count, f);
+    if (count_launch(count)) parallel_groups(name, count, f);
+  }
+  // One launch of f(k, lanes) over items (parallel_for_lanes).
+  template <class F>
+  void lanes_kernel(const char* name, int count, F f) {
+    if (count_launch(count)) parallel_for_lanes(name, count, f);
   }
   // Phases over a staged span (parallel_staged_phases), counted by the launches they take.
   template <class F>

@@ -305,6 +305,19 @@ struct ContactFilter {
   }
 };
 
+// What a particle's contacts add up to: its push (each pair's correction
+// over the pair's contact count), and, against other bodies, the slip and
+// friction caps its body takes (rigid_pair_friction).
+struct PairContactSums {
+  Vec3 push{0, 0, 0}, slip{0, 0, 0};
+  float static_cap = 0.0f, kinetic_cap = 0.0f;
+  int pairs = 0, woken = 0;
+};
+ARSIM_HD inline PairContactSums operator+(const PairContactSums& a, const PairContactSums& b) {
+  return PairContactSums{a.push + b.push, a.slip + b.slip, a.static_cap + b.static_cap, a.kinetic_cap + b.kinetic_cap,
+                         a.pairs + b.pairs, a.woken | b.woken};
+}
+
 // stabilise: Macklin 2014 4.4 for contacts between particles: overlap present
 // at the start of the step (objects spawned into each other) is resolved by
 // moving the start and the predicted positions together, so it adds no
@@ -343,25 +356,28 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
   // contacts. Scaling each pair by the larger of its two counts instead keeps
   // the pair's two corrections equal and opposite in momentum (the plain
   // per-particle average does not), and still never overshoots.
-  kernel(stabilise ? "stabilise_counts" : "contact_counts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  lanes_kernel(stabilise ? "stabilise_counts" : "contact_counts", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
     const uint32_t phk = sorted.phase[k];
     int count = 0;
     if (!(phk & kPhaseRetired)) {
       const Vec3 pk = from[k];
-      gv.for_each_candidate(pk, [&](int j) {
+      gv.for_each_candidate(lanes, pk, [&](int j) {
         const float dist = filter.distance(k, j, phk);
         Vec3 nrm;
         float depth;
         if (dist > 0.0f && filter.touch(k, j, phk, pk, from[j], dist, nrm, depth)) ++count;
       });
     }
-    contact_counts[k] = count;
+    count = lanes.combine(count, SumOp{});
+    if (lanes.leader()) contact_counts[k] = count;
   });
-  kernel(stabilise ? "particle_stabilise" : "particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  lanes_kernel(stabilise ? "particle_stabilise" : "particle_contacts", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
     const Vec3 pk = from[k];
     const uint32_t phk = sorted.phase[k];
-    out[k] = pk;
-    if (body_friction) pair.contacts[k] = 0;
+    if (lanes.leader()) {
+      out[k] = pk;
+      if (body_friction) pair.contacts[k] = 0;
+    }
     if ((phk & kPhaseRetired) || contact_counts[k] == 0 || (cloth_only && !(phk & kPhaseCloth))) return;
     const float wk = sorted.inverse_mass[k];
     const bool asleep = (phk & kPhaseAsleep) != 0;
@@ -374,11 +390,8 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
     // bodies through its body (rigid_pair_friction).
     const bool body_k = body_friction && (phk & kPhaseRigid) && rigid.now[surface.body[k]].collision_radius <= 0.0f;
     const float inv_k = body_k ? rigid.now[surface.body[k]].inverse_mass : 0.0f;
-    Vec3 sum{0, 0, 0}, slip{0, 0, 0};
-    float cap_s = 0.0f, cap_k = 0.0f;
-    int pairs = 0;
-    bool woken = false;
-    gv.for_each_candidate(pk, [&](int j) {
+    PairContactSums share;
+    gv.for_each_candidate(lanes, pk, [&](int j) {
       const float dist = filter.distance(k, j, phk);
       if (dist <= 0.0f) return;
       const Vec3 pj = from[j];
@@ -388,7 +401,7 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
         // presses into it.
         if (wj > 0.0f) {
           const Vec3 d = pk - pj;
-          if (dot(d, d) < 0.95f * 0.95f * dist * dist) woken = true;
+          if (dot(d, d) < 0.95f * 0.95f * dist * dist) share.woken = 1;
         }
         return;
       }
@@ -421,11 +434,11 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
         if (pair_of_bodies) {
           const float inv_j = wj > 0.0f ? rigid.now[surface.body[j]].inverse_mass : 0.0f;
           if (inv_k + inv_j > 0.0f) {
-            const float share = inv_k / (inv_k + inv_j);
-            slip += (relative - nrm * dot(relative, nrm)) * share;
-            cap_s += mu_s * depth * share;
-            cap_k += mu_k * depth * share;
-            ++pairs;
+            const float body_share = inv_k / (inv_k + inv_j);
+            share.slip += (relative - nrm * dot(relative, nrm)) * body_share;
+            share.static_cap += mu_s * depth * body_share;
+            share.kinetic_cap += mu_k * depth * body_share;
+            ++share.pairs;
           }
         }
         const Vec3 c = contact_response(nrm, depth, relative, wk_pair / (wk_pair + wj), pair_of_bodies ? 0.0f : mu_s,
@@ -433,18 +446,20 @@ void ParticleSolver::Impl::particle_contacts(bool stabilise, bool cloth_only) {
         // The last pass of a sheet's contacts moves the sheet alone: each of
         // its particles averages over its own contacts only.
         const int pair_count = cloth_only ? ck : (ck > contact_counts[j] ? ck : contact_counts[j]);
-        sum += c * (1.0f / float(pair_count));
+        share.push += c * (1.0f / float(pair_count));
       }
     });
-    if (woken) object.wake[phase_object(phk)] = 1;
-    out[k] = pk + sum * omega;
+    const PairContactSums sums = lanes.combine(share, SumOp{});
+    if (!lanes.leader()) return;
+    if (sums.woken) object.wake[phase_object(phk)] = 1;
+    out[k] = pk + sums.push * omega;
     if (body_friction) {
-      pair.slip[k] = slip, pair.static_cap[k] = cap_s, pair.kinetic_cap[k] = cap_k;
-      pair.contacts[k] = pairs;
+      pair.slip[k] = sums.slip, pair.static_cap[k] = sums.static_cap, pair.kinetic_cap[k] = sums.kinetic_cap;
+      pair.contacts[k] = sums.pairs;
     }
     if (stabilise) {
-      sorted.predicted[k] = sorted.predicted[k] + sum * omega;
-      if (norm(sum * omega) > 0.01f * r_particle) {
+      sorted.predicted[k] = sorted.predicted[k] + sums.push * omega;
+      if (norm(sums.push * omega) > 0.01f * r_particle) {
         contact.stabilised[k] = 1.0f;
         atomic_add(moved_counter, 1);
       }

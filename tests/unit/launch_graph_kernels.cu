@@ -1,5 +1,6 @@
 #include "launch_graph_kernels.h"
 
+#include "core/atomic.h"
 #include "core/parallel.h"
 
 namespace arsim::test {
@@ -75,6 +76,35 @@ int chain_of_staged_phases(int* values) {
   const StagedChain chain{values, chain_element_phase.data(), chain_phase_first.data(), chain_phase_width.data()};
   return parallel_staged_phases("chain_of_staged_phases", chain_table,
                                 StagedSpan{0, int(chain_element_phase.size())}, chain);
+}
+
+namespace {
+struct LaneTerms {
+  float weight = 0.0f;
+  int count = 0, bits = 0;
+};
+struct CombineTerms {
+  ARSIM_HD LaneTerms operator()(const LaneTerms& a, const LaneTerms& b) const {
+    return LaneTerms{a.weight + b.weight, a.count + b.count, a.bits | b.bits};
+  }
+};
+}  // namespace
+
+void lane_sums(int n, float* weight, int* count, int* bits, int* disagreeing) {
+  parallel_for_lanes("lane_sums", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
+    LaneTerms share;
+    lanes.for_each(0, k % 40 + 1, [&](int i) {
+      share.weight += float(i + 1);
+      share.count += 1;
+      share.bits |= 1 << (i % 8);
+    });
+    const LaneTerms total = lanes.combine(share, CombineTerms{});
+    if (lanes.leader()) weight[k] = total.weight, count[k] = total.count, bits[k] = total.bits;
+    // The leader's values are final once every lane has combined.
+    const LaneTerms leader_total = lanes.combine(lanes.leader() ? total : LaneTerms{}, CombineTerms{});
+    if (leader_total.weight != total.weight || leader_total.count != total.count || leader_total.bits != total.bits)
+      atomic_add(disagreeing, 1);
+  });
 }
 
 }  // namespace arsim::test

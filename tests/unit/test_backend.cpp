@@ -155,6 +155,26 @@ TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
   }
 }
 
+// Few items get a warp each on the GPU, many a thread each: both give every
+// item the sums of all its terms, the same on every lane.
+TEST(ParallelForLanes, EachItemGetsItsLanesCombined) {
+  for (const int n : {1000, 20000}) {
+    DeviceBuffer<float> weight(static_cast<std::size_t>(n));
+    DeviceBuffer<int> count(static_cast<std::size_t>(n)), bits(static_cast<std::size_t>(n)), disagreeing(1);
+    disagreeing.fill_zero();
+    test::lane_sums(n, weight.data(), count.data(), bits.data(), disagreeing.data());
+    const std::vector<float> weights = weight.download();
+    const std::vector<int> counts = count.download(), masks = bits.download();
+    for (int k = 0; k < n; ++k) {
+      const int terms = k % 40 + 1;
+      ASSERT_EQ(counts[std::size_t(k)], terms) << "item " << k << " of " << n;
+      ASSERT_EQ(weights[std::size_t(k)], float(terms * (terms + 1) / 2)) << "item " << k << " of " << n;
+      ASSERT_EQ(masks[std::size_t(k)], terms >= 8 ? 0xff : (1 << terms) - 1) << "item " << k << " of " << n;
+    }
+    EXPECT_EQ(disagreeing.download()[0], 0) << n << " items";
+  }
+}
+
 TEST(LaunchGraph, WhatACaptureCannotHoldIsRefused) {
   DeviceBuffer<int> values(10);
   values.fill_zero();
