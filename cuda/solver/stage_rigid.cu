@@ -409,19 +409,17 @@ void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
     body.rotation = match.rotation;
     body.center = match.center;
     if (lanes.leader()) matched_bodies[b] = body;
-  });
-  kernel(on_start ? "rigid_goal_start" : "rigid_goal", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    if (only_if && *only_if == 0) return;
-    const int b = particles.body[i];
-    if (b < 0) return;
-    const RigidBody body = matched_bodies[b];
-    if (object.asleep[rigid.now[b].object]) return;
-    const int k = sorted.rank[i];
-    // goal - p as (R q) - (p - c): differences of nearby points round less.
-    const Vec3 to_goal = quat_to_mat(body.rotation) * particles.rest[i] - (matched[k] - body.center);
-    matched[k] = matched[k] + to_goal * body.stiffness;
-    // Moving a start position moves its prediction along: no velocity.
-    if (on_start) sorted.predicted[k] = sorted.predicted[k] + to_goal * body.stiffness;
+    // Each particle toward its goal, by the lanes that matched the body: the
+    // body's particles are its run [first, first + count).
+    const Mat3 rotation = quat_to_mat(body.rotation);
+    lanes.for_each(body.first, body.count, [&](int i) {
+      const int k = sorted.rank[i];
+      // goal - p as (R q) - (p - c): differences of nearby points round less.
+      const Vec3 to_goal = rotation * particles.rest[i] - (matched[k] - body.center);
+      matched[k] = matched[k] + to_goal * body.stiffness;
+      // Moving a start position moves its prediction along: no velocity.
+      if (on_start) sorted.predicted[k] = sorted.predicted[k] + to_goal * body.stiffness;
+    });
   });
 }
 
