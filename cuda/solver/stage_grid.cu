@@ -26,7 +26,14 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   {
     uint32_t* cell_key = keys.data();
     int* slot_particle = order.data();
-    kernel("grid_hash", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    // The table's starts are cleared by the same launch (every pass that
+    // read them has finished before it runs): a fill of its own was one
+    // more launch in each substep.
+    int* first_of_cell = cell_start.data();
+    const int count = n, entries = sort ? int(table_size) : 0;
+    kernel("grid_hash", std::max(count, entries), [=] ARSIM_DEVICE_LAMBDA(int i) {
+      if (i < entries) first_of_cell[i] = -1;
+      if (i >= count) return;
       cell_key[i] = sort ? gv.hash(gv.cell_of(particles.predicted[i])) : 0u;
       slot_particle[i] = i;
     });
@@ -39,24 +46,23 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
     // The sort may swap the buffers with its scratch: keys and order are
     // read from the buffers after it.
     sort_pairs("grid_sort", keys, order, n, key_bits, sort_scratch);
-    backend::fill_bytes(cell_start.data(), 0xff, sizeof(int) * table_size);
-    ++launches;
-    items += table_size;
-    const uint32_t* cell_key = keys.data();
-    int* first_of_cell = cell_start.data();
-    int* end_of_cell = cell_end.data();
-    const int count = n;
-    kernel("grid_cells", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-      const uint32_t key = cell_key[k];
-      if (k == 0 || cell_key[k - 1] != key) first_of_cell[key] = k;
-      if (k == count - 1 || cell_key[k + 1] != key) end_of_cell[key] = k + 1;
-    });
   }
+  // Each cell's run in the sorted order, and the particles gathered into it,
+  // in one launch: both read only what the sort wrote.
+  const uint32_t* cell_key = sort ? keys.data() : nullptr;
+  int* first_of_cell = cell_start.data();
+  int* end_of_cell = cell_end.data();
+  const int count = n;
   const SortedParticles sorted = sorted_view();
   const SceneContacts contact = scene_contacts_view();
   const SortedSurface surface = sorted_surface();
   const BodiesView rigid = bodies_view();
   kernel("grid_gather", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    if (cell_key) {
+      const uint32_t key = cell_key[k];
+      if (k == 0 || cell_key[k - 1] != key) first_of_cell[key] = k;
+      if (k == count - 1 || cell_key[k + 1] != key) end_of_cell[key] = k + 1;
+    }
     contact.push[k] = 0.0f;
     contact.stabilised[k] = 0.0f;
     const int i = sorted.order[k];
