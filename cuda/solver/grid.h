@@ -19,6 +19,7 @@
 #include <cstdint>
 
 #include "core/hd.h"
+#include "core/lanes.h"
 #include "core/math.h"
 
 namespace arsim::solver {
@@ -59,6 +60,11 @@ struct GridView {
       const int end = start < 0 ? start : stored_end;
       for (int k = start; k < end; ++k) f(k);
     });
+  }
+  // One lane (the CPU's): the nested loops below, in the same order.
+  template <class F>
+  ARSIM_HD void for_each_candidate(const SerialLanes&, Vec3 p, F&& f) const {
+    for_each_candidate(p, f);
   }
   // The same on the item's thread alone, the cells' loops nested as the
   // fluid passes' scans compile best.
