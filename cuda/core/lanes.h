@@ -101,9 +101,10 @@ struct ItemLanes {
 
 constexpr int kGroupLanes = 128;        // threads of a group's block
 constexpr int kGroupScratchBytes = 80;  // the largest value a group reduces
+constexpr int kGroupWarps = kGroupLanes / kWarpLanes;
 
 struct BlockLanes {
-  unsigned char* scratch;  // kGroupLanes * kGroupScratchBytes bytes of the block's shared memory
+  unsigned char* scratch;  // kGroupScratchBytes a warp of the block's shared memory
 
   ARSIM_HD bool leader() const {
 #if defined(__CUDA_ARCH__)
@@ -121,23 +122,23 @@ struct BlockLanes {
 #endif
   }
   // Each lane combines its share (i = first + lane, then every blockDim.x),
-  // then the lanes' results combine pairwise in shared memory; every lane
-  // gets the result.
+  // each warp its lanes' shares in registers (ItemLanes::combine), then
+  // every lane the warps' results from shared memory in warp order: two
+  // barriers a reduce, where combining pairwise in shared memory took one a
+  // level, eight for a block of 128. Every lane gets the result.
   template <class T, class Term, class Op>
   ARSIM_HD T reduce(int first, int count, T identity, Term term, Op op) const {
 #if defined(__CUDA_ARCH__)
     static_assert(sizeof(T) <= kGroupScratchBytes, "BlockLanes::reduce: a value larger than the scratch holds");
     T share = identity;
     for (int i = first + int(threadIdx.x); i < first + count; i += int(blockDim.x)) share = op(share, term(i));
-    T* slots = reinterpret_cast<T*>(scratch);
     const int lane = int(threadIdx.x);
-    slots[lane] = share;
+    share = ItemLanes{lane % kWarpLanes, kWarpLanes}.combine(share, op);
+    T* slots = reinterpret_cast<T*>(scratch);
+    if (lane % kWarpLanes == 0) slots[lane / kWarpLanes] = share;
     __syncthreads();
-    for (int stride = int(blockDim.x) / 2; stride > 0; stride /= 2) {
-      if (lane < stride) slots[lane] = op(slots[lane], slots[lane + stride]);
-      __syncthreads();
-    }
-    const T result = slots[0];
+    T result = slots[0];
+    for (int warp = 1; warp < kGroupWarps; ++warp) result = op(result, slots[warp]);
     __syncthreads();  // the scratch is free for the next reduce
     return result;
 #else

@@ -296,7 +296,7 @@ int parallel_staged_phases(const char* kernel, const PhaseTable& table, StagedSp
 #if defined(ARSIM_BACKEND_CUDA)
 template <class F>
 __global__ void __launch_bounds__(kGroupLanes) groups_in_blocks(F f) {
-  __shared__ __align__(16) unsigned char scratch[kGroupLanes * kGroupScratchBytes];
+  __shared__ __align__(16) unsigned char scratch[kGroupWarps * kGroupScratchBytes];
   f(int(blockIdx.x), BlockLanes{scratch});
 }
 #endif
