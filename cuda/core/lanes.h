@@ -50,6 +50,8 @@ struct SerialLanes {
   ARSIM_HD T combine(const T& share, Op) const {
     return share;
   }
+  // Whether the item's loops run on its thread alone, in order.
+  ARSIM_HD bool alone() const { return true; }
 };
 
 #if defined(ARSIM_BACKEND_CUDA)
@@ -62,6 +64,7 @@ struct ItemLanes {
   int lane = 0, width = 1;
 
   ARSIM_HD bool leader() const { return lane == 0; }
+  ARSIM_HD bool alone() const { return width == 1; }
   template <class F>
   ARSIM_HD void for_each(int first, int count, F f) const {
     for (int i = first + lane; i < first + count; i += width) f(i);
@@ -86,16 +89,6 @@ struct ItemLanes {
     (void)op;
     return share;
 #endif
-  }
-  template <class T, class Term, class Op>
-  ARSIM_HD T reduce(int first, int count, T identity, Term term, Op op) const {
-    T share = identity;
-    for_each(first, count, [&](int i) { share = op(share, term(i)); });
-    return combine(share, op);
-  }
-  template <class T, class Term>
-  ARSIM_HD T sum(int first, int count, Term term) const {
-    return reduce(first, count, T{}, term, SumOp{});
   }
 };
 

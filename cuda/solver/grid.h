@@ -19,7 +19,6 @@
 #include <cstdint>
 
 #include "core/hd.h"
-#include "core/lanes.h"
 #include "core/math.h"
 
 namespace arsim::solver {
@@ -49,9 +48,15 @@ struct GridView {
 
   // Calls f(k) for every sorted index k in the 27 cells around p, each once
   // (their keys differ: see above), the cells shared out over lanes
-  // (core/lanes.h): in order on one lane, a cell a lane on a warp.
+  // (core/lanes.h): a cell a lane on a warp; a thread alone runs the nested
+  // loops below, in the same order (through the lane loop the CPU's contact
+  // passes cost up to 40% more).
   template <class Lanes, class F>
   ARSIM_HD void for_each_candidate(const Lanes& lanes, Vec3 p, F&& f) const {
+    if (lanes.alone()) {
+      for_each_candidate(p, f);
+      return;
+    }
     const Int3 c = cell_of(p);
     lanes.for_each(0, 27, [&](int cell) {
       const uint32_t h = hash(Int3{c.x + cell % 3 - 1, c.y + (cell / 3) % 3 - 1, c.z + cell / 9 - 1});
@@ -60,11 +65,6 @@ struct GridView {
       const int end = start < 0 ? start : stored_end;
       for (int k = start; k < end; ++k) f(k);
     });
-  }
-  // One lane (the CPU's): the nested loops below, in the same order.
-  template <class F>
-  ARSIM_HD void for_each_candidate(const SerialLanes&, Vec3 p, F&& f) const {
-    for_each_candidate(p, f);
   }
   // The same on the item's thread alone, the cells' loops nested as the
   // fluid passes' scans compile best.
