@@ -35,6 +35,22 @@ struct DenseGridView {
   }
   ARSIM_HD static float tsdf_of(Voxel v) { return float(v.tsdf) / kTsdfScale; }
 
+  // The TSDF at the eight corners of the cell from voxel (x0, y0, z0), which
+  // must lie inside the grid; false if any was never observed. All eight
+  // are read before any is tested: a test between two reads would make each
+  // read wait for the one before it (a GPU does not issue a load ahead of
+  // the branch that guards it), eight memory latencies in a row.
+  ARSIM_HD bool corners(int x0, int y0, int z0, float c[8]) const {
+    Voxel v[8];
+    for (int i = 0; i < 8; ++i) v[i] = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+    bool observed = true;
+    for (int i = 0; i < 8; ++i) {
+      observed = observed && v[i].weight != 0;
+      c[i] = tsdf_of(v[i]);
+    }
+    return observed;
+  }
+
   // Continuous voxel coordinates of a world point (voxel centres at integers).
   ARSIM_HD Vec3 to_grid(Vec3 p) const { return (p - origin) / voxel_size - Vec3{0.5f, 0.5f, 0.5f}; }
 
@@ -46,11 +62,7 @@ struct DenseGridView {
     if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
     const float fx = g.x - x0, fy = g.y - y0, fz = g.z - z0;
     float c[8];
-    for (int i = 0; i < 8; ++i) {
-      const Voxel v = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
-      if (v.weight == 0) return false;
-      c[i] = tsdf_of(v);
-    }
+    if (!corners(x0, y0, z0, c)) return false;
     tsdf = blend(c, fx, fy, fz);
     return true;
   }
@@ -153,11 +165,7 @@ struct DenseGridView {
     if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
     const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
     float c[8];
-    for (int i = 0; i < 8; ++i) {
-      const Voxel v = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
-      if (v.weight == 0) return false;
-      c[i] = tsdf_of(v);
-    }
+    if (!corners(x0, y0, z0, c)) return false;
     // Partial derivatives of the trilinear blend of the eight corners.
     const float dx = (1 - fy) * (1 - fz) * (c[1] - c[0]) + fy * (1 - fz) * (c[3] - c[2]) +
                      (1 - fy) * fz * (c[5] - c[4]) + fy * fz * (c[7] - c[6]);
