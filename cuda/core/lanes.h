@@ -52,6 +52,8 @@ struct SerialLanes {
   }
   // Whether the item's loops run on its thread alone, in order.
   ARSIM_HD bool alone() const { return true; }
+  // Every lane's writes so far seen by every lane (one lane: its own).
+  ARSIM_HD void sync() const {}
 };
 
 #if defined(ARSIM_BACKEND_CUDA)
@@ -141,6 +143,11 @@ struct BlockLanes {
   template <class T, class Term>
   ARSIM_HD T sum(int first, int count, Term term) const {
     return reduce(first, count, T{}, term, SumOp{});
+  }
+  ARSIM_HD void sync() const {
+#if defined(__CUDA_ARCH__)
+    __syncthreads();
+#endif
   }
 };
 using GroupLanes = BlockLanes;

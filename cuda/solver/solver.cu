@@ -173,6 +173,10 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
     rigid_awake = plan.rigid;
     contacts_on = plan.contacts;
     const float h = dt / float(params.substeps);
+    // Friction between bodies, in their match's launch where nothing runs
+    // between the contacts and the match.
+    const bool pair_friction = plan.contacts && bodies.size() > 1;
+    const bool pair_friction_in_match = pair_friction && plan.rigid && !plan.fluid && !plan.cloth;
     for (int s = 0; s < params.substeps; ++s) {
       if (plan.rigid) stage("rigid_motion", [&] { rigid_motion(); });
       stage("predict", [&] { predict(h); });
@@ -200,12 +204,12 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
           });
         if (plan.contacts) stage("particle_contacts", [&] {
             particle_contacts();
-            if (bodies.size() > 1) rigid_pair_friction();
+            if (pair_friction && !pair_friction_in_match) rigid_pair_friction();
           });
         if (any_ball() && (plan.fluid || plan.cloth)) stage("ball_particle_contacts", [&] { ball_particle_contacts(); });
         if (plan.fluid) stage("fluid_density", [&] { fluid_density(it == 0); });
         if (plan.cloth) stage("cloth_constraints", [&] { cloth_constraints(); });
-        if (plan.rigid) stage("rigid_shape_matching", [&] { shape_matching(); });
+        if (plan.rigid) stage("rigid_shape_matching", [&] { shape_matching(false, nullptr, pair_friction_in_match); });
         if (plan.rigid && any_ball() && scene.present) stage("ball_scene_contacts", [&] { rigid_ball_scene(false); });
       }
       // The density push of the last iteration can leave fluid inside the
@@ -227,8 +231,7 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
       // The fluid's friction against the scene is part of the velocity update.
       const bool fluid_friction = plan.fluid && scene.present && params.fluid.scene_friction > 0.0f;
       stage("velocity_update", [&] { velocity_update(h, fluid_friction); });
-      if (plan.rigid) stage("rigid_velocity", [&] { rigid_velocity(h); });
-      if (plan.rigid && scene.present) stage("rigid_scene_friction", [&] { rigid_scene_sliding_friction(h); });
+      if (plan.rigid) stage("rigid_velocity", [&] { rigid_velocity(h, scene.present); });
       if (plan.fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
         stage("fluid_velocity", [&] { fluid_velocity_passes(h); });

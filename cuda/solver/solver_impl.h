@@ -376,6 +376,8 @@ struct FrameKey {
 };
 
 struct FluidNeighbours;
+struct BodyPairFriction;
+struct BodySceneFriction;
 
 struct ParticleSolver::Impl {
   SolverParams params;
@@ -664,11 +666,12 @@ struct ParticleSolver::Impl {
   void scene_contacts(bool stabilise, int iteration = 0, bool fluid_only = false);
   void rigid_scene_stick();
   void rigid_pair_friction();
+  BodyPairFriction pair_friction();
+  BodySceneFriction scene_sliding_friction(float h);
   void rigid_ball_scene(bool on_start);
   void ball_particle_contacts(bool cloth_only = false);
   void rigid_motion();
-  void rigid_velocity(float h);
-  void rigid_scene_sliding_friction(float h);
+  void rigid_velocity(float h, bool scene_friction);
   // When stabilising, moved_count is how many particles the pass moved.
   void particle_contacts(bool stabilise = false, bool cloth_only = false);
   FluidNeighbours fluid_neighbours();  // valid until sp is swapped
@@ -677,7 +680,7 @@ struct ParticleSolver::Impl {
   void fluid_density_pass();
   void cloth_constraints();
   // only_if: with on_start, a device counter: the match runs where it is non-zero.
-  void shape_matching(bool on_start = false, const int* only_if = nullptr);
+  void shape_matching(bool on_start = false, const int* only_if = nullptr, bool pair_friction_first = false);
   // fluid_friction: with the fluid's contact-line friction against the scene (FluidSceneFriction).
   void velocity_update(float h, bool fluid_friction);
   void fluid_velocity_passes(float h);

@@ -109,32 +109,6 @@ void ParticleSolver::Impl::rigid_motion() {
   });
 }
 
-// The velocities a rigid body's particles leave the substep with: the motion
-// that carries the body from where the substep started (start_bodies) to where
-// its constraints put it, its centre's displacement over h and its turn's
-// rotation vector over h, not each particle's chord, which is short of the arc
-// by (w h)^2 / 6 of the turn in every substep. Deformable bodies (stiffness
-// under 1) keep their particles' own.
-void ParticleSolver::Impl::rigid_velocity(float h) {
-  const SortedParticles sorted = sorted_view();
-  const ParticlesView particles = particles_view();
-  const ObjectFlags object = object_flags();
-  const BodiesView rigid = bodies_view();
-  const float inv_h = 1.0f / h;
-  groups("rigid_velocity", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
-    const RigidBody body = rigid.now[b];
-    if (body.stiffness < 1.0f || object.asleep[body.object] || (sorted.phase[sorted.rank[body.first]] & kPhaseRetired)) return;
-    Vec3 c, vc;
-    body_centre(lanes, body, sorted.predicted, sorted.velocity, particles.inverse_mass,
-                [=](int i) { return sorted.rank[i]; }, c, vc);
-    const Vec3 spin = quat_rotation_vector(quat_normalized(body.rotation * quat_conjugate(rigid.start[b].rotation))) * inv_h;
-    lanes.for_each(body.first, body.count, [&](int i) {
-      const int k = sorted.rank[i];
-      sorted.velocity[k] = vc + cross(spin, sorted.predicted[k] - c);
-    });
-  });
-}
-
 // Static friction of rigid bodies against the scene, per body, at the
 // position level (where a velocity-level one would let a box creep down a
 // ramp by gravity's displacement every substep): the body sticks if the mean
@@ -142,7 +116,7 @@ void ParticleSolver::Impl::rigid_velocity(float h) {
 // and then its contacts' tangential motion is cancelled. Deciding per
 // particle would let the most-pressed corner of a sliding box stick and
 // anchor the rest. A body that slides meets its friction at the velocity
-// level, after the substep (rigid_scene_sliding_friction).
+// level, after the substep (BodySceneFriction).
 void ParticleSolver::Impl::rigid_scene_stick() {
   const SortedParticles sorted = sorted_view();
   const SceneContacts contact = scene_contacts_view();
@@ -183,12 +157,13 @@ void ParticleSolver::Impl::rigid_scene_stick() {
 // match (a quarter for a box's face), and on a support tilted by 0.3 degrees
 // the upper boxes of a stack slipped a little every substep. A translation
 // adds no torque; the pushes of the contacts keep the body upright.
-void ParticleSolver::Impl::rigid_pair_friction() {
-  const SortedParticles sorted = sorted_view();
-  const PairFriction pair = pair_friction_view();
-  const ObjectFlags object = object_flags();
-  const BodiesView rigid = bodies_view();
-  groups("rigid_pair_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
+struct BodyPairFriction {
+  SortedParticles sorted;
+  PairFriction pair;
+  ObjectFlags object;
+  BodiesView rigid;
+
+  ARSIM_HD void operator()(int b, const GroupLanes& lanes) const {
     const RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;  // a ball's particles hold no pairs (particle_contacts)
     const PairSums sums = lanes.sum<PairSums>(body.first, body.count, [&](int i) {
@@ -200,7 +175,17 @@ void ParticleSolver::Impl::rigid_pair_friction() {
     const Vec3 correction = body_friction_translation(sums.slip, sums.cap_s, sums.cap_k, sums.pairs);
     lanes.for_each(body.first, body.count,
                    [&](int i) { sorted.predicted[sorted.rank[i]] = sorted.predicted[sorted.rank[i]] + correction; });
-  });
+  }
+};
+
+BodyPairFriction ParticleSolver::Impl::pair_friction() {
+  return BodyPairFriction{sorted_view(), pair_friction_view(), object_flags(), bodies_view()};
+}
+
+void ParticleSolver::Impl::rigid_pair_friction() {
+  const BodyPairFriction friction = pair_friction();
+  groups("rigid_pair_friction", int(bodies.size()),
+         [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) { friction(b, lanes); });
 }
 
 // Sliding friction of rigid bodies against the scene (pbd.h,
@@ -209,162 +194,225 @@ void ParticleSolver::Impl::rigid_pair_friction() {
 // centre's velocity along that normal since the prediction (the contacts'
 // normal impulse; a push that only resolved penetration present at the start
 // of the substep moved the start as well, and is no impulse).
-void ParticleSolver::Impl::rigid_scene_sliding_friction(float h) {
-  const SortedParticles sorted = sorted_view();
-  const ParticlesView particles = particles_view();
-  const SceneContacts contact = scene_contacts_view();
-  const ObjectFlags object = object_flags();
-  const BodiesView rigid = bodies_view();
-  const Material scene_material = scene_surface();
-  const float radius = params.radius + params.collision_margin;
-  const float particle_radius = params.radius;
-  const int* touches = contacts_on ? contact_count.data() : nullptr;  // this substep's contact counts
-  const float cell_inertia = (2.0f * params.radius) * (2.0f * params.radius) / 6.0f;  // a lattice cube's own, per mass
-  const float inv_h = 1.0f / h;
-  groups("rigid_scene_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
-    const RigidBody body = rigid.now[b];
-    if (object.asleep[body.object]) return;
-    // A body whose contacts stick was held at the position level
-    // (rigid_scene_stick). Pinned by them (contacts_pin_the_body) and touched
-    // by nothing else, it is at rest: three points of a rigid body that do
-    // not move and are not on one line hold all of it. Something else that
-    // touches it (a body spawned into it, one leaning on it, fluid) moves it
-    // through contacts of its own, whose motion is real.
-    const Vec3 origin = sorted.predicted[sorted.rank[body.first]];
-    const StuckSums stuck = lanes.sum<StuckSums>(body.first, body.count, [&](int i) {
-      const int k = sorted.rank[i];
-      StuckSums term{};
-      term.touched = touches && touches[k] > 0 ? 1 : 0;
-      if (!(contact.push[k] > 0.0f)) return term;
-      const Vec3 q = sorted.predicted[k] - contact.normal[k] * radius - origin;
-      term.points = q;
-      term.normals = contact.normal[k];
-      term.squares = outer_product(q);
-      term.stuck = 1;
-      return term;
-    });
-    if (stuck.stuck > 0) {
-      // A ball touches at a point, and rolls (its own contact, rigid_ball_scene).
-      if (body.collision_radius <= 0.0f && stuck.touched == 0 && norm(stuck.normals) > 0.0f &&
-          contacts_pin_the_body(stuck.points, stuck.squares, stuck.stuck, normalized(stuck.normals),
-                                2.0f * particle_radius))
-        lanes.for_each(body.first, body.count, [&](int i) { sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0}; });
-      return;
-    }
-    const SlideSums slide = lanes.sum<SlideSums>(body.first, body.count, [&](int i) {
-      const int k = sorted.rank[i];
-      const float m = 1.0f / particles.inverse_mass[i];
-      SlideSums term{sorted.velocity[k] * m, sorted.predicted[k] * m, Vec3{0, 0, 0}, Vec3{0, 0, 0}, m, 0};
-      if (contact.push[k] < 0.0f) {
+struct BodySceneFriction {
+  SortedParticles sorted;
+  ParticlesView particles;
+  SceneContacts contact;
+  ObjectFlags object;
+  BodiesView rigid;
+  Material scene_material;
+  float radius, particle_radius;
+  const int* touches;  // this substep's contact counts, null without particle contacts
+  float cell_inertia;  // a lattice cube's own, per mass
+  float inv_h;
+
+  ARSIM_HD void operator()(int b, const GroupLanes& lanes) const {
+      const RigidBody body = rigid.now[b];
+      if (object.asleep[body.object]) return;
+      // A body whose contacts stick was held at the position level
+      // (rigid_scene_stick). Pinned by them (contacts_pin_the_body) and touched
+      // by nothing else, it is at rest: three points of a rigid body that do
+      // not move and are not on one line hold all of it. Something else that
+      // touches it (a body spawned into it, one leaning on it, fluid) moves it
+      // through contacts of its own, whose motion is real.
+      const Vec3 origin = sorted.predicted[sorted.rank[body.first]];
+      const StuckSums stuck = lanes.sum<StuckSums>(body.first, body.count, [&](int i) {
+        const int k = sorted.rank[i];
+        StuckSums term{};
+        term.touched = touches && touches[k] > 0 ? 1 : 0;
+        if (!(contact.push[k] > 0.0f)) return term;
+        const Vec3 q = sorted.predicted[k] - contact.normal[k] * radius - origin;
+        term.points = q;
         term.normals = contact.normal[k];
-        term.points = sorted.predicted[k] - contact.normal[k] * radius;
-        term.sliding = 1;
-      }
-      return term;
-    });
-    const float mass = slide.mass;
-    const int sliding = slide.sliding;
-    const Vec3 normal_sum = slide.normals, point_sum = slide.points, momentum = slide.momentum, moment = slide.moment;
-    const float ball_radius = body.collision_radius;
-    const bool ball = ball_radius > 0.0f;
-    if (ball ? !rigid.ball_touched[b] : sliding == 0) return;
-    const float len = norm(normal_sum);
-    if (!ball && !(len > 0.0f)) return;
-    const Vec3 n = ball ? rigid.ball_normal[b] : normal_sum / len;
-    const Vec3 v = momentum / mass, c = moment / mass;
-    const float normal_dv = dot(v - rigid.predicted_step[b] * inv_h, n);
-    // Angular momentum about the centre, and the inertia of the particles as
-    // points (what the angular velocity carried by their velocities is
-    // measured against) and as the body's (each particle a lattice cube of
-    // its own inertia besides: what an impulse turns).
-    const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
-      const int k = sorted.rank[i];
-      const float m = 1.0f / particles.inverse_mass[i];
-      const Vec3 q = sorted.predicted[k] - c;
-      return TurnSums{cross(q, sorted.velocity[k] - v) * m, point_inertia(q, m), m * cell_inertia};
-    });
-    const Vec3 angular = turn.angular;
-    const Mat3 points = turn.points;
-    Mat3 inertia = points;
-    inertia.m[0] += turn.cells, inertia.m[4] += turn.cells, inertia.m[8] += turn.cells;
-    // A ball turns as the uniform solid ball of its collision radius
-    // (2/5 m R^2), which a lattice of particles inside it underestimates
-    // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
-    // the speed it landed with, not 0.78.
-    const float ball_inertia = 0.4f * mass * body.collision_radius * body.collision_radius;
-    if (body.collision_radius > 0.0f) inertia = Mat3{{ball_inertia, 0, 0, 0, ball_inertia, 0, 0, 0, ball_inertia}};
-    Mat3 inv_inertia, inv_points;
-    if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-    const Vec3 w_body = inverse_symmetric(points, inv_points) ? inv_points * angular : inv_inertia * angular;
-    // The friction acts at the point of the contact plane under the centre:
-    // at the contacts' mean point instead, a lopsided set of contacts (the
-    // few a noisy floor happens to touch) would spin the body about the
-    // normal, and one point has no torsional friction to stop the spin.
-    // A ball touches at the point of its surface along -n, and holds no
-    // tipping torque: the torque of its friction is what makes it roll.
-    const Vec3 r = ball ? n * -ball_radius : n * dot(point_sum / float(sliding) - c, n);
-    const Vec3 slip = contact_slip(v, w_body, r, n);
-    const float slip_speed = norm(slip);
-    if (!(slip_speed > 0.0f)) return;
-    const Vec3 t = slip / slip_speed;
-    const ContactFriction mu = contact_friction(sorted.material_of(sorted.rank[body.first]), kPhaseRigid, scene_material, 0u);
-    Vec3 dv, dw;
-    if (ball) {
-      if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
+        term.squares = outer_product(q);
+        term.stuck = 1;
+        return term;
+      });
+      if (stuck.stuck > 0) {
+        // A ball touches at a point, and rolls (its own contact, rigid_ball_scene).
+        if (body.collision_radius <= 0.0f && stuck.touched == 0 && norm(stuck.normals) > 0.0f &&
+            contacts_pin_the_body(stuck.points, stuck.squares, stuck.stuck, normalized(stuck.normals),
+                                  2.0f * particle_radius))
+          lanes.for_each(body.first, body.count, [&](int i) { sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0}; });
         return;
+      }
+      const SlideSums slide = lanes.sum<SlideSums>(body.first, body.count, [&](int i) {
+        const int k = sorted.rank[i];
+        const float m = 1.0f / particles.inverse_mass[i];
+        SlideSums term{sorted.velocity[k] * m, sorted.predicted[k] * m, Vec3{0, 0, 0}, Vec3{0, 0, 0}, m, 0};
+        if (contact.push[k] < 0.0f) {
+          term.normals = contact.normal[k];
+          term.points = sorted.predicted[k] - contact.normal[k] * radius;
+          term.sliding = 1;
+        }
+        return term;
+      });
+      const float mass = slide.mass;
+      const int sliding = slide.sliding;
+      const Vec3 normal_sum = slide.normals, point_sum = slide.points, momentum = slide.momentum, moment = slide.moment;
+      const float ball_radius = body.collision_radius;
+      const bool ball = ball_radius > 0.0f;
+      if (ball ? !rigid.ball_touched[b] : sliding == 0) return;
+      const float len = norm(normal_sum);
+      if (!ball && !(len > 0.0f)) return;
+      const Vec3 n = ball ? rigid.ball_normal[b] : normal_sum / len;
+      const Vec3 v = momentum / mass, c = moment / mass;
+      const float normal_dv = dot(v - rigid.predicted_step[b] * inv_h, n);
+      // Angular momentum about the centre, and the inertia of the particles as
+      // points (what the angular velocity carried by their velocities is
+      // measured against) and as the body's (each particle a lattice cube of
+      // its own inertia besides: what an impulse turns).
+      const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
+        const int k = sorted.rank[i];
+        const float m = 1.0f / particles.inverse_mass[i];
+        const Vec3 q = sorted.predicted[k] - c;
+        return TurnSums{cross(q, sorted.velocity[k] - v) * m, point_inertia(q, m), m * cell_inertia};
+      });
+      const Vec3 angular = turn.angular;
+      const Mat3 points = turn.points;
+      Mat3 inertia = points;
+      inertia.m[0] += turn.cells, inertia.m[4] += turn.cells, inertia.m[8] += turn.cells;
+      // A ball turns as the uniform solid ball of its collision radius
+      // (2/5 m R^2), which a lattice of particles inside it underestimates
+      // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
+      // the speed it landed with, not 0.78.
+      const float ball_inertia = 0.4f * mass * body.collision_radius * body.collision_radius;
+      if (body.collision_radius > 0.0f) inertia = Mat3{{ball_inertia, 0, 0, 0, ball_inertia, 0, 0, 0, ball_inertia}};
+      Mat3 inv_inertia, inv_points;
+      if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+      const Vec3 w_body = inverse_symmetric(points, inv_points) ? inv_points * angular : inv_inertia * angular;
+      // The friction acts at the point of the contact plane under the centre:
+      // at the contacts' mean point instead, a lopsided set of contacts (the
+      // few a noisy floor happens to touch) would spin the body about the
+      // normal, and one point has no torsional friction to stop the spin.
+      // A ball touches at the point of its surface along -n, and holds no
+      // tipping torque: the torque of its friction is what makes it roll.
+      const Vec3 r = ball ? n * -ball_radius : n * dot(point_sum / float(sliding) - c, n);
+      const Vec3 slip = contact_slip(v, w_body, r, n);
+      const float slip_speed = norm(slip);
+      if (!(slip_speed > 0.0f)) return;
+      const Vec3 t = slip / slip_speed;
+      const ContactFriction mu = contact_friction(sorted.material_of(sorted.rank[body.first]), kPhaseRigid, scene_material, 0u);
+      Vec3 dv, dw;
+      if (ball) {
+        if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
+          return;
+        lanes.for_each(body.first, body.count, [&](int i) {
+          const int k = sorted.rank[i];
+          sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
+        });
+        return;
+      }
+      // The contacts' mean distance from the point under the centre (the arm
+      // of torsional friction, below), and the lowest of them along n.
+      const ArmReach reach = lanes.reduce(body.first, body.count, ArmReach{0.0f, 1e30f}, [&](int i) {
+        const int k = sorted.rank[i];
+        if (contact.push[k] >= 0.0f) return ArmReach{0.0f, 1e30f};
+        const Vec3 q = sorted.predicted[k] - c;
+        return ArmReach{norm(q - n * dot(q, n)), dot(q, n)};
+      }, ArmReachOp{});
+      const float arm = reach.arm / float(sliding), lowest = reach.lowest;
+      // How far the face the body rests on reaches ahead of and behind the
+      // point under the centre, along the slip: its particles within a radius
+      // of the lowest contact, touching or not. The normal force moves along
+      // the face to hold friction's tipping torque. On a fused floor, whose
+      // relief is a fraction of a millimetre, only a few of them touch in any
+      // one substep; the support of those alone left most of the torque
+      // unheld, and the box pitched and lost speed in every substep, more the
+      // more substeps.
+      const FaceReach face = lanes.reduce(body.first, body.count, FaceReach{0.0f, 0.0f}, [&](int i) {
+        const Vec3 q = sorted.predicted[sorted.rank[i]] - c;
+        if (dot(q, n) > lowest + radius) return FaceReach{0.0f, 0.0f};
+        const float along = dot(q, t);
+        return FaceReach{along, -along};
+      }, FaceReachOp{});
+      if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, face.ahead,
+                                    face.behind, dv, dw))
+        return;
+      // Torsional friction: the spin about the normal slows by what mu times
+      // the normal impulse, acting at the contacts' mean distance from the
+      // point under the centre, can take out of it.
+      const Vec3 w_after = w_body + dw;
+      const float spin = dot(w_after, n);
+      const float spin_inertia = dot(n, inertia * n);
+      if (spin_inertia > 0.0f && mass * normal_dv > 0.0f) {
+        const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
+        dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
+      }
       lanes.for_each(body.first, body.count, [&](int i) {
         const int k = sorted.rank[i];
         sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
       });
-      return;
-    }
-    // The contacts' mean distance from the point under the centre (the arm
-    // of torsional friction, below), and the lowest of them along n.
-    const ArmReach reach = lanes.reduce(body.first, body.count, ArmReach{0.0f, 1e30f}, [&](int i) {
-      const int k = sorted.rank[i];
-      if (contact.push[k] >= 0.0f) return ArmReach{0.0f, 1e30f};
-      const Vec3 q = sorted.predicted[k] - c;
-      return ArmReach{norm(q - n * dot(q, n)), dot(q, n)};
-    }, ArmReachOp{});
-    const float arm = reach.arm / float(sliding), lowest = reach.lowest;
-    // How far the face the body rests on reaches ahead of and behind the
-    // point under the centre, along the slip: its particles within a radius
-    // of the lowest contact, touching or not. The normal force moves along
-    // the face to hold friction's tipping torque. On a fused floor, whose
-    // relief is a fraction of a millimetre, only a few of them touch in any
-    // one substep; the support of those alone left most of the torque
-    // unheld, and the box pitched and lost speed in every substep, more the
-    // more substeps.
-    const FaceReach face = lanes.reduce(body.first, body.count, FaceReach{0.0f, 0.0f}, [&](int i) {
-      const Vec3 q = sorted.predicted[sorted.rank[i]] - c;
-      if (dot(q, n) > lowest + radius) return FaceReach{0.0f, 0.0f};
-      const float along = dot(q, t);
-      return FaceReach{along, -along};
-    }, FaceReachOp{});
-    if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, face.ahead,
-                                  face.behind, dv, dw))
-      return;
-    // Torsional friction: the spin about the normal slows by what mu times
-    // the normal impulse, acting at the contacts' mean distance from the
-    // point under the centre, can take out of it.
-    const Vec3 w_after = w_body + dw;
-    const float spin = dot(w_after, n);
-    const float spin_inertia = dot(n, inertia * n);
-    if (spin_inertia > 0.0f && mass * normal_dv > 0.0f) {
-      const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
-      dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
-    }
+  }
+};
+
+BodySceneFriction ParticleSolver::Impl::scene_sliding_friction(float h) {
+  return BodySceneFriction{sorted_view(),
+                           particles_view(),
+                           scene_contacts_view(),
+                           object_flags(),
+                           bodies_view(),
+                           scene_surface(),
+                           params.radius + params.collision_margin,
+                           params.radius,
+                           contacts_on ? contact_count.data() : nullptr,
+                           (2.0f * params.radius) * (2.0f * params.radius) / 6.0f,
+                           1.0f / h};
+}
+
+// The velocities a rigid body's particles leave the substep with: the motion
+// that carries the body from where the substep started (start_bodies) to where
+// its constraints put it, its centre's displacement over h and its turn's
+// rotation vector over h, not each particle's chord, which is short of the arc
+// by (w h)^2 / 6 of the turn in every substep. Deformable bodies (stiffness
+// under 1) keep their particles' own.
+struct BodyVelocity {
+  SortedParticles sorted;
+  ParticlesView particles;
+  ObjectFlags object;
+  BodiesView rigid;
+  float inv_h;
+
+  ARSIM_HD void operator()(int b, const GroupLanes& lanes) const {
+    const RigidBody body = rigid.now[b];
+    if (body.stiffness < 1.0f || object.asleep[body.object] || (sorted.phase[sorted.rank[body.first]] & kPhaseRetired)) return;
+    Vec3 c, vc;
+    body_centre(lanes, body, sorted.predicted, sorted.velocity, particles.inverse_mass,
+                [=](int i) { return sorted.rank[i]; }, c, vc);
+    const Vec3 spin = quat_rotation_vector(quat_normalized(body.rotation * quat_conjugate(rigid.start[b].rotation))) * inv_h;
     lanes.for_each(body.first, body.count, [&](int i) {
       const int k = sorted.rank[i];
-      sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
+      sorted.velocity[k] = vc + cross(spin, sorted.predicted[k] - c);
     });
+  }
+};
+
+// scene_friction: the body's sliding friction against the scene follows in
+// the same launch (BodySceneFriction reads only the body's own particles,
+// which this pass has just written): one launch a substep fewer.
+void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction) {
+  const BodyVelocity velocity{sorted_view(), particles_view(), object_flags(), bodies_view(), 1.0f / h};
+  if (!scene_friction) {
+    groups("rigid_velocity", int(bodies.size()),
+           [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) { velocity(b, lanes); });
+    return;
+  }
+  const BodySceneFriction friction = scene_sliding_friction(h);
+  groups("rigid_velocity_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
+    velocity(b, lanes);
+    lanes.sync();  // the velocities every lane wrote, for the friction's sums
+    friction(b, lanes);
   });
 }
 
 // on_start: match the start positions instead (after pre-stabilisation moved
 // some of a body's particles, the rest must follow, or the body's step would
 // turn the push into velocity); the bodies' state is left as it is.
-void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
+// pair_friction_first: each body's friction against the others
+// (rigid_pair_friction) runs first in the same launch, where nothing else
+// runs between the contacts and the match: it moves only the body's own
+// particles, which the match then reads.
+void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if, bool pair_friction_first) {
   if (on_start) start_bodies.resize(bodies.size());
   if (on_start) body_predicted_step.resize(bodies.size());
   const SortedParticles sorted = sorted_view();
@@ -378,8 +426,13 @@ void ParticleSolver::Impl::shape_matching(bool on_start, const int* only_if) {
   Vec3* matched = on_start ? sorted.start : sorted.predicted;
   RigidBody* matched_bodies = on_start ? rigid.start : rigid.now;
   const float* leading = on_start ? contact.stabilised : contact.push;
-  groups(on_start ? "rigid_match_start" : "rigid_match", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(
-                                                                                     int b, const GroupLanes& lanes) {
+  const BodyPairFriction friction = pair_friction();
+  const char* name = on_start ? "rigid_match_start" : pair_friction_first ? "rigid_friction_match" : "rigid_match";
+  groups(name, int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
+    if (pair_friction_first) {
+      friction(b, lanes);
+      lanes.sync();  // the positions every lane moved, for the match's sums
+    }
     if (only_if && *only_if == 0) return;
     RigidBody body = rigid.now[b];
     if (object.asleep[body.object]) return;
