@@ -207,142 +207,142 @@ struct BodySceneFriction {
   float inv_h;
 
   ARSIM_HD void operator()(int b, const GroupLanes& lanes) const {
-      const RigidBody body = rigid.now[b];
-      if (object.asleep[body.object]) return;
-      // A body whose contacts stick was held at the position level
-      // (rigid_scene_stick). Pinned by them (contacts_pin_the_body) and touched
-      // by nothing else, it is at rest: three points of a rigid body that do
-      // not move and are not on one line hold all of it. Something else that
-      // touches it (a body spawned into it, one leaning on it, fluid) moves it
-      // through contacts of its own, whose motion is real.
-      const Vec3 origin = sorted.predicted[sorted.rank[body.first]];
-      const StuckSums stuck = lanes.sum<StuckSums>(body.first, body.count, [&](int i) {
-        const int k = sorted.rank[i];
-        StuckSums term{};
-        term.touched = touches && touches[k] > 0 ? 1 : 0;
-        if (!(contact.push[k] > 0.0f)) return term;
-        const Vec3 q = sorted.predicted[k] - contact.normal[k] * radius - origin;
-        term.points = q;
+    const RigidBody body = rigid.now[b];
+    if (object.asleep[body.object]) return;
+    // A body whose contacts stick was held at the position level
+    // (rigid_scene_stick). Pinned by them (contacts_pin_the_body) and touched
+    // by nothing else, it is at rest: three points of a rigid body that do
+    // not move and are not on one line hold all of it. Something else that
+    // touches it (a body spawned into it, one leaning on it, fluid) moves it
+    // through contacts of its own, whose motion is real.
+    const Vec3 origin = sorted.predicted[sorted.rank[body.first]];
+    const StuckSums stuck = lanes.sum<StuckSums>(body.first, body.count, [&](int i) {
+      const int k = sorted.rank[i];
+      StuckSums term{};
+      term.touched = touches && touches[k] > 0 ? 1 : 0;
+      if (!(contact.push[k] > 0.0f)) return term;
+      const Vec3 q = sorted.predicted[k] - contact.normal[k] * radius - origin;
+      term.points = q;
+      term.normals = contact.normal[k];
+      term.squares = outer_product(q);
+      term.stuck = 1;
+      return term;
+    });
+    if (stuck.stuck > 0) {
+      // A ball touches at a point, and rolls (its own contact, rigid_ball_scene).
+      if (body.collision_radius <= 0.0f && stuck.touched == 0 && norm(stuck.normals) > 0.0f &&
+          contacts_pin_the_body(stuck.points, stuck.squares, stuck.stuck, normalized(stuck.normals),
+                                2.0f * particle_radius))
+        lanes.for_each(body.first, body.count, [&](int i) { sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0}; });
+      return;
+    }
+    const SlideSums slide = lanes.sum<SlideSums>(body.first, body.count, [&](int i) {
+      const int k = sorted.rank[i];
+      const float m = 1.0f / particles.inverse_mass[i];
+      SlideSums term{sorted.velocity[k] * m, sorted.predicted[k] * m, Vec3{0, 0, 0}, Vec3{0, 0, 0}, m, 0};
+      if (contact.push[k] < 0.0f) {
         term.normals = contact.normal[k];
-        term.squares = outer_product(q);
-        term.stuck = 1;
-        return term;
-      });
-      if (stuck.stuck > 0) {
-        // A ball touches at a point, and rolls (its own contact, rigid_ball_scene).
-        if (body.collision_radius <= 0.0f && stuck.touched == 0 && norm(stuck.normals) > 0.0f &&
-            contacts_pin_the_body(stuck.points, stuck.squares, stuck.stuck, normalized(stuck.normals),
-                                  2.0f * particle_radius))
-          lanes.for_each(body.first, body.count, [&](int i) { sorted.velocity[sorted.rank[i]] = Vec3{0, 0, 0}; });
-        return;
+        term.points = sorted.predicted[k] - contact.normal[k] * radius;
+        term.sliding = 1;
       }
-      const SlideSums slide = lanes.sum<SlideSums>(body.first, body.count, [&](int i) {
-        const int k = sorted.rank[i];
-        const float m = 1.0f / particles.inverse_mass[i];
-        SlideSums term{sorted.velocity[k] * m, sorted.predicted[k] * m, Vec3{0, 0, 0}, Vec3{0, 0, 0}, m, 0};
-        if (contact.push[k] < 0.0f) {
-          term.normals = contact.normal[k];
-          term.points = sorted.predicted[k] - contact.normal[k] * radius;
-          term.sliding = 1;
-        }
-        return term;
-      });
-      const float mass = slide.mass;
-      const int sliding = slide.sliding;
-      const Vec3 normal_sum = slide.normals, point_sum = slide.points, momentum = slide.momentum, moment = slide.moment;
-      const float ball_radius = body.collision_radius;
-      const bool ball = ball_radius > 0.0f;
-      if (ball ? !rigid.ball_touched[b] : sliding == 0) return;
-      const float len = norm(normal_sum);
-      if (!ball && !(len > 0.0f)) return;
-      const Vec3 n = ball ? rigid.ball_normal[b] : normal_sum / len;
-      const Vec3 v = momentum / mass, c = moment / mass;
-      const float normal_dv = dot(v - rigid.predicted_step[b] * inv_h, n);
-      // Angular momentum about the centre, and the inertia of the particles as
-      // points (what the angular velocity carried by their velocities is
-      // measured against) and as the body's (each particle a lattice cube of
-      // its own inertia besides: what an impulse turns).
-      const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
-        const int k = sorted.rank[i];
-        const float m = 1.0f / particles.inverse_mass[i];
-        const Vec3 q = sorted.predicted[k] - c;
-        return TurnSums{cross(q, sorted.velocity[k] - v) * m, point_inertia(q, m), m * cell_inertia};
-      });
-      const Vec3 angular = turn.angular;
-      const Mat3 points = turn.points;
-      Mat3 inertia = points;
-      inertia.m[0] += turn.cells, inertia.m[4] += turn.cells, inertia.m[8] += turn.cells;
-      // A ball turns as the uniform solid ball of its collision radius
-      // (2/5 m R^2), which a lattice of particles inside it underestimates
-      // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
-      // the speed it landed with, not 0.78.
-      const float ball_inertia = 0.4f * mass * body.collision_radius * body.collision_radius;
-      if (body.collision_radius > 0.0f) inertia = Mat3{{ball_inertia, 0, 0, 0, ball_inertia, 0, 0, 0, ball_inertia}};
-      Mat3 inv_inertia, inv_points;
-      if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
-      const Vec3 w_body = inverse_symmetric(points, inv_points) ? inv_points * angular : inv_inertia * angular;
-      // The friction acts at the point of the contact plane under the centre:
-      // at the contacts' mean point instead, a lopsided set of contacts (the
-      // few a noisy floor happens to touch) would spin the body about the
-      // normal, and one point has no torsional friction to stop the spin.
-      // A ball touches at the point of its surface along -n, and holds no
-      // tipping torque: the torque of its friction is what makes it roll.
-      const Vec3 r = ball ? n * -ball_radius : n * dot(point_sum / float(sliding) - c, n);
-      const Vec3 slip = contact_slip(v, w_body, r, n);
-      const float slip_speed = norm(slip);
-      if (!(slip_speed > 0.0f)) return;
-      const Vec3 t = slip / slip_speed;
-      const ContactFriction mu = contact_friction(sorted.material_of(sorted.rank[body.first]), kPhaseRigid, scene_material, 0u);
-      Vec3 dv, dw;
-      if (ball) {
-        if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
-          return;
-        lanes.for_each(body.first, body.count, [&](int i) {
-          const int k = sorted.rank[i];
-          sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
-        });
+      return term;
+    });
+    const float mass = slide.mass;
+    const int sliding = slide.sliding;
+    const Vec3 normal_sum = slide.normals, point_sum = slide.points, momentum = slide.momentum, moment = slide.moment;
+    const float ball_radius = body.collision_radius;
+    const bool ball = ball_radius > 0.0f;
+    if (ball ? !rigid.ball_touched[b] : sliding == 0) return;
+    const float len = norm(normal_sum);
+    if (!ball && !(len > 0.0f)) return;
+    const Vec3 n = ball ? rigid.ball_normal[b] : normal_sum / len;
+    const Vec3 v = momentum / mass, c = moment / mass;
+    const float normal_dv = dot(v - rigid.predicted_step[b] * inv_h, n);
+    // Angular momentum about the centre, and the inertia of the particles as
+    // points (what the angular velocity carried by their velocities is
+    // measured against) and as the body's (each particle a lattice cube of
+    // its own inertia besides: what an impulse turns).
+    const TurnSums turn = lanes.sum<TurnSums>(body.first, body.count, [&](int i) {
+      const int k = sorted.rank[i];
+      const float m = 1.0f / particles.inverse_mass[i];
+      const Vec3 q = sorted.predicted[k] - c;
+      return TurnSums{cross(q, sorted.velocity[k] - v) * m, point_inertia(q, m), m * cell_inertia};
+    });
+    const Vec3 angular = turn.angular;
+    const Mat3 points = turn.points;
+    Mat3 inertia = points;
+    inertia.m[0] += turn.cells, inertia.m[4] += turn.cells, inertia.m[8] += turn.cells;
+    // A ball turns as the uniform solid ball of its collision radius
+    // (2/5 m R^2), which a lattice of particles inside it underestimates
+    // (0.28 m R^2 for 1 cm particles in a 5 cm ball): it rolls on at 5/7 of
+    // the speed it landed with, not 0.78.
+    const float ball_inertia = 0.4f * mass * body.collision_radius * body.collision_radius;
+    if (body.collision_radius > 0.0f) inertia = Mat3{{ball_inertia, 0, 0, 0, ball_inertia, 0, 0, 0, ball_inertia}};
+    Mat3 inv_inertia, inv_points;
+    if (!inverse_symmetric(inertia, inv_inertia)) inv_inertia = Mat3{{0, 0, 0, 0, 0, 0, 0, 0, 0}};
+    const Vec3 w_body = inverse_symmetric(points, inv_points) ? inv_points * angular : inv_inertia * angular;
+    // The friction acts at the point of the contact plane under the centre:
+    // at the contacts' mean point instead, a lopsided set of contacts (the
+    // few a noisy floor happens to touch) would spin the body about the
+    // normal, and one point has no torsional friction to stop the spin.
+    // A ball touches at the point of its surface along -n, and holds no
+    // tipping torque: the torque of its friction is what makes it roll.
+    const Vec3 r = ball ? n * -ball_radius : n * dot(point_sum / float(sliding) - c, n);
+    const Vec3 slip = contact_slip(v, w_body, r, n);
+    const float slip_speed = norm(slip);
+    if (!(slip_speed > 0.0f)) return;
+    const Vec3 t = slip / slip_speed;
+    const ContactFriction mu = contact_friction(sorted.material_of(sorted.rank[body.first]), kPhaseRigid, scene_material, 0u);
+    Vec3 dv, dw;
+    if (ball) {
+      if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, 0.0f, 0.0f, dv, dw))
         return;
-      }
-      // The contacts' mean distance from the point under the centre (the arm
-      // of torsional friction, below), and the lowest of them along n.
-      const ArmReach reach = lanes.reduce(body.first, body.count, ArmReach{0.0f, 1e30f}, [&](int i) {
-        const int k = sorted.rank[i];
-        if (contact.push[k] >= 0.0f) return ArmReach{0.0f, 1e30f};
-        const Vec3 q = sorted.predicted[k] - c;
-        return ArmReach{norm(q - n * dot(q, n)), dot(q, n)};
-      }, ArmReachOp{});
-      const float arm = reach.arm / float(sliding), lowest = reach.lowest;
-      // How far the face the body rests on reaches ahead of and behind the
-      // point under the centre, along the slip: its particles within a radius
-      // of the lowest contact, touching or not. The normal force moves along
-      // the face to hold friction's tipping torque. On a fused floor, whose
-      // relief is a fraction of a millimetre, only a few of them touch in any
-      // one substep; the support of those alone left most of the torque
-      // unheld, and the box pitched and lost speed in every substep, more the
-      // more substeps.
-      const FaceReach face = lanes.reduce(body.first, body.count, FaceReach{0.0f, 0.0f}, [&](int i) {
-        const Vec3 q = sorted.predicted[sorted.rank[i]] - c;
-        if (dot(q, n) > lowest + radius) return FaceReach{0.0f, 0.0f};
-        const float along = dot(q, t);
-        return FaceReach{along, -along};
-      }, FaceReachOp{});
-      if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, face.ahead,
-                                    face.behind, dv, dw))
-        return;
-      // Torsional friction: the spin about the normal slows by what mu times
-      // the normal impulse, acting at the contacts' mean distance from the
-      // point under the centre, can take out of it.
-      const Vec3 w_after = w_body + dw;
-      const float spin = dot(w_after, n);
-      const float spin_inertia = dot(n, inertia * n);
-      if (spin_inertia > 0.0f && mass * normal_dv > 0.0f) {
-        const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
-        dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
-      }
       lanes.for_each(body.first, body.count, [&](int i) {
         const int k = sorted.rank[i];
         sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
       });
+      return;
+    }
+    // The contacts' mean distance from the point under the centre (the arm
+    // of torsional friction, below), and the lowest of them along n.
+    const ArmReach reach = lanes.reduce(body.first, body.count, ArmReach{0.0f, 1e30f}, [&](int i) {
+      const int k = sorted.rank[i];
+      if (contact.push[k] >= 0.0f) return ArmReach{0.0f, 1e30f};
+      const Vec3 q = sorted.predicted[k] - c;
+      return ArmReach{norm(q - n * dot(q, n)), dot(q, n)};
+    }, ArmReachOp{});
+    const float arm = reach.arm / float(sliding), lowest = reach.lowest;
+    // How far the face the body rests on reaches ahead of and behind the
+    // point under the centre, along the slip: its particles within a radius
+    // of the lowest contact, touching or not. The normal force moves along
+    // the face to hold friction's tipping torque. On a fused floor, whose
+    // relief is a fraction of a millimetre, only a few of them touch in any
+    // one substep; the support of those alone left most of the torque
+    // unheld, and the box pitched and lost speed in every substep, more the
+    // more substeps.
+    const FaceReach face = lanes.reduce(body.first, body.count, FaceReach{0.0f, 0.0f}, [&](int i) {
+      const Vec3 q = sorted.predicted[sorted.rank[i]] - c;
+      if (dot(q, n) > lowest + radius) return FaceReach{0.0f, 0.0f};
+      const float along = dot(q, t);
+      return FaceReach{along, -along};
+    }, FaceReachOp{});
+    if (!contact_friction_impulse(v, w_body, 1.0f / mass, inv_inertia, r, n, normal_dv, mu.mu_k, face.ahead,
+                                  face.behind, dv, dw))
+      return;
+    // Torsional friction: the spin about the normal slows by what mu times
+    // the normal impulse, acting at the contacts' mean distance from the
+    // point under the centre, can take out of it.
+    const Vec3 w_after = w_body + dw;
+    const float spin = dot(w_after, n);
+    const float spin_inertia = dot(n, inertia * n);
+    if (spin_inertia > 0.0f && mass * normal_dv > 0.0f) {
+      const float most = mu.mu_k * mass * normal_dv * arm / spin_inertia;
+      dw = dw - n * (spin > 0.0f ? fminf(spin, most) : fmaxf(spin, -most));
+    }
+    lanes.for_each(body.first, body.count, [&](int i) {
+      const int k = sorted.rank[i];
+      sorted.velocity[k] = sorted.velocity[k] + dv + cross(dw, sorted.predicted[k] - c);
+    });
   }
 };
 
