@@ -567,6 +567,8 @@ ARSIM_HD inline Vec3 rotate_by(Vec3 r, Vec3 q) {
   return q * c + cross(a, q) * s + a * (dot(a, q) * (1.0f - c));
 }
 
+constexpr float kRotationConverged = 1e-6f;  // radians: a Newton step this small ends extract_rotation
+
 // The rotation of a deformation A (the polar decomposition's R): the R that
 // maximises tr(R^T A), found from a guess q (last step's rotation) by
 // rotating by the "torque" tau = sum_c R_c x A_c that aligns R's columns with
@@ -581,7 +583,6 @@ ARSIM_HD inline Vec3 rotate_by(Vec3 r, Vec3 q) {
 // some rotation free) is damped by a small multiple of tr(M), and where H is
 // not positive definite (far from the optimum) the step is Mueller's. Both
 // stay defined for singular A, where the guess's freedom is kept.
-constexpr float kRotationConverged = 1e-6f;  // radians
 ARSIM_HD inline Quat extract_rotation(const Mat3& A, Quat q, int iterations) {
   for (int it = 0; it < iterations; ++it) {
     const Mat3 R = quat_to_mat(q);
@@ -624,9 +625,8 @@ ARSIM_HD inline Quat extract_rotation(const Mat3& A, Quat q, int iterations) {
     const float step = fminf(angle, 1.0f);  // a Newton step beyond a radian is outside its quadratic model
     q = quat_normalized(quat_axis_angle(omega / angle, step) * q);
     // Near the optimum Newton's steps shrink quadratically: after one under
-    // a microradian what is left is below what a float quaternion resolves
-    // (further steps only turn q by its rounding). A match warm-started from
-    // the last rotation gets there in one or two.
+    // a microradian what is left is below what a float quaternion resolves,
+    // and further steps only turn q by its rounding.
     if (newton && angle < kRotationConverged) break;
   }
   return q;
