@@ -356,14 +356,20 @@ ARSIM_HD inline bool contact_friction_impulse(Vec3 v, Vec3 w, float inv_mass, co
 }
 
 // --- Distance constraint (Mueller et al. 2007, eq. 10-11) --------------------
-// C = |p_i - p_j| - rest; the correction of p_i (p_j gets the mirror image
-// scaled by its own inverse mass).
-ARSIM_HD inline Vec3 distance_correction(Vec3 pi, Vec3 pj, float wi, float wj, float rest, float stiffness) {
+// C = |p_i - p_j| - rest; the corrections of p_i and p_j, each along the
+// pair's line by its share of the inverse masses. Both from one length and
+// one division: a sheet's stretch phases are chains of these, one after
+// another. False (no correction) without mass or length.
+ARSIM_HD inline bool distance_corrections(Vec3 pi, Vec3 pj, float wi, float wj, float rest, float stiffness,
+                                          Vec3& dpi, Vec3& dpj) {
   const float wsum = wi + wj;
   const Vec3 d = pi - pj;
   const float len = norm(d);
-  if (!(wsum > 0.0f) || len < 1e-12f) return Vec3{0, 0, 0};
-  return d * (-(wi / wsum) * (len - rest) / len * stiffness);
+  if (!(wsum > 0.0f) || len < 1e-12f) return false;
+  const Vec3 step = d * (stiffness * (len - rest) / (len * wsum));
+  dpi = step * -wi;
+  dpj = step * wj;
+  return true;
 }
 
 // --- Dihedral bending (Mueller et al. 2007, section 4.2) ---------------------

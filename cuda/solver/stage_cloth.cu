@@ -29,9 +29,11 @@ struct ClothProjection {
       const DistanceConstraint dc = cloth.stretch[e];
       Item a = stage.get(dc.i), b = stage.get(dc.j);
       if (a.inverse_mass + b.inverse_mass <= 0.0f) return;
-      const Vec3 pi = a.position, pj = b.position;
-      a.position = pi + distance_correction(pi, pj, a.inverse_mass, b.inverse_mass, dc.rest, dc.stiffness);
-      b.position = pj + distance_correction(pj, pi, b.inverse_mass, a.inverse_mass, dc.rest, dc.stiffness);
+      Vec3 dpi, dpj;
+      if (!distance_corrections(a.position, b.position, a.inverse_mass, b.inverse_mass, dc.rest, dc.stiffness, dpi, dpj))
+        return;
+      a.position = a.position + dpi;
+      b.position = b.position + dpj;
       stage.set(dc.i, a);
       stage.set(dc.j, b);
     } else if (e < bends_from) {

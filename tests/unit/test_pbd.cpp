@@ -188,11 +188,31 @@ TEST(Pbd, ContactSplitsPenetrationByInverseMass) {
 }
 
 TEST(Pbd, DistanceConstraintRestoresRestLength) {
+  // 3 cm apart, rest 2 cm: equal masses close 5 mm each.
   const Vec3 a{0, 0, 0}, b{0.03f, 0, 0};
-  const Vec3 ca = distance_correction(a, b, 1, 1, 0.02f, 1);
-  const Vec3 cb = distance_correction(b, a, 1, 1, 0.02f, 1);
-  EXPECT_NEAR(norm((b + cb) - (a + ca)), 0.02f, 1e-7f);
-  EXPECT_NEAR(ca.x + cb.x, 0.0f, 1e-9f);  // momentum preserved for equal masses
+  Vec3 ca, cb;
+  ASSERT_TRUE(distance_corrections(a, b, 1, 1, 0.02f, 1, ca, cb));
+  EXPECT_NEAR(ca.x, 0.005f, 1e-8f);
+  EXPECT_NEAR(cb.x, -0.005f, 1e-8f);
+  EXPECT_EQ(ca.y, 0.0f);
+  EXPECT_EQ(cb.z, 0.0f);
+  // i three times lighter (w 3 against 1): it takes 3/4 of the 1 cm, j 1/4.
+  ASSERT_TRUE(distance_corrections(a, b, 3, 1, 0.02f, 1, ca, cb));
+  EXPECT_NEAR(ca.x, 0.0075f, 1e-8f);
+  EXPECT_NEAR(cb.x, -0.0025f, 1e-8f);
+  // Half stiffness closes half the gap; compressed (1 cm apart) pushes apart.
+  ASSERT_TRUE(distance_corrections(a, b, 1, 1, 0.02f, 0.5f, ca, cb));
+  EXPECT_NEAR(ca.x, 0.0025f, 1e-8f);
+  ASSERT_TRUE(distance_corrections(a, Vec3{0.01f, 0, 0}, 1, 1, 0.02f, 1, ca, cb));
+  EXPECT_NEAR(ca.x, -0.005f, 1e-8f);
+  EXPECT_NEAR(cb.x, 0.005f, 1e-8f);
+  // A pinned particle (w 0) stays; the other takes the whole correction.
+  ASSERT_TRUE(distance_corrections(a, b, 0, 1, 0.02f, 1, ca, cb));
+  EXPECT_EQ(ca.x, 0.0f);
+  EXPECT_NEAR(cb.x, -0.01f, 1e-8f);
+  // No mass, or both at one point: nothing to correct.
+  EXPECT_FALSE(distance_corrections(a, b, 0, 0, 0.02f, 1, ca, cb));
+  EXPECT_FALSE(distance_corrections(a, a, 1, 1, 0.02f, 1, ca, cb));
 }
 
 TEST(Pbd, DihedralGradientsMatchFiniteDifferences) {
