@@ -393,8 +393,11 @@ ARSIM_HD inline bool dihedral_angle(Vec3 x1, Vec3 x2, Vec3 x3, Vec3 x4, float& t
   u[1] = b * elen;
   u[2] = a * dot(x1 - x4, ehat) + b * dot(x2 - x4, ehat);
   u[3] = -(a * dot(x1 - x3, ehat)) - b * dot(x2 - x3, ehat);
-  const Vec3 m1 = n1 / sqrtf(n1sq), m2 = n2 / sqrtf(n2sq);
-  theta = atan2f(dot(cross(m2, m1), ehat), dot(m1, m2));  // the sign that makes u its gradient
+  // The angle between the normals from the unnormalised ones: atan2 of the
+  // sine and the cosine each scaled by |n1| |n2| > 0 is the same angle,
+  // without the two square roots and divisions that normalised them (a
+  // bending constraint is a link in the cloth's chain of dependent phases).
+  theta = atan2f(dot(cross(n2, n1), ehat), dot(n1, n2));  // the sign that makes u its gradient
   return true;
 }
 
