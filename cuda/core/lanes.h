@@ -26,6 +26,9 @@ struct SumOp {
   }
 };
 
+// The lanes of a GPU warp: the most an item's lanes can be.
+constexpr int kWarpLanes = 32;
+
 // One lane: each loop in order, exactly as a plain loop would run it.
 struct SerialLanes {
   ARSIM_HD bool leader() const { return true; }
@@ -57,11 +60,13 @@ struct SerialLanes {
 };
 
 #if defined(ARSIM_BACKEND_CUDA)
-constexpr int kWarpLanes = 32;
 
-// The lanes of a warp, or the item's thread alone (width 1). A warp's lanes
-// combine their shares by exchanging them in registers; op is commutative
-// (its terms are sums), so every lane ends with the same bits.
+// An item's lanes: a group of `width` consecutive lanes of one warp (a
+// power of two, up to the whole warp), or the item's thread alone (width 1).
+// The lanes combine their shares by exchanging them in registers, among the
+// group alone (the warp's other groups, other items, may have left);
+// op is commutative (its terms are sums), so every lane ends with the same
+// bits.
 struct ItemLanes {
   int lane = 0, width = 1;
 
@@ -78,10 +83,12 @@ struct ItemLanes {
     constexpr int kWords = int(sizeof(T) / sizeof(int));
     T result = share;
     if (width == 1) return result;
+    const unsigned first_lane = (threadIdx.x % kWarpLanes) - unsigned(lane);
+    const unsigned group = width == kWarpLanes ? 0xffffffffu : ((1u << width) - 1u) << first_lane;
     for (int mask = width / 2; mask > 0; mask /= 2) {
       int words[kWords];
       std::memcpy(words, &result, sizeof(T));
-      for (int w = 0; w < kWords; ++w) words[w] = __shfl_xor_sync(0xffffffffu, words[w], mask);
+      for (int w = 0; w < kWords; ++w) words[w] = __shfl_xor_sync(group, words[w], mask, width);
       T other;
       std::memcpy(&other, words, sizeof(T));
       result = op(result, other);

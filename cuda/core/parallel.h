@@ -313,36 +313,47 @@ void parallel_groups(const char* kernel, int groups, F f) {
 }
 
 // Runs f(k, lanes) for k in [0, n), k's loops through lanes (ItemLanes,
-// core/lanes.h). On the GPU, up to kWarpItems items get a warp each: a
-// small scene's particles, one thread each, left most of the card idle while
-// each thread walked its 27 cells one after another, a chain of dependent
-// reads. More items fill the card one thread each. On the CPU one thread an
-// item, its loops in order.
+// core/lanes.h). On the GPU each item gets a group of lanes, a power of two
+// up to most_lanes (at most a warp), as many as keep the items' threads
+// within kLaneThreads: a small scene's particles, one thread each, left most
+// of the card idle while each thread walked its neighbours one after
+// another, a chain of dependent reads. With a warp's 32 at most, 8,192 items
+// or fewer get a warp each, 10,000 (a tank) 16 lanes, 100,000 two, and
+// above 131,072 each has its thread alone. On the CPU one thread an item,
+// its loops in order.
 #if defined(ARSIM_BACKEND_CUDA)
-constexpr int kWarpItems = 8192;
-constexpr int kWarpItemThreads = 256;
+constexpr int kLaneThreads = 8192 * kWarpLanes;
+constexpr int kLaneItemThreads = 256;
+
+inline int lanes_per_item(int n, int most_lanes) {
+  int width = kWarpLanes;
+  while (width > 1 && (width > most_lanes || std::int64_t(n) * width > kLaneThreads)) width /= 2;
+  return width;
+}
 
 template <class F>
-__global__ void __launch_bounds__(kWarpItemThreads) items_in_warps(int n, F f) {
+__global__ void __launch_bounds__(kLaneItemThreads) items_in_lanes(int n, int width, F f) {
   const int thread = int(blockIdx.x) * int(blockDim.x) + int(threadIdx.x);
-  const int item = thread / kWarpLanes;
-  if (item >= n) return;  // the whole warp: its item is past the end
-  f(item, ItemLanes{thread % kWarpLanes, kWarpLanes});
+  const int item = thread / width;
+  if (item >= n) return;  // the item's whole group: it is past the end
+  f(item, ItemLanes{thread % width, width});
 }
 #endif
 template <class F>
-void parallel_for_lanes(const char* kernel, int n, F f) {
+void parallel_for_lanes(const char* kernel, int n, F f, int most_lanes = kWarpLanes) {
   if (n <= 0) return;
 #if defined(ARSIM_BACKEND_CUDA)
-  if (n <= kWarpItems) {
+  const int width = lanes_per_item(n, most_lanes);
+  if (width > 1) {
     LaunchRange range(kernel);
-    const int blocks = (n * kWarpLanes + kWarpItemThreads - 1) / kWarpItemThreads;
-    items_in_warps<<<blocks, kWarpItemThreads, 0, static_cast<cudaStream_t>(backend::launch_stream())>>>(n, f);
+    const int blocks = int((std::int64_t(n) * width + kLaneItemThreads - 1) / kLaneItemThreads);
+    items_in_lanes<<<blocks, kLaneItemThreads, 0, static_cast<cudaStream_t>(backend::launch_stream())>>>(n, width, f);
     check_launch(kernel);
     return;
   }
   parallel_for(kernel, n, [=] ARSIM_DEVICE_LAMBDA(int k) { f(k, ItemLanes{0, 1}); });
 #else
+  (void)most_lanes;
   parallel_for(kernel, n, [=](int k) { f(k, SerialLanes{}); });
 #endif
 }

@@ -56,6 +56,25 @@ struct NeighbourList {
     for (int s = 0; s < c; ++s) f(index[s * stride + k]);
   }
 
+  // The same through k's lanes (core/lanes.h): each lane calls f for its
+  // share of the list, or of the grid's cells where the list did not fit;
+  // a thread alone calls it for all, in the list's order.
+  template <class Lanes, class Accept, class F>
+  ARSIM_HD void for_each(const Lanes& lanes, int k, Vec3 pk, const GridView& grid, Accept&& accept, F&& f) const {
+    if (lanes.alone()) {
+      for_each(k, pk, grid, accept, f);
+      return;
+    }
+    const int c = count[k];
+    if (c == kUseGrid) {
+      grid.for_each_candidate(lanes, pk, [&](int j) {
+        if (accept(j)) f(j);
+      });
+      return;
+    }
+    lanes.for_each(0, c, [&](int s) { f(index[s * stride + k]); });
+  }
+
   // Stores k's neighbours among the grid candidates: accept(j) says which
   // ones, in the grid's order (so sums over the list add in the same order
   // as sums over the grid). visit(j) is then called on each, so that the

@@ -593,10 +593,11 @@ struct ParticleSolver::Impl {
   void groups(const char* name, int count, F f) {
     if (count_launch(count)) parallel_groups(name, count, f);
   }
-  // One launch of f(k, lanes) over items (parallel_for_lanes).
+  // One launch of f(k, lanes) over items (parallel_for_lanes), each with at
+  // most most_lanes lanes.
   template <class F>
-  void lanes_kernel(const char* name, int count, F f) {
-    if (count_launch(count)) parallel_for_lanes(name, count, f);
+  void lanes_kernel(const char* name, int count, F f, int most_lanes = kWarpLanes) {
+    if (count_launch(count)) parallel_for_lanes(name, count, f, most_lanes);
   }
   // Phases over a staged span (parallel_staged_phases), counted by the launches they take.
   template <class F>

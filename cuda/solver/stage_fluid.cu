@@ -78,6 +78,11 @@ struct FluidNeighbours {
   ARSIM_HD void for_each(int k, Vec3 pk, F&& f) const {
     list.for_each(k, pk, grid, [&](int j) { return listed(pk, j); }, f);
   }
+  // Through k's lanes: each lane visits its share (NeighbourList::for_each).
+  template <class Lanes, class F>
+  ARSIM_HD void for_each(const Lanes& lanes, int k, Vec3 pk, F&& f) const {
+    list.for_each(lanes, k, pk, grid, [&](int j) { return listed(pk, j); }, f);
+  }
   template <class F>
   ARSIM_HD void build(int k, Vec3 pk, F&& visit) const {
     list.build(k, pk, grid, [&](int j) { return listed(pk, j); }, visit);
@@ -88,6 +93,22 @@ FluidNeighbours ParticleSolver::Impl::fluid_neighbours() {
   const float reach = h_kernel() * (1.0f + NeighbourList::kSkin);
   return FluidNeighbours{NeighbourList{neighbour_index.data(), neighbour_count.data(), n}, grid_view(),
                          ListedNeighbour{sp.data(), sphase.data(), reach * reach, 3.0f * reach * reach}};
+}
+
+// The fluid passes run through a particle's lanes (parallel_for_lanes), at
+// most this many: a list holds the ~25 neighbours within the kernel radius
+// and its skin (neighbours.h), two or so a lane of 16, where a whole warp
+// would leave lanes without one and add a level to every combine.
+constexpr int kFluidLanes = 16;
+
+// A fluid particle's sums over its neighbours in the density pass, which
+// its lanes add up apart and then combine.
+struct DensitySums {
+  float kernel_sum = 0.0f, grad2 = 0.0f, solid = 0.0f;
+  Vec3 grad{0, 0, 0};
+};
+ARSIM_HD inline DensitySums operator+(const DensitySums& a, const DensitySums& b) {
+  return DensitySums{a.kernel_sum + b.kernel_sum, a.grad2 + b.grad2, a.solid + b.solid, a.grad + b.grad};
 }
 
 void ParticleSolver::Impl::fluid_density(bool find_neighbours) {
@@ -124,18 +145,22 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float bw = boundary_weight;
   const float eps = params.fluid.relaxation / (h * h);
   const SceneShare scene_share{scene_planes_view(), scene.present, scene_share_face(), params.radius, bw};
-  kernel(kFind ? "fluid_lambda_neighbours" : "fluid_lambda", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  // Every pass but the one that finds the lists runs through lanes
+  // (parallel_for_lanes): a small fluid's particles each walk their ~30
+  // neighbours one after another, where a group of lanes takes a share each.
+  // The finding pass keeps a thread a particle: it writes the list as it
+  // scans the grid.
+  const auto lambda_pass = [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
     const uint32_t phk = sorted.phase[k];
     if (!(phk & kPhaseFluid) || (phk & kPhaseRetired)) {
+      if (!lanes.leader()) return;
       fluid.lambda[k] = 0.0f;
       if (kFind) nb.list.skip(k);
       return;
     }
     const Vec3 pk = sorted.predicted[k];
-    float sum_w = 0.0f, grad2 = 0.0f;
-    Vec3 grad_k{0, 0, 0};
+    DensitySums sums;
     const float wk = sorted.inverse_mass[k];
-    float solid = 0.0f;
     // Only what the list admits comes here (live fluid, and rigid cells
     // where bodies exist): without bodies, no phase to read.
     auto visit = [&](int j) {
@@ -144,31 +169,34 @@ void ParticleSolver::Impl::fluid_density_pass() {
         Vec3 gu;
         const float c = cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu);
         if (c <= 0.0f) return;
-        solid += c;
+        sums.solid += c;
         const Vec3 g = R * gu * bw;
-        grad_k += g;
-        if (wk > 0.0f) grad2 += sorted.inverse_mass[j] / wk * dot(g, g);
+        sums.grad += g;
+        if (wk > 0.0f) sums.grad2 += sorted.inverse_mass[j] / wk * dot(g, g);
         return;
       }
       const Vec3 d = pk - sorted.predicted[j];
       const float r2 = dot(d, d);
       if (r2 >= h * h) return;
-      sum_w += sph.poly6(r2);
+      sums.kernel_sum += sph.poly6(r2);
       if (j == k) return;
       const Vec3 g = sph.spiky_gradient(d, sqrtf(r2)) * inv_lattice;
-      grad_k += g;
-      grad2 += dot(g, g);
+      sums.grad += g;
+      sums.grad2 += dot(g, g);
     };
     if (kFind) nb.build(k, pk, visit);
-    else nb.for_each(k, pk, visit);
+    else nb.for_each(lanes, k, pk, visit);
+    sums = lanes.combine(sums, SumOp{});
+    if (!lanes.leader()) return;
     Vec3 g_scene{0, 0, 0};
-    const float ratio = sum_w * inv_lattice + bw * solid + scene_share(k, pk, g_scene);
-    grad_k += g_scene;
+    const float ratio = sums.kernel_sum * inv_lattice + bw * sums.solid + scene_share(k, pk, g_scene);
+    const Vec3 grad_k = sums.grad + g_scene;
     fluid.scene_grad[k] = g_scene;
-    grad2 += dot(grad_k, grad_k);
     fluid.density[k] = ratio;
-    fluid.lambda[k] = pbf_lambda(ratio, grad2, sorted.inverse_mass[k], eps);  // unilateral (pbd.h)
-  });
+    fluid.lambda[k] = pbf_lambda(ratio, sums.grad2 + dot(grad_k, grad_k), wk, eps);  // unilateral (pbd.h)
+  };
+  if (kFind) kernel("fluid_lambda_neighbours", n, [=] ARSIM_DEVICE_LAMBDA(int k) { lambda_pass(k, ItemLanes{}); });
+  else lanes_kernel("fluid_lambda", n, lambda_pass, kFluidLanes);
   const float dq = params.fluid.artificial_pressure_dq * h;
   const float inv_w_dq = 1.0f / poly6(dq * dq, h);
   const float ap_k = params.fluid.artificial_pressure_k;
@@ -178,49 +206,49 @@ void ParticleSolver::Impl::fluid_density_pass() {
   // 2 cm kernel and blow the fluid apart.
   const float inv_lattice_grad2 = 1.0f / lattice_grad2;
   const int ap_n = params.fluid.artificial_pressure_n;
-  kernel("fluid_position_delta", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+  lanes_kernel("fluid_position_delta", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
     const Vec3 pk = sorted.predicted[k];
-    corrected[k] = pk;
     const uint32_t phk = sorted.phase[k];
-    if ((phk & kPhaseRetired) || sorted.inverse_mass[k] <= 0.0f) return;
+    if ((phk & kPhaseRetired) || sorted.inverse_mass[k] <= 0.0f || !(phk & (kPhaseFluid | (kBodies ? kPhaseRigid : 0u)))) {
+      if (lanes.leader()) corrected[k] = pk;
+      return;
+    }
+    Vec3 dp{0, 0, 0};
     if (kBodies && (phk & kPhaseRigid)) {
       // The fluid's pressure on this cell, back onto the body: the mirror of
       // the push the cell's share of density gives each fluid neighbour.
       const Mat3 R = quat_to_mat(rigid.now[surface.body[k]].rotation);
       const Mat3 Rt = transpose(R);
       const float wk = sorted.inverse_mass[k];
-      Vec3 dp{0, 0, 0};
-      gv.for_each_candidate(pk, [&](int j) {
+      gv.for_each_candidate(lanes, pk, [&](int j) {
         const uint32_t phj = sorted.phase[j];
         if (!(phj & kPhaseFluid) || (phj & kPhaseRetired) || sorted.inverse_mass[j] <= 0.0f || fluid.lambda[j] == 0.0f) return;
         Vec3 gu;
         if (cell_weight(Rt * (sorted.predicted[j] - pk), r_particle, gu) <= 0.0f) return;
         dp -= R * gu * (bw * fluid.lambda[j] * wk / sorted.inverse_mass[j]);
       });
-      corrected[k] = pk + dp;
-      return;
+    } else {
+      const float lk = fluid.lambda[k];
+      if (lk != 0.0f && lanes.leader()) dp += fluid.scene_grad[k] * lk;
+      nb.for_each(lanes, k, pk, [&](int j) {
+        if (j == k) return;
+        if (kBodies && (sorted.phase[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
+          if (lk == 0.0f) return;
+          const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
+          Vec3 gu;
+          if (cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
+          return;
+        }
+        const Vec3 d = pk - sorted.predicted[j];
+        const float r2 = dot(d, d);
+        if (r2 >= h * h) return;
+        const float scorr = ap_k > 0.0f ? artificial_pressure(sph.poly6(r2), inv_w_dq, ap_k, ap_n, inv_lattice_grad2) : 0.0f;
+        dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + fluid.lambda[j] + scorr) * inv_lattice);
+      });
     }
-    if (!(phk & kPhaseFluid)) return;
-    const float lk = fluid.lambda[k];
-    Vec3 dp{0, 0, 0};
-    if (lk != 0.0f) dp += fluid.scene_grad[k] * lk;
-    nb.for_each(k, pk, [&](int j) {
-      if (j == k) return;
-      if (kBodies && (sorted.phase[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
-        if (lk == 0.0f) return;
-        const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
-        Vec3 gu;
-        if (cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
-        return;
-      }
-      const Vec3 d = pk - sorted.predicted[j];
-      const float r2 = dot(d, d);
-      if (r2 >= h * h) return;
-      const float scorr = ap_k > 0.0f ? artificial_pressure(sph.poly6(r2), inv_w_dq, ap_k, ap_n, inv_lattice_grad2) : 0.0f;
-      dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + fluid.lambda[j] + scorr) * inv_lattice);
-    });
-    corrected[k] = pk + dp;
-  });
+    dp = lanes.combine(dp, SumOp{});
+    if (lanes.leader()) corrected[k] = pk + dp;
+  }, kFluidLanes);
   std::swap(sp, sp_next);
 }
 
@@ -235,11 +263,11 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
   const float inv_lattice = 1.0f / lattice_sum;
   const FluidParams fp = params.fluid;
   if (fp.vorticity > 0.0f) {
-    kernel("fluid_vorticity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    lanes_kernel("fluid_vorticity", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
       Vec3 om{0, 0, 0};
       if (is_live_fluid(sorted.phase[k])) {
         const Vec3 pk = sorted.predicted[k], vk = sorted.velocity[k];
-        nb.for_each(k, pk, [&](int j) {
+        nb.for_each(lanes, k, pk, [&](int j) {
           if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
           const Vec3 d = pk - sorted.predicted[j];
           const float r = norm(d);
@@ -247,34 +275,36 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
           // curl v = sum_j (v_j - v_i) x grad_j W_ij, grad_j W = -grad_i W.
           om += cross(sorted.velocity[j] - vk, -sph.spiky_gradient(d, r)) * inv_lattice;
         });
+        om = lanes.combine(om, SumOp{});
       }
-      fluid.vorticity[k] = om;
-    });
+      if (lanes.leader()) fluid.vorticity[k] = om;
+    }, kFluidLanes);
     const float eps = fp.vorticity;
-    kernel("fluid_confinement", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    lanes_kernel("fluid_confinement", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
       if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
       const Vec3 pk = sorted.predicted[k];
       const float mk = norm(fluid.vorticity[k]);
       Vec3 eta{0, 0, 0};
-      nb.for_each(k, pk, [&](int j) {
+      nb.for_each(lanes, k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
         const Vec3 d = pk - sorted.predicted[j];
         const float r = norm(d);
         if (r >= hk) return;
         eta += sph.spiky_gradient(d, r) * ((norm(fluid.vorticity[j]) - mk) * inv_lattice);
       });
+      eta = lanes.combine(eta, SumOp{});
       const float el = norm(eta);
-      if (el < 1e-9f) return;
+      if (el < 1e-9f || !lanes.leader()) return;
       // f = eps (N x omega), N = eta / |eta| (Fedkiw et al. 2001).
       sorted.velocity[k] = sorted.velocity[k] + cross(eta / el, fluid.vorticity[k]) * (eps * h);
-    });
+    }, kFluidLanes);
   }
   if (fp.cohesion > 0.0f || fp.surface_tension > 0.0f) {
-    kernel("fluid_normals", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    lanes_kernel("fluid_normals", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
       Vec3 nk{0, 0, 0};
       if (is_live_fluid(sorted.phase[k])) {
         const Vec3 pk = sorted.predicted[k];
-        nb.for_each(k, pk, [&](int j) {
+        nb.for_each(lanes, k, pk, [&](int j) {
           if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
           const Vec3 d = pk - sorted.predicted[j];
           const float r = norm(d);
@@ -282,17 +312,18 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
           // Akinci 2013 eq. 6: n_i = h sum_j (m_j / rho_j) grad W_ij.
           nk += sph.spiky_gradient(d, r) * (hk * inv_lattice / fmaxf(fluid.density[j], 0.1f));
         });
+        nk = lanes.combine(nk, SumOp{});
       }
-      fluid.normal[k] = nk;
-    });
+      if (lanes.leader()) fluid.normal[k] = nk;
+    }, kFluidLanes);
     const float gc = fp.cohesion, gs = fp.surface_tension;
     const float h3 = hk * hk * hk;
-    kernel("fluid_cohesion", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    lanes_kernel("fluid_cohesion", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
       if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
       const Vec3 pk = sorted.predicted[k], nk = fluid.normal[k];
       const float dk = fluid.density[k];
       Vec3 acc{0, 0, 0};
-      nb.for_each(k, pk, [&](int j) {
+      nb.for_each(lanes, k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
         const Vec3 d = pk - sorted.predicted[j];
         const float r = norm(d);
@@ -304,19 +335,22 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
         const Vec3 curv = (nk - fluid.normal[j]) * (-gs);
         acc += (coh + curv) * kij;
       });
-      sorted.velocity[k] = sorted.velocity[k] + acc * h;
-    });
+      acc = lanes.combine(acc, SumOp{});
+      if (lanes.leader()) sorted.velocity[k] = sorted.velocity[k] + acc * h;
+    }, kFluidLanes);
   }
   if (fp.viscosity > 0.0f) {
     Vec3* smoothed = sv_next.data();  // the velocities after the pass, swapped in
     const float c = fp.viscosity;
-    kernel("fluid_viscosity", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
+    lanes_kernel("fluid_viscosity", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
       const Vec3 vk = sorted.velocity[k];
-      smoothed[k] = vk;
-      if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) return;
+      if (!is_live_fluid(sorted.phase[k]) || sorted.inverse_mass[k] <= 0.0f) {
+        if (lanes.leader()) smoothed[k] = vk;
+        return;
+      }
       const Vec3 pk = sorted.predicted[k];
       Vec3 dv{0, 0, 0};
-      nb.for_each(k, pk, [&](int j) {
+      nb.for_each(lanes, k, pk, [&](int j) {
         if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
         const Vec3 d = pk - sorted.predicted[j];
         const float r2 = dot(d, d);
@@ -324,8 +358,9 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
         // XSPH (Schechter and Bridson 2012 as used by Macklin and Mueller 2013).
         dv += (sorted.velocity[j] - vk) * (sph.poly6(r2) * inv_lattice);
       });
-      smoothed[k] = vk + dv * c;
-    });
+      dv = lanes.combine(dv, SumOp{});
+      if (lanes.leader()) smoothed[k] = vk + dv * c;
+    }, kFluidLanes);
     std::swap(sv, sv_next);
   }
 }

@@ -90,8 +90,12 @@ struct CombineTerms {
 };
 }  // namespace
 
-void lane_sums(int n, float* weight, int* count, int* bits, int* disagreeing) {
+void lane_sums(int n, int most_lanes, float* weight, int* count, int* bits, int* disagreeing) {
   parallel_for_lanes("lane_sums", n, [=] ARSIM_DEVICE_LAMBDA(int k, const ItemLanes& lanes) {
+    if (k % 5 == 4) {  // leaves before its lanes combine, beside items in the same warp that do
+      if (lanes.leader()) count[k] = -1;
+      return;
+    }
     LaneTerms share;
     lanes.for_each(0, k % 40 + 1, [&](int i) {
       share.weight += float(i + 1);
@@ -104,7 +108,7 @@ void lane_sums(int n, float* weight, int* count, int* bits, int* disagreeing) {
     const LaneTerms leader_total = lanes.combine(lanes.leader() ? total : LaneTerms{}, CombineTerms{});
     if (leader_total.weight != total.weight || leader_total.count != total.count || leader_total.bits != total.bits)
       atomic_add(disagreeing, 1);
-  });
+  }, most_lanes);
 }
 
 }  // namespace arsim::test

@@ -21,10 +21,11 @@ int chain_of_phases(int* values);
 // The same chain with every value staged (parallel_staged_phases).
 int chain_of_staged_phases(int* values);
 
-// Item k of n (parallel_for_lanes) sums, over its lanes, the terms
-// i = 0 .. k % 40 of (i + 1, 1, bit i % 8): it writes the sums to
-// weight[k], count[k] and bits[k], and each lane whose combined sums differ
-// from the leader's adds one to *disagreeing.
-void lane_sums(int n, float* weight, int* count, int* bits, int* disagreeing);
+// Item k of n (parallel_for_lanes, at most most_lanes lanes an item) sums,
+// over its lanes, the terms i = 0 .. k % 40 of (i + 1, 1, bit i % 8): it
+// writes the sums to weight[k], count[k] and bits[k], and each lane whose
+// combined sums differ from the leader's adds one to *disagreeing. Every
+// fifth item (k % 5 == 4) leaves at once, writing count[k] = -1.
+void lane_sums(int n, int most_lanes, float* weight, int* count, int* bits, int* disagreeing);
 
 }  // namespace arsim::test

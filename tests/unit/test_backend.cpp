@@ -4,6 +4,7 @@
 #include <numeric>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/buffer.h"
@@ -155,23 +156,32 @@ TEST(ParallelPhases, EachPhaseSeesAllThePhaseBeforeItWrote) {
   }
 }
 
-// Few items get a warp each on the GPU, many a thread each: both give every
-// item the sums of all its terms, the same on every lane.
+// Few items get a warp each on the GPU, more a smaller group of lanes each
+// (16, 8, 2: several items to a warp), many a thread each, and a cap on the
+// lanes holds however few the items: all give every item the sums of all its
+// terms, the same on every lane, beside items of the same warp that left
+// before combining.
 TEST(ParallelForLanes, EachItemGetsItsLanesCombined) {
-  for (const int n : {1000, 20000}) {
+  const std::vector<std::pair<int, int>> shapes = {{1000, 32}, {10000, 32}, {20000, 32}, {100000, 32},
+                                                   {300000, 32}, {1000, 16}, {1000, 4}};
+  for (const auto& [n, most_lanes] : shapes) {
     DeviceBuffer<float> weight(static_cast<std::size_t>(n));
     DeviceBuffer<int> count(static_cast<std::size_t>(n)), bits(static_cast<std::size_t>(n)), disagreeing(1);
     disagreeing.fill_zero();
-    test::lane_sums(n, weight.data(), count.data(), bits.data(), disagreeing.data());
+    test::lane_sums(n, most_lanes, weight.data(), count.data(), bits.data(), disagreeing.data());
     const std::vector<float> weights = weight.download();
     const std::vector<int> counts = count.download(), masks = bits.download();
     for (int k = 0; k < n; ++k) {
+      if (k % 5 == 4) {
+        ASSERT_EQ(counts[std::size_t(k)], -1) << "item " << k << " of " << n;
+        continue;
+      }
       const int terms = k % 40 + 1;
       ASSERT_EQ(counts[std::size_t(k)], terms) << "item " << k << " of " << n;
       ASSERT_EQ(weights[std::size_t(k)], float(terms * (terms + 1) / 2)) << "item " << k << " of " << n;
       ASSERT_EQ(masks[std::size_t(k)], terms >= 8 ? 0xff : (1 << terms) - 1) << "item " << k << " of " << n;
     }
-    EXPECT_EQ(disagreeing.download()[0], 0) << n << " items";
+    EXPECT_EQ(disagreeing.download()[0], 0) << n << " items, at most " << most_lanes << " lanes";
   }
 }
 
