@@ -60,7 +60,6 @@ struct SerialLanes {
 };
 
 #if defined(ARSIM_BACKEND_CUDA)
-
 // An item's lanes: a group of `width` consecutive lanes of one warp (a
 // power of two, up to the whole warp), or the item's thread alone (width 1).
 // The lanes combine their shares by exchanging them in registers, among the
