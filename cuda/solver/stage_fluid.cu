@@ -146,7 +146,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
   const float eps = params.fluid.relaxation / (h * h);
   const SceneShare scene_share{scene_planes_view(), scene.present, scene_share_face(), params.radius, bw};
   // Every pass but the one that finds the lists runs through lanes
-  // (parallel_for_lanes): a small fluid's particles each walk their ~30
+  // (parallel_for_lanes): a small fluid's particles each walk their ~25
   // neighbours one after another, where a group of lanes takes a share each.
   // The finding pass keeps a thread a particle: it writes the list as it
   // scans the grid.
