@@ -88,7 +88,12 @@ StepPlan ParticleSolver::Impl::plan_step() const {
     plan.rigid = plan.rigid || o.kind == ObjectKind::Rigid;
   }
   bool any_fluid = false;
-  for (const auto& o : objects) any_fluid = any_fluid || (o.kind == ObjectKind::Fluid && o.count > 0 && !o.removed);
+  plan.bodies_only = true;
+  for (const auto& o : objects) {
+    if (o.count == 0 || o.removed) continue;
+    any_fluid = any_fluid || o.kind == ObjectKind::Fluid;
+    plan.bodies_only = plan.bodies_only && o.kind == ObjectKind::Rigid;
+  }
   plan.simulate = n > 0 && any_awake;
   plan.contacts = solids >= 2 || (solids >= 1 && any_fluid) || (plan.cloth && cloth_self_collision);
   plan.grid = plan.contacts || plan.fluid;
@@ -229,13 +234,15 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
           if (any_ball()) ball_particle_contacts(true);
         });
       // The fluid's friction against the scene is part of the velocity update.
+      // Where every particle is a body's, the bodies' launch ends their substep.
       const bool fluid_friction = plan.fluid && scene.present && params.fluid.scene_friction > 0.0f;
-      stage("velocity_update", [&] { velocity_update(h, fluid_friction); });
-      if (plan.rigid) stage("rigid_velocity", [&] { rigid_velocity(h, scene.present); });
+      const bool bodies_end_substep = plan.rigid && plan.bodies_only;
+      if (!bodies_end_substep) stage("velocity_update", [&] { velocity_update(h, fluid_friction); });
+      if (plan.rigid) stage("rigid_velocity", [&] { rigid_velocity(h, scene.present, bodies_end_substep); });
       if (plan.fluid && (params.fluid.viscosity > 0 || params.fluid.vorticity > 0 || params.fluid.cohesion > 0 ||
                     params.fluid.surface_tension > 0))
         stage("fluid_velocity", [&] { fluid_velocity_passes(h); });
-      stage("write_back", [&] { write_back(); });
+      if (!bodies_end_substep) stage("write_back", [&] { write_back(); });
       if (plan.cloth && params.air_density > 0.0f) stage("cloth_aerodynamics", [&] { cloth_aerodynamics(h); });
     }
   }

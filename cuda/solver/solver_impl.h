@@ -214,6 +214,28 @@ struct SortedParticles {
   ARSIM_HD Material material_of(int k) const { return materials[material[k]]; }
 };
 
+// The end of a particle's substep, at grid slot k: its velocity from the
+// substep's motion (the velocity update) and its state back in particle
+// order (the write-back), for the passes over all particles and for a body's
+// launch that ends its own particles' substep (rigid_velocity).
+struct ParticleVelocity {
+  SortedParticles sorted;
+  float inv_h;
+  ARSIM_HD void operator()(int k) const {
+    sorted.velocity[k] = sorted.inverse_mass[k] > 0.0f ? (sorted.predicted[k] - sorted.start[k]) * inv_h : Vec3{0, 0, 0};
+  }
+};
+struct WriteBack {
+  SortedParticles sorted;
+  ParticlesView particles;
+  ARSIM_HD void operator()(int k) const {
+    if (sorted.phase[k] & kPhaseRetired) return;
+    const int i = sorted.order[k];
+    particles.position[i] = sorted.predicted[k];
+    particles.velocity[i] = sorted.velocity[k];
+  }
+};
+
 // Per grid slot: the particle's contact with the real scene this substep.
 struct SceneContacts {
   // 0 untouched, > 0 sticking, < 0 sliding, kUndecided: a rigid contact
@@ -359,9 +381,12 @@ struct StepPlan {
   bool contacts = false;
   bool grid = false;  // the neighbour grid is sorted: for contacts or fluid
   bool wake_test = false;  // an object sleeps: test whether the scene reached it
+  // Every particle is a rigid body's (no fluid, cloth or static object, awake
+  // or not): the bodies' launch ends every particle's substep.
+  bool bodies_only = false;
   bool operator==(const StepPlan& o) const {
     return simulate == o.simulate && fluid == o.fluid && cloth == o.cloth && rigid == o.rigid &&
-           contacts == o.contacts && grid == o.grid && wake_test == o.wake_test;
+           contacts == o.contacts && grid == o.grid && wake_test == o.wake_test && bodies_only == o.bodies_only;
   }
 };
 
@@ -672,7 +697,7 @@ struct ParticleSolver::Impl {
   void rigid_ball_scene(bool on_start);
   void ball_particle_contacts(bool cloth_only = false);
   void rigid_motion();
-  void rigid_velocity(float h, bool scene_friction);
+  void rigid_velocity(float h, bool scene_friction, bool end_substep);
   // When stabilising, moved_count is how many particles the pass moved.
   void particle_contacts(bool stabilise = false, bool cloth_only = false);
   FluidNeighbours fluid_neighbours();  // valid until sp is swapped

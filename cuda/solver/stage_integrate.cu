@@ -117,21 +117,16 @@ void ParticleSolver::Impl::velocity_update(float h, bool fluid_friction) {
                                     params.fluid.scene_friction,
                                     params.gravity,
                                     h};
+  const ParticleVelocity velocity{sorted, inv_h};
   kernel("velocity_update", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    sorted.velocity[k] = sorted.inverse_mass[k] > 0.0f ? (sorted.predicted[k] - sorted.start[k]) * inv_h : Vec3{0, 0, 0};
+    velocity(k);
     if (fluid_friction) friction.apply(k);
   });
 }
 
 void ParticleSolver::Impl::write_back() {
-  const SortedParticles sorted = sorted_view();
-  const ParticlesView particles = particles_view();
-  kernel("write_back", n, [=] ARSIM_DEVICE_LAMBDA(int k) {
-    if (sorted.phase[k] & kPhaseRetired) return;
-    const int i = sorted.order[k];
-    particles.position[i] = sorted.predicted[k];
-    particles.velocity[i] = sorted.velocity[k];
-  });
+  const WriteBack write{sorted_view(), particles_view()};
+  kernel("write_back", n, [=] ARSIM_DEVICE_LAMBDA(int k) { write(k); });
 }
 
 void ParticleSolver::Impl::wake_test() {

@@ -390,19 +390,39 @@ struct BodyVelocity {
 // scene_friction: the body's sliding friction against the scene follows in
 // the same launch (BodySceneFriction reads only the body's own particles,
 // which this pass has just written): one launch a substep fewer.
-void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction) {
+// end_substep: where every particle is a body's, the launch also ends its
+// particles' substep, before and after the body's passes: their velocity
+// update, which the body's velocity starts from, and their write-back (two
+// launches a substep fewer; velocity_update and write_back are not run).
+void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction, bool end_substep) {
   const BodyVelocity velocity{sorted_view(), particles_view(), object_flags(), bodies_view(), 1.0f / h};
-  if (!scene_friction) {
+  if (!scene_friction && !end_substep) {
     groups("rigid_velocity", int(bodies.size()),
            [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) { velocity(b, lanes); });
     return;
   }
   const BodySceneFriction friction = scene_sliding_friction(h);
-  groups("rigid_velocity_friction", int(bodies.size()), [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
-    velocity(b, lanes);
-    lanes.sync();  // the velocities every lane wrote, for the friction's sums
-    friction(b, lanes);
-  });
+  const ParticleVelocity particle_velocity{sorted_view(), 1.0f / h};
+  const WriteBack write{sorted_view(), particles_view()};
+  const int* rank = sorted_view().rank;
+  const BodiesView rigid = bodies_view();
+  groups(end_substep ? "rigid_end_substep" : "rigid_velocity_friction", int(bodies.size()),
+         [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
+           const RigidBody body = rigid.now[b];
+           if (end_substep) {
+             lanes.for_each(body.first, body.count, [&](int i) { particle_velocity(rank[i]); });
+             lanes.sync();  // the particles' velocities, for the body's
+           }
+           velocity(b, lanes);
+           if (scene_friction) {
+             lanes.sync();  // the velocities every lane wrote, for the friction's sums
+             friction(b, lanes);
+           }
+           if (end_substep) {
+             lanes.sync();  // the velocities the friction changed
+             lanes.for_each(body.first, body.count, [&](int i) { write(rank[i]); });
+           }
+         });
 }
 
 // on_start: match the start positions instead (after pre-stabilisation moved
