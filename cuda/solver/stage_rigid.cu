@@ -395,17 +395,18 @@ struct BodyVelocity {
 // update, which the body's velocity starts from, and their write-back (two
 // launches a substep fewer; velocity_update and write_back are not run).
 void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction, bool end_substep) {
-  const BodyVelocity velocity{sorted_view(), particles_view(), object_flags(), bodies_view(), 1.0f / h};
+  const SortedParticles sorted = sorted_view();
+  const BodiesView rigid = bodies_view();
+  const BodyVelocity velocity{sorted, particles_view(), object_flags(), rigid, 1.0f / h};
   if (!scene_friction && !end_substep) {
     groups("rigid_velocity", int(bodies.size()),
            [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) { velocity(b, lanes); });
     return;
   }
   const BodySceneFriction friction = scene_sliding_friction(h);
-  const ParticleVelocity particle_velocity{sorted_view(), 1.0f / h};
-  const WriteBack write{sorted_view(), particles_view()};
-  const int* rank = sorted_view().rank;
-  const BodiesView rigid = bodies_view();
+  const ParticleVelocity particle_velocity{sorted, 1.0f / h};
+  const WriteBack write{sorted, particles_view()};
+  const int* rank = sorted.rank;
   groups(end_substep ? "rigid_end_substep" : "rigid_velocity_friction", int(bodies.size()),
          [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
            const RigidBody body = rigid.now[b];
