@@ -184,7 +184,7 @@ void ParticleSolver::Impl::frame(const StepPlan& plan, float dt) {
     const bool pair_friction_in_match = pair_friction && plan.rigid && !plan.fluid && !plan.cloth;
     for (int s = 0; s < params.substeps; ++s) {
       if (plan.rigid) stage("rigid_motion", [&] { rigid_motion(); });
-      stage("predict", [&] { predict(h); });
+      stage("predict", [&] { predict(h, plan.grid); });
       stage("grid", [&] { build_grid(plan.grid, plan.contacts && !bodies.empty()); });
       if (scene.present) stage("scene_stabilise", [&] {
           scene_contacts(true);

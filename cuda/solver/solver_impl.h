@@ -687,7 +687,8 @@ struct ParticleSolver::Impl {
   void frame(const StepPlan& plan, float dt);  // a frame's launches
   StepPlan plan_step() const;
   void emit(float dt);
-  void predict(float h);
+  void predict(float h, bool key_cells);
+  void size_grid_table();
   void build_grid(bool sort, bool rigid_frames);
   void scene_contacts(bool stabilise, int iteration = 0, bool fluid_only = false);
   void rigid_scene_stick();

@@ -1,5 +1,5 @@
-// The neighbour grid: hashing, sorting, and gathering the particles into
-// grid-order working arrays every substep.
+// The neighbour grid: sorting the particles by the cells predict keyed, and
+// gathering them into grid-order working arrays every substep.
 #include "solver/solver_impl.h"
 
 namespace arsim::solver {
@@ -8,36 +8,26 @@ GridView ParticleSolver::Impl::grid_view() const {
   return GridView{cell_start.data(), cell_end.data(), table_size - 1, 1.0f / h_kernel()};
 }
 
+// The table follows the particles present, not the capacity, so an almost
+// empty solver clears an almost empty table (predict clears it). At least
+// 2^9 entries: the neighbour loops rely on the 27 cells around a cell having
+// distinct keys (grid.h).
+void ParticleSolver::Impl::size_grid_table() {
+  const uint32_t wanted = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(n)));
+  if (wanted == table_size) return;
+  table_size = wanted;
+  cell_start.resize(table_size);
+  cell_end.resize(table_size);
+}
+
+// The particles sorted by the cells predict keyed (when sort), each cell's
+// run in the sorted order found, and the particles gathered into grid order.
 // rigid_frames: also turn the rigid particles' surface normals into world
 // space for contacts between bodies.
 void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   const ParticlesView particles = particles_view();
-  // The hash table follows the particles present, not the capacity, so an
-  // almost empty solver clears an almost empty table.
-  // At least 2^9 entries: the neighbour loops rely on the 27 cells around a
-  // cell having distinct keys (grid.h).
-  const uint32_t wanted = next_pow2(std::max<uint32_t>(1024u, 2u * uint32_t(n)));
-  if (wanted != table_size) {
-    table_size = wanted;
-    cell_start.resize(table_size);
-    cell_end.resize(table_size);
-  }
-  const GridView gv = grid_view();
-  {
-    uint32_t* cell_key = keys.data();
-    int* slot_particle = order.data();
-    // The table's starts are cleared by the same launch (every pass that
-    // read them has finished before it runs): a fill of its own was one
-    // more launch in each substep.
-    int* first_of_cell = cell_start.data();
-    const int count = n, entries = sort ? int(table_size) : 0;
-    kernel("grid_hash", std::max(count, entries), [=] ARSIM_DEVICE_LAMBDA(int i) {
-      if (i < entries) first_of_cell[i] = -1;
-      if (i >= count) return;
-      cell_key[i] = sort ? gv.hash(gv.cell_of(particles.predicted[i])) : 0u;
-      slot_particle[i] = i;
-    });
-  }
+  int* first_of_cell = cell_start.data();
+  int* end_of_cell = cell_end.data();
   if (sort) {
     ++launches;
     items += n;
@@ -50,8 +40,6 @@ void ParticleSolver::Impl::build_grid(bool sort, bool rigid_frames) {
   // Each cell's run in the sorted order, and the particles gathered into it,
   // in one launch: both read only what the sort wrote.
   const uint32_t* cell_key = sort ? keys.data() : nullptr;
-  int* first_of_cell = cell_start.data();
-  int* end_of_cell = cell_end.data();
   const int count = n;
   const SortedParticles sorted = sorted_view();
   const SceneContacts contact = scene_contacts_view();

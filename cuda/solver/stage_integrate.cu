@@ -53,7 +53,10 @@ void ParticleSolver::Impl::emit(float dt) {
   }
 }
 
-void ParticleSolver::Impl::predict(float h) {
+// The prediction also keys each particle's cell for the neighbour grid
+// (grid.h) and clears the grid's table: the grid's own launch for that read
+// back the predictions this one had just written.
+void ParticleSolver::Impl::predict(float h, bool key_cells) {
   const ParticlesView particles = particles_view();
   const BodiesView rigid = bodies_view();
   const Vec3 g = params.gravity;
@@ -61,12 +64,18 @@ void ParticleSolver::Impl::predict(float h) {
   const float vmax = params.max_speed;
   const Vec3 lo = params.bounds_min, hi = params.bounds_max;
   const bool turn = rigid_awake;
-  kernel("predict", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
+  size_grid_table();
+  const GridView gv = grid_view();
+  uint32_t* cell_key = keys.data();
+  int* slot_particle = order.data();
+  // Every pass that read the table's starts has finished before this one.
+  int* first_of_cell = cell_start.data();
+  const int count = n, entries = key_cells ? int(table_size) : 0;
+  const auto prediction = [=] ARSIM_DEVICE_LAMBDA(int i) -> Vec3 {
     const uint32_t ph = particles.phase[i];
     if ((ph & (kPhaseRetired | kPhaseAsleep)) || particles.inverse_mass[i] <= 0.0f) {
       particles.velocity[i] = Vec3{0, 0, 0};
-      particles.predicted[i] = particles.position[i];
-      return;
+      return particles.position[i];
     }
     const Vec3 xi = particles.position[i];
     Vec3 vi = (particles.velocity[i] + g * h) * damp;
@@ -95,12 +104,19 @@ void ParticleSolver::Impl::predict(float h) {
       // where it is rather than let it wander the neighbour grid forever.
       particles.phase[i] = ph | kPhaseRetired;
       particles.velocity[i] = Vec3{0, 0, 0};
-      particles.predicted[i] = is_finite(xi) ? xi : lo;
       if (!is_finite(xi)) particles.position[i] = lo;
-      return;
+      return is_finite(xi) ? xi : lo;
     }
     particles.velocity[i] = vi;
-    particles.predicted[i] = pi;
+    return pi;
+  };
+  kernel("predict", std::max(count, entries), [=] ARSIM_DEVICE_LAMBDA(int i) {
+    if (i < entries) first_of_cell[i] = -1;
+    if (i >= count) return;
+    const Vec3 p = prediction(i);
+    particles.predicted[i] = p;
+    cell_key[i] = key_cells ? gv.hash(gv.cell_of(p)) : 0u;
+    slot_particle[i] = i;
   });
 }
 
