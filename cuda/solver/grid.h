@@ -20,6 +20,7 @@
 
 #include "core/hd.h"
 #include "core/math.h"
+#include "core/read_only.h"
 
 namespace arsim::solver {
 
@@ -61,7 +62,7 @@ struct GridView {
     lanes.for_each(0, 27, [&](int cell) {
       const uint32_t h = hash(Int3{c.x + cell % 3 - 1, c.y + (cell / 3) % 3 - 1, c.z + cell / 9 - 1});
       // An empty cell's end is stale: its start (-1) ends it.
-      const int start = cell_start[h], stored_end = cell_end[h];
+      const int start = read_only(cell_start + h), stored_end = read_only(cell_end + h);
       const int end = start < 0 ? start : stored_end;
       for (int k = start; k < end; ++k) f(k);
     });
@@ -75,7 +76,7 @@ struct GridView {
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
           const uint32_t h = hash(Int3{c.x + dx, c.y + dy, c.z + dz});
-          const int start = cell_start[h], stored_end = cell_end[h];
+          const int start = read_only(cell_start + h), stored_end = read_only(cell_end + h);
           const int end = start < 0 ? start : stored_end;
           for (int k = start; k < end; ++k) f(k);
         }

@@ -25,6 +25,7 @@
 
 #include "core/hd.h"
 #include "core/math.h"
+#include "core/read_only.h"
 #include "solver/grid.h"
 
 namespace arsim::solver {
@@ -53,7 +54,7 @@ struct NeighbourList {
       });
       return;
     }
-    for (int s = 0; s < c; ++s) f(index[s * stride + k]);
+    for (int s = 0; s < c; ++s) f(read_only(index + s * stride + k));
   }
 
   // The same through k's lanes (core/lanes.h): each lane calls f for its
@@ -72,7 +73,7 @@ struct NeighbourList {
       });
       return;
     }
-    lanes.for_each(0, c, [&](int s) { f(index[s * stride + k]); });
+    lanes.for_each(0, c, [&](int s) { f(read_only(index + s * stride + k)); });
   }
 
   // Stores k's neighbours among the grid candidates: accept(j) says which

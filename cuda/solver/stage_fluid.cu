@@ -53,15 +53,16 @@ struct SceneShare {
 
 // What goes into a fluid particle's neighbour list (neighbours.h): live
 // fluid within the kernel radius plus the skin, rigid cells within their
-// reach. The list is built before anything retires in the substep.
+// reach. The list is built before anything retires in the substep. No fluid
+// pass writes the positions or phases it reads (read_only).
 struct ListedNeighbour {
   const Vec3* predicted;  // grid order
   const uint32_t* phase;
   float fluid_r2, rigid_r2;
   // Without branches (NeighbourList::build).
   ARSIM_HD bool operator()(Vec3 pk, int j) const {
-    const uint32_t phj = phase[j];
-    const Vec3 d = pk - predicted[j];
+    const uint32_t phj = read_only(phase + j);
+    const Vec3 d = pk - read_only(predicted + j);
     const float limit = (phj & kPhaseFluid) ? fluid_r2 : rigid_r2;
     return ((phj & (kPhaseFluid | kPhaseRigid)) != 0u) & ((phj & kPhaseRetired) == 0u) & (dot(d, d) < limit);
   }
@@ -164,18 +165,18 @@ void ParticleSolver::Impl::fluid_density_pass() {
     // Only what the list admits comes here (live fluid, and rigid cells
     // where bodies exist): without bodies, no phase to read.
     auto visit = [&](int j) {
-      if (kBodies && (sorted.phase[j] & kPhaseRigid)) {
-        const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
+      if (kBodies && (read_only(sorted.phase + j) & kPhaseRigid)) {
+        const Mat3 R = quat_to_mat(rigid.now[read_only(surface.body + j)].rotation);
         Vec3 gu;
-        const float c = cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu);
+        const float c = cell_weight(transpose(R) * (pk - read_only(sorted.predicted + j)), r_particle, gu);
         if (c <= 0.0f) return;
         sums.solid += c;
         const Vec3 g = R * gu * bw;
         sums.grad += g;
-        if (wk > 0.0f) sums.grad2 += sorted.inverse_mass[j] / wk * dot(g, g);
+        if (wk > 0.0f) sums.grad2 += read_only(sorted.inverse_mass + j) / wk * dot(g, g);
         return;
       }
-      const Vec3 d = pk - sorted.predicted[j];
+      const Vec3 d = pk - read_only(sorted.predicted + j);
       const float r2 = dot(d, d);
       if (r2 >= h * h) return;
       sums.kernel_sum += sph.poly6(r2);
@@ -221,29 +222,29 @@ void ParticleSolver::Impl::fluid_density_pass() {
       const Mat3 Rt = transpose(R);
       const float wk = sorted.inverse_mass[k];
       gv.for_each_candidate(lanes, pk, [&](int j) {
-        const uint32_t phj = sorted.phase[j];
-        if (!(phj & kPhaseFluid) || (phj & kPhaseRetired) || sorted.inverse_mass[j] <= 0.0f || fluid.lambda[j] == 0.0f) return;
+        const uint32_t phj = read_only(sorted.phase + j);
+        if (!(phj & kPhaseFluid) || (phj & kPhaseRetired) || read_only(sorted.inverse_mass + j) <= 0.0f || read_only(fluid.lambda + j) == 0.0f) return;
         Vec3 gu;
-        if (cell_weight(Rt * (sorted.predicted[j] - pk), r_particle, gu) <= 0.0f) return;
-        dp -= R * gu * (bw * fluid.lambda[j] * wk / sorted.inverse_mass[j]);
+        if (cell_weight(Rt * (read_only(sorted.predicted + j) - pk), r_particle, gu) <= 0.0f) return;
+        dp -= R * gu * (bw * read_only(fluid.lambda + j) * wk / read_only(sorted.inverse_mass + j));
       });
     } else {
       const float lk = fluid.lambda[k];
       if (lk != 0.0f && lanes.leader()) dp += fluid.scene_grad[k] * lk;
       nb.for_each(lanes, k, pk, [&](int j) {
         if (j == k) return;
-        if (kBodies && (sorted.phase[j] & kPhaseRigid)) {  // listed: live fluid or rigid cells
+        if (kBodies && (read_only(sorted.phase + j) & kPhaseRigid)) {  // listed: live fluid or rigid cells
           if (lk == 0.0f) return;
-          const Mat3 R = quat_to_mat(rigid.now[surface.body[j]].rotation);
+          const Mat3 R = quat_to_mat(rigid.now[read_only(surface.body + j)].rotation);
           Vec3 gu;
-          if (cell_weight(transpose(R) * (pk - sorted.predicted[j]), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
+          if (cell_weight(transpose(R) * (pk - read_only(sorted.predicted + j)), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
           return;
         }
-        const Vec3 d = pk - sorted.predicted[j];
+        const Vec3 d = pk - read_only(sorted.predicted + j);
         const float r2 = dot(d, d);
         if (r2 >= h * h) return;
         const float scorr = ap_k > 0.0f ? artificial_pressure(sph.poly6(r2), inv_w_dq, ap_k, ap_n, inv_lattice_grad2) : 0.0f;
-        dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + fluid.lambda[j] + scorr) * inv_lattice);
+        dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + read_only(fluid.lambda + j) + scorr) * inv_lattice);
       });
     }
     dp = lanes.combine(dp, SumOp{});
