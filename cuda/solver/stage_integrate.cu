@@ -115,7 +115,7 @@ void ParticleSolver::Impl::predict(float h, bool key_cells) {
     if (i >= count) return;
     const Vec3 p = prediction(i);
     particles.predicted[i] = p;
-    cell_key[i] = key_cells ? gv.hash(gv.cell_of(p)) : 0u;
+    if (key_cells) cell_key[i] = gv.hash(gv.cell_of(p));  // read only where the grid is sorted
     slot_particle[i] = i;
   });
 }

@@ -396,8 +396,9 @@ struct BodyVelocity {
 // launches a substep fewer; velocity_update and write_back are not run).
 void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction, bool end_substep) {
   const SortedParticles sorted = sorted_view();
+  const ParticlesView particles = particles_view();
   const BodiesView rigid = bodies_view();
-  const BodyVelocity velocity{sorted, particles_view(), object_flags(), rigid, 1.0f / h};
+  const BodyVelocity velocity{sorted, particles, object_flags(), rigid, 1.0f / h};
   if (!scene_friction && !end_substep) {
     groups("rigid_velocity", int(bodies.size()),
            [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) { velocity(b, lanes); });
@@ -405,7 +406,7 @@ void ParticleSolver::Impl::rigid_velocity(float h, bool scene_friction, bool end
   }
   const BodySceneFriction friction = scene_sliding_friction(h);
   const ParticleVelocity particle_velocity{sorted, 1.0f / h};
-  const WriteBack write{sorted, particles_view()};
+  const WriteBack write{sorted, particles};
   const int* rank = sorted.rank;
   groups(end_substep ? "rigid_end_substep" : "rigid_velocity_friction", int(bodies.size()),
          [=] ARSIM_DEVICE_LAMBDA(int b, const GroupLanes& lanes) {
