@@ -1,9 +1,10 @@
 #pragma once
-// Atomic float addition for kernels that scatter into shared accumulators
-// (constraint corrections of cloth edges, triangle forces), and an atomic
-// maximum of non-negative floats (the fastest particle of each object). CUDA has it in
-// hardware; on the OpenMP backend a compare-and-swap loop on the bit pattern
-// gives the same result without a lock.
+// Atomic sums for kernels that scatter into shared accumulators (counters,
+// a cloth triangle's force on its corners, the particles' push back on a
+// ball), and an atomic maximum of non-negative floats (the fastest particle
+// of each object). CUDA has them in hardware; on the OpenMP backend the
+// compiler's builtins give the same result without a lock.
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 
@@ -11,23 +12,6 @@
 #include "core/math.h"
 
 namespace arsim {
-
-ARSIM_HD inline void atomic_add(float* address, float value) {
-#if defined(__CUDA_ARCH__)
-  atomicAdd(address, value);
-#else
-  uint32_t* bits = reinterpret_cast<uint32_t*>(address);
-  uint32_t expected = __atomic_load_n(bits, __ATOMIC_RELAXED);
-  for (;;) {
-    float current;
-    std::memcpy(&current, &expected, sizeof current);
-    const float next = current + value;
-    uint32_t desired;
-    std::memcpy(&desired, &next, sizeof desired);
-    if (__atomic_compare_exchange_n(bits, &expected, desired, true, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) return;
-  }
-#endif
-}
 
 ARSIM_HD inline void atomic_add(int* address, int value) {
 #if defined(__CUDA_ARCH__)
@@ -37,10 +21,50 @@ ARSIM_HD inline void atomic_add(int* address, int value) {
 #endif
 }
 
-ARSIM_HD inline void atomic_add(Vec3* address, Vec3 value) {
-  atomic_add(&address->x, value.x);
-  atomic_add(&address->y, value.y);
-  atomic_add(&address->z, value.z);
+// A vector summed in fixed point, in units of 2^-40 (about 1e-12 of a metre
+// or a newton). Float atomics round in the order the threads arrive, which
+// differs from run to run, so a frame run twice would not give the same
+// state; integer addition does not depend on the order, so the sum is the
+// same to the bit however the threads are scheduled. A sum holds up to 2^23
+// (8e6) in magnitude, far beyond a force on a cloth vertex or a ball's push
+// in metres; a term beyond kFixedLimit is clamped there, so that its
+// conversion cannot overflow.
+struct FixedVec3 {
+  long long x, y, z;
+};
+
+constexpr float kFixedUnitsPerOne = 1099511627776.0f;  // 2^40
+constexpr float kFixedLimit = 4194304.0f;              // 2^22
+
+ARSIM_HD inline long long to_fixed(float value) {
+  const float scaled = fminf(fmaxf(value, -kFixedLimit), kFixedLimit) * kFixedUnitsPerOne;
+#if defined(__CUDA_ARCH__)
+  return __float2ll_rn(scaled);
+#else
+  return std::llrint(scaled);
+#endif
+}
+
+ARSIM_HD inline void atomic_add(long long* address, long long value) {
+#if defined(__CUDA_ARCH__)
+  // Two's complement: an unsigned add is the signed sum.
+  atomicAdd(reinterpret_cast<unsigned long long*>(address), static_cast<unsigned long long>(value));
+#else
+  __atomic_fetch_add(address, value, __ATOMIC_RELAXED);
+#endif
+}
+
+ARSIM_HD inline void atomic_add(FixedVec3* address, Vec3 value) {
+  atomic_add(&address->x, to_fixed(value.x));
+  atomic_add(&address->y, to_fixed(value.y));
+  atomic_add(&address->z, to_fixed(value.z));
+}
+
+ARSIM_HD inline bool is_zero(const FixedVec3& sum) { return (sum.x | sum.y | sum.z) == 0; }
+
+ARSIM_HD inline Vec3 to_vec3(const FixedVec3& sum) {
+  constexpr float kOnePerUnit = 1.0f / kFixedUnitsPerOne;
+  return Vec3{float(sum.x) * kOnePerUnit, float(sum.y) * kOnePerUnit, float(sum.z) * kOnePerUnit};
 }
 
 // Atomic max of a non-negative float through its bit pattern (the order of

@@ -6,12 +6,13 @@ namespace arsim::solver {
 
 void ParticleSolver::Impl::allocate() {
   const std::size_t c = std::size_t(capacity);
-  for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &aero_force, &omega, &fluid_normal,
+  for (auto* b : {&x, &v, &p, &rest, &sp, &sp_next, &sx, &sv, &sv_next, &srest, &omega, &fluid_normal,
                   &surface_normal, &ssurface_normal, &scene_density_grad, &pair_slip})
     b->resize(c);
   for (auto* b : {&w, &sw, &lambda, &density, &scene_push, &contact_depth, &stabilised, &surface_depth,
                   &ssurface_depth, &pair_static_cap, &pair_kinetic_cap})
     b->resize(c);
+  aero_force.resize(c);
   contact_normal.resize(c);
   plane_normal.resize(c);
   plane_offset.resize(c);

@@ -307,7 +307,7 @@ struct BodiesView {
   // Per ball in the list: its body, and the particles' push back on it this
   // iteration (ball_particle_contacts).
   const int* balls;
-  Vec3* ball_reaction;
+  FixedVec3* ball_reaction;
 };
 
 // Per object id.
@@ -368,7 +368,7 @@ struct ClothView {
   const Tether* tethers;
   const BendConstraint* bend;
   const AeroTriangle* triangles;
-  Vec3* aero_force;
+  FixedVec3* aero_force;
 };
 
 
@@ -418,7 +418,8 @@ struct ParticleSolver::Impl {
   DeviceBuffer<int> material;
 
   // Working copies in neighbour-grid order, rebuilt every substep.
-  DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest, aero_force;
+  DeviceBuffer<Vec3> sp, sp_next, sx, sv, sv_next, srest;
+  DeviceBuffer<FixedVec3> aero_force;
   DeviceBuffer<float> sw, lambda, density, scene_push, contact_depth, stabilised;
   DeviceBuffer<Vec3> contact_normal;
   DeviceBuffer<Vec3> plane_normal;  // ScenePlanes
@@ -470,7 +471,7 @@ struct ParticleSolver::Impl {
   DeviceBuffer<uint8_t> ball_touched;
   std::vector<int> ball_list_host;  // the bodies that are balls
   DeviceBuffer<int> ball_list;
-  DeviceBuffer<Vec3> ball_reaction;  // per ball in the list: the particles' push back, this iteration
+  DeviceBuffer<FixedVec3> ball_reaction;  // per ball in the list: the particles' push back, this iteration
   bool any_ball() const { return !ball_list_host.empty(); }
   bool rigid_awake = false;  // this step: a rigid body is awake (predict turns bodies)
   bool contacts_on = false;  // this step: particles meet each other (contact_count is this substep's)

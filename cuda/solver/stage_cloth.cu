@@ -142,7 +142,8 @@ void ParticleSolver::Impl::cloth_aerodynamics(float h) {
   const Vec3 wind = params.wind;
   const float rho = params.air_density;
   // Per-triangle forces from the velocities at the start of the pass.
-  // cloth.aero_force: per particle (particle order), zeroed again as it is applied.
+  // cloth.aero_force: per particle (particle order), summed in fixed point
+  // (the same to the bit in any order), zeroed again as it is applied.
   kernel("cloth_aero_forces", int(aero_host.size()), [=] ARSIM_DEVICE_LAMBDA(int t) {
     const AeroTriangle tri = cloth.triangles[t];
     const Vec3 a = particles.position[tri.i[0]], b = particles.position[tri.i[1]], c = particles.position[tri.i[2]];
@@ -163,10 +164,10 @@ void ParticleSolver::Impl::cloth_aerodynamics(float h) {
     for (int e = 0; e < 3; ++e) atomic_add(&cloth.aero_force[tri.i[e]], f * (1.0f / 3.0f));
   });
   kernel("cloth_aero_apply", n, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    const Vec3 f = cloth.aero_force[i];
-    if (f.x == 0.0f && f.y == 0.0f && f.z == 0.0f) return;
-    if (particles.inverse_mass[i] > 0.0f) particles.velocity[i] = particles.velocity[i] + f * (particles.inverse_mass[i] * h);
-    cloth.aero_force[i] = Vec3{0, 0, 0};
+    const FixedVec3 f = cloth.aero_force[i];
+    if (is_zero(f)) return;
+    if (particles.inverse_mass[i] > 0.0f) particles.velocity[i] = particles.velocity[i] + to_vec3(f) * (particles.inverse_mass[i] * h);
+    cloth.aero_force[i] = FixedVec3{0, 0, 0};
   });
 }
 

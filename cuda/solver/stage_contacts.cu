@@ -105,8 +105,8 @@ void ParticleSolver::Impl::ball_particle_contacts(bool cloth_only) {
   if (cloth_only) return;  // the last pass of a sheet's contacts moves the sheet only
   kernel("ball_reaction", balls, [=] ARSIM_DEVICE_LAMBDA(int l) {
     const RigidBody ball = rigid.now[rigid.balls[l]];
-    const Vec3 push = rigid.ball_reaction[l];
-    if (dot(push, push) == 0.0f || object.asleep[ball.object]) return;
+    if (is_zero(rigid.ball_reaction[l]) || object.asleep[ball.object]) return;
+    const Vec3 push = to_vec3(rigid.ball_reaction[l]);
     for (int i = ball.first; i < ball.first + ball.count; ++i)
       if (particles.inverse_mass[i] > 0.0f) sorted.predicted[sorted.rank[i]] = sorted.predicted[sorted.rank[i]] + push;
   });

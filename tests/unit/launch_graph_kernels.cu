@@ -111,4 +111,8 @@ void lane_sums(int n, int most_lanes, float* weight, int* count, int* bits, int*
   }, most_lanes);
 }
 
+void scatter_fixed_sums(const Vec3* terms, const int* target, int n, FixedVec3* sums) {
+  parallel_for("scatter_fixed_sums", n, [=] ARSIM_DEVICE_LAMBDA(int i) { atomic_add(&sums[target[i]], terms[i]); });
+}
+
 }  // namespace arsim::test

@@ -3,6 +3,9 @@
 // that launch through the launch helpers, built for the backend under test.
 #include <vector>
 
+#include "core/atomic.h"
+#include "core/math.h"
+
 namespace arsim::test {
 
 // values[i] += 1 for i in [0, n).
@@ -27,5 +30,9 @@ int chain_of_staged_phases(int* values);
 // combined sums differ from the leader's adds one to *disagreeing. Every
 // fifth item (k % 5 == 4) leaves at once, writing count[k] = -1.
 void lane_sums(int n, int most_lanes, float* weight, int* count, int* bits, int* disagreeing);
+
+// Adds terms[i] to sums[target[i]] for i in [0, n), all at once (atomic
+// fixed-point sums).
+void scatter_fixed_sums(const Vec3* terms, const int* target, int n, FixedVec3* sums);
 
 }  // namespace arsim::test

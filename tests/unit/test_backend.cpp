@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <numeric>
 #include <stdexcept>
 #include <string>
@@ -183,6 +185,65 @@ TEST(ParallelForLanes, EachItemGetsItsLanesCombined) {
     }
     EXPECT_EQ(disagreeing.download()[0], 0) << n << " items, at most " << most_lanes << " lanes";
   }
+}
+
+// Many threads adding into a few sums, as a cloth's triangles add their
+// forces into shared corners: the sums are the same to the bit whatever the
+// order of the terms (the order the threads arrive in is the backend's), and
+// within a unit of the fixed point per term of the exact sum.
+TEST(AtomicSums, FixedPointSumsDoNotDependOnTheOrderOfTheirTerms) {
+  const int n = 200000, sums = 7;
+  std::vector<Vec3> terms(n);
+  std::vector<int> target(n);
+  uint32_t state = 12345u;
+  auto uniform = [&] {  // in [-1, 1)
+    state = state * 1664525u + 1013904223u;
+    return float(state >> 8) / float(1 << 23) - 1.0f;
+  };
+  for (int i = 0; i < n; ++i) {
+    // Magnitudes from 1e-6 to 1e2, both signs: a float sum of these rounds
+    // differently in every order.
+    const float scale = std::pow(10.0f, -6.0f + 8.0f * (0.5f + 0.5f * uniform()));
+    terms[std::size_t(i)] = Vec3{uniform(), uniform(), uniform()} * scale;
+    target[std::size_t(i)] = i % sums;
+  }
+  auto scatter = [&](const std::vector<Vec3>& t, const std::vector<int>& to) {
+    DeviceBuffer<Vec3> d_terms;
+    DeviceBuffer<int> d_target;
+    d_terms.upload(t);
+    d_target.upload(to);
+    DeviceBuffer<FixedVec3> d_sums(sums);
+    d_sums.fill_zero();
+    test::scatter_fixed_sums(d_terms.data(), d_target.data(), n, d_sums.data());
+    return d_sums.download();
+  };
+  const std::vector<FixedVec3> forward = scatter(terms, target);
+  std::vector<Vec3> reversed_terms(terms.rbegin(), terms.rend());
+  std::vector<int> reversed_target(target.rbegin(), target.rend());
+  const std::vector<FixedVec3> reversed = scatter(reversed_terms, reversed_target);
+  const std::vector<FixedVec3> again = scatter(terms, target);
+  for (int s = 0; s < sums; ++s) {
+    double exact[3] = {0, 0, 0};
+    for (int i = s; i < n; i += sums) {
+      exact[0] += terms[std::size_t(i)].x, exact[1] += terms[std::size_t(i)].y, exact[2] += terms[std::size_t(i)].z;
+    }
+    const FixedVec3& f = forward[std::size_t(s)];
+    EXPECT_EQ(f.x, reversed[std::size_t(s)].x) << "sum " << s;
+    EXPECT_EQ(f.y, reversed[std::size_t(s)].y) << "sum " << s;
+    EXPECT_EQ(f.z, reversed[std::size_t(s)].z) << "sum " << s;
+    EXPECT_EQ(f.x, again[std::size_t(s)].x) << "sum " << s;
+    EXPECT_EQ(f.z, again[std::size_t(s)].z) << "sum " << s;
+    // Each term rounds by at most half a unit (2^-41); the sum then by a
+    // float's rounding of its value.
+    const double units = double(n / sums + 1) * std::ldexp(1.0, -41);
+    const Vec3 sum = to_vec3(f);
+    EXPECT_NEAR(sum.x, exact[0], units + 1e-7 * std::fabs(exact[0])) << "sum " << s;
+    EXPECT_NEAR(sum.y, exact[1], units + 1e-7 * std::fabs(exact[1])) << "sum " << s;
+    EXPECT_NEAR(sum.z, exact[2], units + 1e-7 * std::fabs(exact[2])) << "sum " << s;
+  }
+  // A term beyond the limit is clamped rather than wrapping the sum round.
+  EXPECT_FLOAT_EQ(to_vec3(FixedVec3{to_fixed(1e30f), to_fixed(-1e30f), 0}).x, kFixedLimit);
+  EXPECT_FLOAT_EQ(to_vec3(FixedVec3{to_fixed(1e30f), to_fixed(-1e30f), 0}).y, -kFixedLimit);
 }
 
 TEST(LaunchGraph, WhatACaptureCannotHoldIsRefused) {

@@ -213,9 +213,9 @@ void populate(ParticleSolver& s, float radius, bool with_ball) {
 }
 
 // Steps one solver launch by launch (stage timers on) and one replaying
-// each frame captured from the one before; returns the largest difference
-// of their particles' positions over the frames, and checks the replays.
-float replay_against_direct(const SolverParams& p, bool with_ball, bool bitwise) {
+// each frame captured from the one before, and checks that their particles
+// are the same to the bit after every frame, and the replays.
+void replay_against_direct(const SolverParams& p, bool with_ball) {
   auto grid = floor_grid();
   ParticleSolver direct(p, 4000), replayed(p, 4000);
   direct.set_stage_timers(true);
@@ -224,7 +224,6 @@ float replay_against_direct(const SolverParams& p, bool with_ball, bool bitwise)
     populate(*s, p.radius, with_ball);
   }
   int replays = 0;
-  float worst = 0.0f;
   for (int f = 0; f < 40; ++f) {
     direct.step(1.0f / 60.0f);
     replayed.step(1.0f / 60.0f);
@@ -241,15 +240,12 @@ float replay_against_direct(const SolverParams& p, bool with_ball, bool bitwise)
           EXPECT_EQ(st.launches, direct.last_stats().launches(st.name)) << st.name << ", frame " << f;
     }
     const ParticleSnapshot a = direct.snapshot(), b = replayed.snapshot();
-    EXPECT_EQ(a.positions.size(), b.positions.size());
-    if (a.positions.size() != b.positions.size()) return 1e30f;
+    ASSERT_EQ(a.positions.size(), b.positions.size());
     for (std::size_t i = 0; i < a.positions.size(); ++i) {
-      worst = std::max(worst, norm(a.positions[i] - b.positions[i]));
-      if (!bitwise) continue;
       EXPECT_EQ(std::memcmp(&a.positions[i], &b.positions[i], sizeof(Vec3)), 0) << "frame " << f << ", particle " << i;
       EXPECT_EQ(std::memcmp(&a.velocities[i], &b.velocities[i], sizeof(Vec3)), 0) << "frame " << f << ", particle " << i;
       EXPECT_EQ(a.phases[i], b.phases[i]) << "frame " << f << ", particle " << i;
-      if (::testing::Test::HasFailure()) return worst;
+      if (::testing::Test::HasFailure()) return;
     }
   }
   // The first frame runs launch by launch (its buffers take their sizes),
@@ -261,26 +257,24 @@ float replay_against_direct(const SolverParams& p, bool with_ball, bool bitwise)
   double timed_ms = 0.0;
   for (const StageStat& st : direct.last_stats().stages) timed_ms += st.ms;
   EXPECT_GT(timed_ms, 0.0);
-  return worst;
 }
 
 }  // namespace
 
 TEST(SolverFrame, AReplayedFrameDoesWhatItsLaunchesDidOneByOne) {
-  // Without sums in atomic order (no ball, no air) the state must be the
-  // same to the bit, frame after frame: a replay re-runs the recorded
-  // launches on the buffers they were recorded with.
+  // The state must be the same to the bit, frame after frame: a replay
+  // re-runs the recorded launches on the buffers they were recorded with.
   SolverParams p;
   p.air_density = 0.0f;
-  replay_against_direct(p, false, true);
+  replay_against_direct(p, false);
 }
 
 TEST(SolverFrame, ABallAndAirReplayAsTheirLaunchesRunOneByOne) {
-  // With them, two runs differ by the rounding of the atomic sums' order,
-  // replayed or not: within a micrometre after 40 frames, against the
-  // millimetres a wrong or stale launch would move a particle.
+  // Also where many threads add into one sum (a ball's push back from the
+  // particles on it, a cloth vertex's share of its triangles' air forces):
+  // the sums do not depend on the order the threads arrive in.
   SolverParams p;
-  EXPECT_LT(replay_against_direct(p, true, false), 1e-6f);
+  replay_against_direct(p, true);
 }
 
 TEST(SolverFrame, ChangesThatReshapeAFrameAreNotReplayedFromTheOldOne) {
