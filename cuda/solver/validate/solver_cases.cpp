@@ -265,6 +265,16 @@ World water_tank(const SolverParams& p, const VesselScene& v, float depth) {
 // by substeps x iterations (docs/benchmarks.md has it against the cost). What
 // this case holds the solver to is the issue's: the density at rest, and that
 // the motion does not grow.
+//
+// The motion is compared over two windows of 3.5 s after the first 3 s, in
+// which the water settles from the lattice it was placed on. The total
+// energy at rest is mostly the column's potential energy, and that wanders
+// by about the water's kinetic energy over a second or two, the column's
+// centre moving by micrometres as its mean density moves by 0.01%: over
+// half-second windows the energy's growth against the kinetic energy came out
+// anywhere from -0.36 to +0.31 when gravity was moved by one to three units
+// in the last place (the same solver, the rounding of every sum changed), and
+// over these windows from -0.04 to 0.13.
 CaseResult fluid_tank(const VesselScene& v) {
   SolverParams p;
   p.radius = 0.01f;
@@ -272,10 +282,12 @@ CaseResult fluid_tank(const VesselScene& v) {
   const Vec3 c = v.vessel.floor_center, half = v.vessel.inner_half;
   World w = water_tank(p, v, 0.15f);
   const float h = w.solver->kernel_radius();
+  constexpr int kSettle = 180, kWindow = 210;  // frames: 3 s, then two of 3.5 s
   double e_prev = 0, e_last = 0, v2_prev = 0, v2_last = 0, kinetic_prev = 0;
-  for (int fr = 0; fr < 180; ++fr) {
+  for (int fr = 0; fr < kSettle + 2 * kWindow; ++fr) {
     w.solver->step(kFrame);
-    if (fr < 120) continue;
+    if (fr < kSettle) continue;
+    const bool first = fr < kSettle + kWindow;
     const ParticleSnapshot now = w.solver->snapshot();
     double v2 = 0, kinetic = 0;
     for (std::size_t i = 0; i < now.velocities.size(); ++i) {
@@ -283,9 +295,9 @@ CaseResult fluid_tank(const VesselScene& v) {
       v2 += s2;
       if (now.inverse_masses[i] > 0.0f) kinetic += 0.5 * s2 / now.inverse_masses[i];
     }
-    (fr < 150 ? e_prev : e_last) += w.solver->energy();
-    (fr < 150 ? v2_prev : v2_last) += v2;
-    if (fr < 150) kinetic_prev += kinetic;
+    (first ? e_prev : e_last) += w.solver->energy();
+    (first ? v2_prev : v2_last) += v2;
+    if (first) kinetic_prev += kinetic;
   }
   const ParticleSnapshot snap = w.solver->snapshot();
   const std::vector<float> rho = w.solver->fluid_density_ratios();
@@ -298,22 +310,22 @@ CaseResult fluid_tank(const VesselScene& v) {
     // Interior: a full kernel support away from the walls and the surface.
     if (std::fabs(q.x) < half.x - h && std::fabs(q.z) < half.z - h && q.y > h && q.y < top - h) sum += rho[i], ++count;
   }
-  const double rms = std::sqrt(v2_last / 30.0 / double(rho.size()));
+  const double rms = std::sqrt(v2_last / double(kWindow) / double(rho.size()));
   CaseResult r{v.prefix + "fluid_tank", {},
                std::to_string(rho.size()) + " fluid particles at rest in a " + (v.fused ? "fused " : "") +
-                   "tank for 3 s (rms speed " + fmt(100 * rms) + " cm/s at " + std::to_string(p.substeps) +
+                   "tank for 10 s (rms speed " + fmt(100 * rms) + " cm/s at " + std::to_string(p.substeps) +
                    " substeps x " + std::to_string(p.iterations) + " iterations)"};
   r.metrics.push_back({"|mean interior density / rest density - 1|", count ? std::fabs(sum / count - 1.0) : 1.0, 0.01, true, ""});
-  // The mean square speed over the last 0.5 s against the 0.5 s before: a
+  // The mean square speed over the last window against the one before: a
   // residual motion that feeds itself grows; one that the solve bounds does
-  // not (-3.5% in the run that set this bound).
-  r.metrics.push_back({"growth of the mean square speed over the last 0.5 s", v2_last / v2_prev - 1.0, 0.2, true, ""});
+  // not.
+  r.metrics.push_back({"growth of the mean square speed over the last 3.5 s", v2_last / v2_prev - 1.0, 0.2, true, ""});
   // The total energy over the same windows, against the kinetic energy of the
   // first: motion fed by the solve would show here as it grows, and by the
   // same fifth. (Against the total, mostly the water's potential energy above
   // the floor, the same bound allowed the exact tank's motion to grow
   // threefold and held the fused one's, six times livelier, to 7%.)
-  r.metrics.push_back({"total energy growth over the last 0.5 s / kinetic energy before", (e_last - e_prev) / kinetic_prev,
+  r.metrics.push_back({"total energy growth over the last 3.5 s / kinetic energy before", (e_last - e_prev) / kinetic_prev,
                        0.2, true, ""});
   return r;
 }
