@@ -38,6 +38,15 @@ ARSIM_HD inline Vec3 cross(Vec3 a, Vec3 b) {
   return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
 ARSIM_HD inline float norm(Vec3 a) { return sqrtf(dot(a, a)); }
+// 1 / sqrt(x): on the GPU the hardware's approximation (rsqrtf, within 2
+// ulp), on the CPU the correctly rounded quotient.
+ARSIM_HD inline float reciprocal_sqrt(float x) {
+#if defined(__CUDA_ARCH__)
+  return rsqrtf(x);
+#else
+  return 1.0f / sqrtf(x);
+#endif
+}
 ARSIM_HD inline Vec3 normalized(Vec3 a) {
   float n = norm(a);
   return n > 0.0f ? a / n : Vec3{0.0f, 0.0f, 0.0f};

@@ -30,6 +30,18 @@
 
 namespace arsim::solver {
 
+// Whether a neighbour loop skips, by a branch, a listed pair that adds
+// nothing to its sums (the particle itself, a pair in the list's skin beyond
+// the kernel radius). A CPU thread saves the pair's arithmetic. The threads
+// of a GPU warp run in step, so a branch some of them take saves nothing and
+// costs instructions of its own: there the pair's terms are computed, and
+// come out zero.
+#if defined(ARSIM_BACKEND_CUDA)
+constexpr bool kSkipIdlePairs = false;
+#else
+constexpr bool kSkipIdlePairs = true;
+#endif
+
 struct NeighbourList {
   static constexpr int kMaxNeighbours = 64;
   static constexpr float kSkin = 0.05f;  // of the kernel radius

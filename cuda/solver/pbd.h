@@ -432,9 +432,10 @@ struct SphKernels {
         poly6_scale(315.0f / (64.0f * kPi * powf(radius, 9.0f))),
         spiky_scale(-45.0f / (kPi * powf(radius, 6.0f))) {}
 
+  // Zero at and beyond the radius, without a branch (a select: the host
+  // compiler's fmaxf keeps its NaN rules at a cost).
   ARSIM_HD float poly6(float r2) const {
-    if (r2 >= h2) return 0.0f;
-    const float d = h2 - r2;
+    const float d = r2 < h2 ? h2 - r2 : 0.0f;
     return poly6_scale * d * d * d;
   }
   // Gradient of the spiky kernel at offset d = x_i - x_j (|d| = r).
@@ -442,6 +443,17 @@ struct SphKernels {
     if (r >= h || r < 1e-12f) return Vec3{0, 0, 0};
     const float s = h - r;
     return d * (spiky_scale * s * s / r);
+  }
+  // The same from the squared distance r2 = |d|^2, for the neighbour loops:
+  // one reciprocal square root gives both r and 1 / r (on the GPU the
+  // hardware's approximation, within 2 ulp, where a square root and a
+  // division correctly rounded are a dozen instructions each), and no
+  // branch: zero at and beyond the radius and for the particle itself.
+  ARSIM_HD Vec3 spiky_gradient_sq(Vec3 d, float r2) const {
+    const float inv_r = r2 >= 1e-24f ? reciprocal_sqrt(r2) : 0.0f;
+    const float r = r2 * inv_r;
+    const float s = r < h ? h - r : 0.0f;
+    return d * (spiky_scale * s * s * inv_r);
   }
 };
 ARSIM_HD inline float poly6(float r2, float h) { return SphKernels(h).poly6(r2); }
@@ -465,9 +477,14 @@ ARSIM_HD inline float pbf_lambda(float density_ratio, float grad2, float inverse
 // in the lambdas' unit: inv_lattice_grad2 is 1 / the sum of squared
 // gradients in a full lattice, so s_corr compares with a lambda.
 ARSIM_HD inline float artificial_pressure(float w_r, float inv_w_dq, float k, int n, float inv_lattice_grad2) {
-  float ratio = w_r * inv_w_dq;
-  float pw = 1.0f;
-  for (int e = 0; e < n; ++e) pw *= ratio;
+  // ratio^n by n's bits (n is 1 to 8, SolverParams): a fixed sequence the
+  // compiler unrolls, where a loop of n products costs a neighbour loop its
+  // branches on every pair.
+  float base = w_r * inv_w_dq, pw = 1.0f;
+  for (int bit = 0; bit < 4; ++bit) {
+    pw *= ((n >> bit) & 1) ? base : 1.0f;
+    base *= base;
+  }
   return -k * pw * inv_lattice_grad2;
 }
 // What a rigid body contributes to a fluid particle's density. Each rigid

@@ -176,12 +176,14 @@ void ParticleSolver::Impl::fluid_density_pass() {
         if (wk > 0.0f) sums.grad2 += read_only(sorted.inverse_mass + j) / wk * dot(g, g);
         return;
       }
+      // Beyond the kernel radius (the list's skin) both kernels are zero,
+      // and the particle itself has no gradient (kSkipIdlePairs).
       const Vec3 d = pk - read_only(sorted.predicted + j);
       const float r2 = dot(d, d);
-      if (r2 >= h * h) return;
+      if (kSkipIdlePairs && r2 >= h * h) return;
       sums.kernel_sum += sph.poly6(r2);
-      if (j == k) return;
-      const Vec3 g = sph.spiky_gradient(d, sqrtf(r2)) * inv_lattice;
+      if (kSkipIdlePairs && j == k) return;
+      const Vec3 g = sph.spiky_gradient_sq(d, r2) * inv_lattice;
       sums.grad += g;
       sums.grad2 += dot(g, g);
     };
@@ -232,7 +234,7 @@ void ParticleSolver::Impl::fluid_density_pass() {
       const float lk = fluid.lambda[k];
       if (lk != 0.0f && lanes.leader()) dp += fluid.scene_grad[k] * lk;
       nb.for_each(lanes, k, pk, [&](int j) {
-        if (j == k) return;
+        if (kSkipIdlePairs && j == k) return;
         if (kBodies && (read_only(sorted.phase + j) & kPhaseRigid)) {  // listed: live fluid or rigid cells
           if (lk == 0.0f) return;
           const Mat3 R = quat_to_mat(rigid.now[read_only(surface.body + j)].rotation);
@@ -240,11 +242,13 @@ void ParticleSolver::Impl::fluid_density_pass() {
           if (cell_weight(transpose(R) * (pk - read_only(sorted.predicted + j)), r_particle, gu) > 0.0f) dp += R * gu * (bw * lk);
           return;
         }
+        // The gradient is zero for the particle itself and beyond the kernel
+        // radius (the list's skin), and so is the term (kSkipIdlePairs).
         const Vec3 d = pk - read_only(sorted.predicted + j);
         const float r2 = dot(d, d);
-        if (r2 >= h * h) return;
+        if (kSkipIdlePairs && r2 >= h * h) return;
         const float scorr = ap_k > 0.0f ? artificial_pressure(sph.poly6(r2), inv_w_dq, ap_k, ap_n, inv_lattice_grad2) : 0.0f;
-        dp += sph.spiky_gradient(d, sqrtf(r2)) * ((lk + read_only(fluid.lambda + j) + scorr) * inv_lattice);
+        dp += sph.spiky_gradient_sq(d, r2) * ((lk + read_only(fluid.lambda + j) + scorr) * inv_lattice);
       });
     }
     dp = lanes.combine(dp, SumOp{});
@@ -352,10 +356,12 @@ void ParticleSolver::Impl::fluid_velocity_passes(float h) {
       const Vec3 pk = sorted.predicted[k];
       Vec3 dv{0, 0, 0};
       nb.for_each(lanes, k, pk, [&](int j) {
-        if (j == k || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
+        // The particle itself adds v_k - v_k, and poly6 is zero beyond the
+        // kernel radius (the list's skin): kSkipIdlePairs.
+        if ((kSkipIdlePairs && j == k) || (with_bodies && !is_live_fluid(sorted.phase[j]))) return;
         const Vec3 d = pk - sorted.predicted[j];
         const float r2 = dot(d, d);
-        if (r2 >= hk * hk) return;
+        if (kSkipIdlePairs && r2 >= hk * hk) return;
         // XSPH (Schechter and Bridson 2012 as used by Macklin and Mueller 2013).
         dv += (sorted.velocity[j] - vk) * (sph.poly6(r2) * inv_lattice);
       });

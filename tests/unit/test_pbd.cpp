@@ -447,6 +447,36 @@ TEST(Pbd, SphKernelsAreNormalisedAndPointAway) {
   EXPECT_EQ(g.y, 0.0f);
 }
 
+TEST(Pbd, SpikyGradientFromTheSquaredDistanceIsTheSameWithoutItsBranches) {
+  // grad W = -45 / (pi h^6) (h - r)^2 d / r: at h = 2 cm, d = (6, 8, 0) mm
+  // (r = 1 cm), (h - r)^2 / r = 1e-4 / 1e-2 = 1e-2, so the gradient is
+  // -45 / (pi * 6.4e-11) * 1e-2 * d = -2.2381e9 * (0.006, 0.008, 0)
+  // = (-1.3429e7, -1.7905e7, 0).
+  const float h = 0.02f;
+  const SphKernels sph(h);
+  const Vec3 d{0.006f, 0.008f, 0.0f};
+  const Vec3 g = sph.spiky_gradient_sq(d, dot(d, d));
+  const double factor = -45.0 / (kPi * 6.4e-11) * 1e-2;
+  EXPECT_NEAR(g.x, factor * 0.006, 1e-5 * std::fabs(factor * 0.006));
+  EXPECT_NEAR(g.y, factor * 0.008, 1e-5 * std::fabs(factor * 0.008));
+  EXPECT_EQ(g.z, 0.0f);
+  // Along the radius it agrees with the square root's form to a millionth
+  // of the kernel's steepest gradient (45 / (pi h^4), at r -> 0: near h the
+  // difference h - r keeps the roundings of r, whichever way r was found);
+  // the particle itself (d = 0) and any pair at or beyond h get zero, as the
+  // loops that no longer branch on them need.
+  const float steepest = float(45.0 / (kPi * std::pow(double(h), 4.0)));
+  for (int i = 1; i < 100; ++i) {
+    const Vec3 di{h * 0.01f * float(i), 0.0f, 0.0f};
+    const Vec3 a = sph.spiky_gradient_sq(di, dot(di, di)), b = sph.spiky_gradient(di, norm(di));
+    EXPECT_NEAR(a.x, b.x, 1e-6f * steepest) << i;
+  }
+  EXPECT_EQ(norm(sph.spiky_gradient_sq(Vec3{0, 0, 0}, 0.0f)), 0.0f);
+  EXPECT_EQ(norm(sph.spiky_gradient_sq(Vec3{h, 0, 0}, h * h)), 0.0f);
+  EXPECT_EQ(norm(sph.spiky_gradient_sq(Vec3{0, 1.5f * h, 0}, 2.25f * h * h)), 0.0f);
+  EXPECT_EQ(sph.poly6(1.5f * h * h), 0.0f);
+}
+
 TEST(Pbd, FluidLambdaResistsCompressionOnly) {
   // Compressed by 10%: C = 1.1 - 1 = 0.1, lambda = -C / (grad2 + eps)
   // = -0.1 / (0.5 + 0.01) = -0.1 / 0.51 = -0.196078...
@@ -467,8 +497,14 @@ TEST(Pbd, ArtificialPressureIsMinusKAtTheReferenceDistance) {
   // for every n: with W = 2 and 1 / W(dq) = 0.5 the ratio is exactly 1, so
   // s_corr = -0.1 * 0.25 = -0.025 (k = 0.1, inv_lattice_grad2 = 0.25).
   for (int n = 1; n <= 8; ++n) EXPECT_FLOAT_EQ(artificial_pressure(2.0f, 0.5f, 0.1f, n, 0.25f), -0.025f) << n;
-  // Half the kernel value of dq, n = 4: (1/2)^4 = 1/16, s_corr = -0.1 / 16 = -0.00625.
+  // Half the kernel value of dq: (1/2)^n, exact in binary for each n, so
+  // s_corr = -0.1 * 2^-n (n = 4: -0.1 / 16 = -0.00625).
   EXPECT_FLOAT_EQ(artificial_pressure(1.0f, 0.5f, 0.1f, 4, 1.0f), -0.00625f);
+  for (int n = 1; n <= 8; ++n)
+    EXPECT_FLOAT_EQ(artificial_pressure(1.0f, 0.5f, 0.1f, n, 1.0f), -0.1f * std::ldexp(1.0f, -n)) << n;
+  // A ratio of 0.9: 0.9^3 = 0.729, 0.9^8 = 0.43046721.
+  EXPECT_NEAR(artificial_pressure(0.9f, 1.0f, 1.0f, 3, 1.0f), -0.729f, 1e-6f);
+  EXPECT_NEAR(artificial_pressure(0.9f, 1.0f, 1.0f, 8, 1.0f), -0.43046721f, 1e-6f);
   // Beyond the kernel's radius W = 0: no pressure.
   EXPECT_EQ(artificial_pressure(0.0f, 0.5f, 0.1f, 4, 1.0f), 0.0f);
   // With the real poly6 (h = 2 cm, dq = 0.2 h): W(dq) * (1 / W(dq)) is 1 to
