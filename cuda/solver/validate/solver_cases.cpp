@@ -266,19 +266,20 @@ World water_tank(const SolverParams& p, const VesselScene& v, float depth) {
 // this case holds the solver to is the issue's: the density at rest, and that
 // the motion does not grow.
 //
-// Both are measured over two windows of 3.5 s after the first 3 s, in which
-// the water settles from the lattice it was placed on. The energy at rest is
-// mostly the column's potential energy, and that moves without any motion
-// growing: it wanders by about the water's kinetic energy over a second or
-// two, and at random times steps up by about one kinetic energy and stays
-// (the column's centre rising some 30 micrometres, its mean density falling
-// by 0.02%, no particle leaving the surface). Against the kinetic energy,
-// over half-second windows, the energy's growth came out anywhere from -0.36
-// to +0.31 when gravity was moved by one to three units in the last place
-// (the same solver, the rounding of every sum changed); over these windows
-// -0.04 to 0.13, or 0.61 where a step fell between them. The energy is
-// therefore held against the water's potential energy above the floor, which
-// a step moves by 0.04%; the motion is held by its mean square speed.
+// The motion and the energy are measured over two windows of 3.5 s after the
+// first 3 s, in which the water settles from the lattice it was placed on.
+// The energy at rest is mostly the column's potential energy, and that moves
+// without any motion growing: it wanders by about the water's kinetic energy
+// over a second or two, and at random times steps up by about one kinetic
+// energy and stays (as if the column's centre rose some 30 micrometres; no
+// particle leaves the surface, the highest move by about a millimetre).
+// Against the kinetic energy, over half-second windows, the energy's growth
+// came out anywhere from -0.36 to +0.31 when gravity was moved by one to
+// three units in the last place (the same solver, the rounding of every sum
+// changed); over these windows -0.04 to 0.13, or 0.61 where a step fell
+// between them. The energy is therefore held against the water's potential
+// energy above the floor, which a step moves by 0.03-0.04%; the motion is
+// held by its mean square speed.
 CaseResult fluid_tank(const VesselScene& v) {
   SolverParams p;
   p.radius = 0.01f;
