@@ -37,7 +37,10 @@ constexpr float kFixedUnitsPerOne = 1099511627776.0f;  // 2^40
 constexpr float kFixedLimit = 4194304.0f;              // 2^22
 
 ARSIM_HD inline long long to_fixed(float value) {
-  const float scaled = fminf(fmaxf(value, -kFixedLimit), kFixedLimit) * kFixedUnitsPerOne;
+  // Clamped by comparisons, which also send NaN to the low end (as fixed16.h).
+  float clamped = value > -kFixedLimit ? value : -kFixedLimit;
+  clamped = clamped < kFixedLimit ? clamped : kFixedLimit;
+  const float scaled = clamped * kFixedUnitsPerOne;
 #if defined(__CUDA_ARCH__)
   return __float2ll_rn(scaled);
 #else

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <numeric>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -195,16 +196,13 @@ TEST(AtomicSums, FixedPointSumsDoNotDependOnTheOrderOfTheirTerms) {
   const int n = 200000, sums = 7;
   std::vector<Vec3> terms(n);
   std::vector<int> target(n);
-  uint32_t state = 12345u;
-  auto uniform = [&] {  // in [-1, 1)
-    state = state * 1664525u + 1013904223u;
-    return float(state >> 8) / float(1 << 23) - 1.0f;
-  };
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f), decades(-6.0f, 2.0f);
   for (int i = 0; i < n; ++i) {
     // Magnitudes from 1e-6 to 1e2, both signs: a float sum of these rounds
     // differently in every order.
-    const float scale = std::pow(10.0f, -6.0f + 8.0f * (0.5f + 0.5f * uniform()));
-    terms[std::size_t(i)] = Vec3{uniform(), uniform(), uniform()} * scale;
+    const float scale = std::pow(10.0f, decades(rng));
+    terms[std::size_t(i)] = Vec3{unit(rng), unit(rng), unit(rng)} * scale;
     target[std::size_t(i)] = i % sums;
   }
   auto scatter = [&](const std::vector<Vec3>& t, const std::vector<int>& to) {
