@@ -47,6 +47,16 @@ ARSIM_HD inline float reciprocal_sqrt(float x) {
   return 1.0f / sqrtf(x);
 #endif
 }
+// 1 / x: on the GPU the hardware's approximation (within 2 ulp; a
+// correctly rounded division is a refinement and a slow path's branch), on
+// the CPU the correctly rounded quotient.
+ARSIM_HD inline float reciprocal(float x) {
+#if defined(__CUDA_ARCH__)
+  return __fdividef(1.0f, x);
+#else
+  return 1.0f / x;
+#endif
+}
 ARSIM_HD inline Vec3 normalized(Vec3 a) {
   float n = norm(a);
   return n > 0.0f ? a / n : Vec3{0.0f, 0.0f, 0.0f};

@@ -357,16 +357,18 @@ ARSIM_HD inline bool contact_friction_impulse(Vec3 v, Vec3 w, float inv_mass, co
 
 // --- Distance constraint (Mueller et al. 2007, eq. 10-11) --------------------
 // C = |p_i - p_j| - rest; the corrections of p_i and p_j, each along the
-// pair's line by its share of the inverse masses. Both from one length and
-// one division: a sheet's stretch phases are chains of these, one after
-// another. False (no correction) without mass or length.
+// pair's line by its share of the inverse masses. Both from one reciprocal
+// square root ((len - rest) / len = 1 - rest / len) and one reciprocal, the
+// hardware's on the GPU: a sheet's stretch phases are chains of these, one
+// after another, and a correctly rounded root and division were most of a
+// link's instructions. False (no correction) without mass or length.
 ARSIM_HD inline bool distance_corrections(Vec3 pi, Vec3 pj, float wi, float wj, float rest, float stiffness,
                                           Vec3& dpi, Vec3& dpj) {
   const float wsum = wi + wj;
   const Vec3 d = pi - pj;
-  const float len = norm(d);
-  if (!(wsum > 0.0f) || len < 1e-12f) return false;
-  const Vec3 step = d * (stiffness * (len - rest) / (len * wsum));
+  const float len2 = dot(d, d);
+  if (!(wsum > 0.0f) || len2 < 1e-24f) return false;
+  const Vec3 step = d * (stiffness * (1.0f - rest * reciprocal_sqrt(len2)) * reciprocal(wsum));
   dpi = step * -wi;
   dpj = step * wj;
   return true;
@@ -380,15 +382,18 @@ ARSIM_HD inline bool distance_corrections(Vec3 pi, Vec3 pj, float wi, float wj, 
 //   u1 = |E| n1/|n1|^2, u2 = |E| n2/|n2|^2,
 //   u3 = ((x1-x4).E/|E|) n1/|n1|^2 + ((x2-x4).E/|E|) n2/|n2|^2,
 //   u4 = -((x1-x3).E/|E|) n1/|n1|^2 - ((x2-x3).E/|E|) n2/|n2|^2.
-// Returns false for degenerate triangles.
+// |E| and 1 / |E| come from one reciprocal square root and the normals'
+// scales from reciprocals (on the GPU the hardware's, as in
+// distance_corrections). Returns false for degenerate triangles.
 ARSIM_HD inline bool dihedral_angle(Vec3 x1, Vec3 x2, Vec3 x3, Vec3 x4, float& theta, Vec3 u[4]) {
   const Vec3 e = x4 - x3;
-  const float elen = norm(e);
+  const float e2 = dot(e, e);
   const Vec3 n1 = cross(x1 - x3, x1 - x4), n2 = cross(x2 - x4, x2 - x3);
   const float n1sq = dot(n1, n1), n2sq = dot(n2, n2);
-  if (elen < 1e-9f || n1sq < 1e-24f || n2sq < 1e-24f) return false;
-  const Vec3 a = n1 / n1sq, b = n2 / n2sq;
-  const Vec3 ehat = e / elen;
+  if (e2 < 1e-18f || n1sq < 1e-24f || n2sq < 1e-24f) return false;
+  const float inv_elen = reciprocal_sqrt(e2), elen = e2 * inv_elen;
+  const Vec3 a = n1 * reciprocal(n1sq), b = n2 * reciprocal(n2sq);
+  const Vec3 ehat = e * inv_elen;
   u[0] = a * elen;
   u[1] = b * elen;
   u[2] = a * dot(x1 - x4, ehat) + b * dot(x2 - x4, ehat);
@@ -415,7 +420,7 @@ ARSIM_HD inline bool bending_corrections(const Vec3 x[4], const float w[4], floa
   float denom = 0.0f;
   for (int i = 0; i < 4; ++i) denom += w[i] * dot(u[i], u[i]);
   if (!(denom > 1e-20f)) return false;
-  const float s = -c / denom * stiffness;
+  const float s = -c * reciprocal(denom) * stiffness;
   for (int i = 0; i < 4; ++i) dp[i] = u[i] * (s * w[i]);
   return true;
 }

@@ -41,9 +41,9 @@ struct ClothProjection {
       Item a = stage.get(t.i);
       if (a.inverse_mass <= 0.0f) return;
       const Vec3 d = a.position - stage.get(t.pin).position;
-      const float len = norm(d);
-      if (!(len > t.rest)) return;
-      a.position = a.position - d * ((len - t.rest) / len);
+      const float len2 = dot(d, d);
+      if (!(len2 > t.rest * t.rest)) return;
+      a.position = a.position - d * (1.0f - t.rest * reciprocal_sqrt(len2));
       stage.set(t.i, a);
     } else {
       const BendConstraint bc = cloth.bend[e - bends_from];
