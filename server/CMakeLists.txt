@@ -40,8 +40,12 @@ else()
   message(STATUS "arsim: the server is built without video (needs the renderer and FFmpeg's libraries)")
 endif()
 
-add_executable(arsim-server main.cpp)
-target_link_libraries(arsim-server PRIVATE arsim_server_core CLI11::CLI11 spdlog::spdlog fmt::fmt Threads::Threads)
+# The frame loop over all of the above, and the command line that configures it.
+add_library(arsim_pipeline STATIC pipeline.cpp command_line.cpp)
+target_link_libraries(arsim_pipeline PUBLIC arsim_server_core PRIVATE CLI11::CLI11 Threads::Threads)
 if(TARGET arsim_video_output)
-  target_link_libraries(arsim-server PRIVATE arsim_video_output)
+  target_link_libraries(arsim_pipeline PRIVATE arsim_video_output)
 endif()
+
+add_executable(arsim-server main.cpp)
+target_link_libraries(arsim-server PRIVATE arsim_pipeline)

@@ -1,9 +1,12 @@
 #pragma once
-// Drives KinectFusion over a source: the loop arsim-server, the benchmarks and
-// the end-to-end tests share.
+// Drives KinectFusion over a source, frame by frame: the fusion stage of
+// arsim-server's pipeline, and the loop the benchmarks and the end-to-end
+// tests run.
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,15 +18,15 @@
 namespace arsim {
 
 struct RunProgress {
-  int frames_done = 0;        // frames read from the source, including skipped ones
-  std::optional<int> total;   // when the source knows its length
+  int frames_done = 0;       // frames read from the source, including skipped ones
+  std::optional<int> total;  // when the source knows its length
   double fps = 0;
   int tracked = 0, lost = 0, skipped = 0;
 };
 
 struct RunOptions {
-  int max_frames = 0;  // stop after this many frames from the source; 0 = all
-  bool loop = false;   // restart a recorded source when it ends (until max_frames or stop)
+  int max_frames = 0;                          // stop after this many frames from the source; 0 = all
+  bool loop = false;                           // restart a recorded source when it ends (until max_frames or stop)
   bool initial_pose_from_groundtruth = false;  // start at the first frame's true pose instead of identity
   // Frames read from the source and thrown away unprocessed, [first, first +
   // count) counted from 0: a fast motion, or a stall of the pipeline, as the
@@ -31,8 +34,6 @@ struct RunOptions {
   int drop_first = 0, drop_count = 0;
   std::function<void(const RunProgress&)> progress;
   const std::atomic<bool>* stop = nullptr;  // set from a signal handler to end cleanly
-  // Called after every fused frame (the physics and the stream run here).
-  std::function<void(const source::RgbdFrame&, const fusion::KinectFusion&, const fusion::FrameReport&)> after_frame;
 };
 
 struct FrameRecord {
@@ -59,6 +60,40 @@ struct RunResult {
   double wall_seconds = 0;
   std::unique_ptr<fusion::KinectFusion> fusion;  // the model, for meshing after the run
   std::string source_description;
+};
+
+// Fusion over a source, a frame at a time: read() takes the source's next
+// frame (restarting a recorded source at its end when looping, counting the
+// frames it skips or drops) and fuse() tracks and integrates it, keeping the
+// counts, the lost episodes and the trajectory. The pipeline runs its other
+// stages between the two; run_fusion() runs fusion alone.
+class FusionRun {
+ public:
+  enum class Step { Frame, Passed, End };  // Passed: read, not to be processed (skipped or dropped)
+
+  FusionRun(source::RgbdSource& src, fusion::KinfuConfig config, RunOptions options);
+  Step read(source::RgbdFrame& frame);
+  const fusion::FrameReport& fuse(const source::RgbdFrame& frame);
+  // How far the run is; report_progress() hands it to the options' callback.
+  RunProgress progress() const;
+  void report_progress() const;
+  // Null until the first frame is fused (the model takes its intrinsics).
+  fusion::KinectFusion* fusion() const { return result_.fusion.get(); }
+  const RunResult& result() const { return result_; }
+  // The run's result, its wall time set; the run is over.
+  RunResult finish();
+
+ private:
+  double elapsed_s() const;
+
+  source::RgbdSource& src_;
+  fusion::KinfuConfig config_;
+  RunOptions options_;
+  RunResult result_;
+  fusion::FrameReport last_;
+  std::optional<int> total_;
+  std::chrono::steady_clock::time_point started_;
+  bool lost_streak_open_ = false;  // the last processed frame was lost and its episode is still open
 };
 
 RunResult run_fusion(source::RgbdSource& src, const fusion::KinfuConfig& config, const RunOptions& options);

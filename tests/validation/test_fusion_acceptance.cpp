@@ -82,8 +82,12 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
   std::vector<float> previous;
   Rigid3 previous_truth, previous_tracked;
   std::size_t index = 0;
-  RunOptions o;
-  o.after_frame = [&](const source::RgbdFrame& f, const fusion::KinectFusion& kf, const fusion::FrameReport&) {
+  FusionRun run(*src, c.fusion, {});
+  source::RgbdFrame f;
+  for (FusionRun::Step step; (step = run.read(f)) != FusionRun::Step::End;) {
+    if (step != FusionRun::Step::Frame) continue;
+    run.fuse(f);
+    const fusion::KinectFusion& kf = *run.fusion();
     ASSERT_TRUE(f.ground_truth.has_value());
     if (index > 0) {
       const auto by_truth = eval::depth_agreement(previous, f.depth, f.intrinsics, previous_truth, *f.ground_truth);
@@ -100,8 +104,8 @@ TEST(FusionAcceptance, SevenScenesRedKitchenAteAndMesh) {
     previous_truth = *f.ground_truth;
     previous_tracked = kf.pose();
     ++index;
-  };
-  RunResult r = run_fusion(*src, c.fusion, o);
+  }
+  const RunResult r = run.finish();
   EXPECT_EQ(r.processed, 300);
   EXPECT_EQ(r.lost, 0);
   const auto truth = src->ground_truth();
