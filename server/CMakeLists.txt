@@ -12,6 +12,7 @@ add_library(arsim_sources STATIC
   source/synthetic_source.cpp
   source/kinect_depth_model.cpp
   source/freenect_source.cpp
+  source/capture.cpp
 )
 target_include_directories(arsim_sources PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${FREENECT_INCLUDE_DIR})
 target_link_libraries(arsim_sources PUBLIC arsim_io arsim_kernels PRIVATE nlohmann_json::nlohmann_json Threads::Threads ${CMAKE_DL_LIBS})

@@ -36,7 +36,7 @@ std::optional<int> parse_command_line(int argc, char** argv, PipelineConfig& con
   CLI::App app{"arsim-server: fuses an RGB-D stream into a 3D model of the room (KinectFusion)"};
   std::string config_file, source;
   int frames = -1;
-  bool loop = false, no_stream = false, print_config = false;
+  bool loop = false, realtime = false, no_stream = false, print_config = false;
   std::string voxel_size, dims, center, icp_iterations, intrinsics, tum_camera, initial_pose, recovery, truncation;
   std::string depth_units, max_depth, freenect_lib;
   StreamSettings& stream = config.stream;
@@ -48,6 +48,9 @@ std::optional<int> parse_command_line(int argc, char** argv, PipelineConfig& con
                  "kinect[:INDEX] | fakenect:DIR | tum:DIR | 7scenes:DIR | synthetic:NAME (default synthetic:room)");
   app.add_option("--frames", frames, "stop after N frames (0 = until the source ends)");
   app.add_flag("--loop", loop, "restart a recorded source when it ends");
+  app.add_flag("--realtime", realtime,
+               "replay a recorded source at its recorded pace, dropping the frames the pipeline is too busy for, as "
+               "a live one");
   app.add_flag("--no-stream", no_stream, "run the pipeline without network");
   wire::ServeFlags serve;
   serve.add_to(app);
@@ -109,6 +112,7 @@ std::optional<int> parse_command_line(int argc, char** argv, PipelineConfig& con
     if (!source.empty()) cfg.source = source;
     if (frames >= 0) cfg.frames = frames;
     if (loop) cfg.loop = true;
+    if (realtime) cfg.realtime = true;
     auto& v = cfg.fusion.volume;
     if (!voxel_size.empty()) v.voxel_size_m = parse_list<float>(voxel_size, "--voxel-size", 1, 1)[0];
     if (!dims.empty()) {

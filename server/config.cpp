@@ -65,6 +65,7 @@ json to_json(const ServerConfig& c) {
   j["source"] = c.source;
   j["frames"] = c.frames;
   j["loop"] = c.loop;
+  j["realtime"] = c.realtime;
   j["initial_pose"] = c.initial_pose;
   j["depth_units_per_metre"] = c.source_options.depth_units_per_metre ? json(*c.source_options.depth_units_per_metre) : json();
   if (c.source_options.intrinsics) {
@@ -122,12 +123,13 @@ json to_json(const ServerConfig& c) {
 }
 
 void apply_json(ServerConfig& c, const json& j) {
-  check_keys(j, "", {"source", "frames", "loop", "initial_pose", "depth_units_per_metre", "intrinsics", "tum_camera",
+  check_keys(j, "", {"source", "frames", "loop", "realtime", "initial_pose", "depth_units_per_metre", "intrinsics", "tum_camera",
                      "freenect_library", "synthetic", "volume", "bilateral", "tracking"});
   auto& f = c.fusion;
   if (j.contains("source")) c.source = get<std::string>(j["source"], "source");
   if (j.contains("frames")) c.frames = get<int>(j["frames"], "frames");
   if (j.contains("loop")) c.loop = get<bool>(j["loop"], "loop");
+  if (j.contains("realtime")) c.realtime = get<bool>(j["realtime"], "realtime");
   if (j.contains("initial_pose")) c.initial_pose = get<std::string>(j["initial_pose"], "initial_pose");
   if (j.contains("depth_units_per_metre")) {
     if (j["depth_units_per_metre"].is_null()) c.source_options.depth_units_per_metre.reset();

@@ -15,6 +15,9 @@ struct ServerConfig {
   std::string source = "synthetic:room";
   int frames = 0;  // 0 = until the source ends
   bool loop = false;
+  // A recorded source replayed at its recorded pace, captured on its own
+  // thread as a live one is (frames the pipeline is too busy for are dropped).
+  bool realtime = false;
   std::string initial_pose = "identity";  // or "groundtruth"
   source::SourceOptions source_options;
   fusion::KinfuConfig fusion;

@@ -1,5 +1,7 @@
 #include "fusion_runner.h"
 
+#include "source/capture.h"
+
 namespace arsim {
 
 FusionRun::FusionRun(source::RgbdSource& src, fusion::KinfuConfig config, RunOptions options)
@@ -23,10 +25,9 @@ FusionRun::Step FusionRun::read(source::RgbdFrame& frame) {
     {
       const auto s0 = std::chrono::steady_clock::now();
       step = src_.next();
-      if (step.kind == source::SourceStep::Kind::Frame)
-        step.frame.received_unix_ns = uint64_t(
-            std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-                .count());
+      // Stamped on arrival where a capture thread has not stamped it.
+      if (step.kind == source::SourceStep::Kind::Frame && step.frame.received_unix_ns == 0)
+        step.frame.received_unix_ns = source::unix_now_ns();
       r.source_times.add("source",
                          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - s0).count());
     }
@@ -98,6 +99,7 @@ void FusionRun::report_progress() const {
 
 RunResult FusionRun::finish() {
   result_.wall_seconds = elapsed_s();
+  result_.capture_dropped = src_.dropped_frames();
   return std::move(result_);
 }
 

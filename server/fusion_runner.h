@@ -54,6 +54,9 @@ struct RunResult {
   std::vector<io::StampedPose> trajectory;  // camera-to-world of every frame with an estimate (not lost ones)
   std::vector<FrameRecord> frames;
   int read = 0, processed = 0, tracked = 0, lost = 0, skipped = 0, resets = 0, dropped = 0;
+  // Frames a live source (or a paced replay) had ready while the pipeline was
+  // busy and replaced by newer ones: never read, so not in `read`.
+  uint64_t capture_dropped = 0;
   std::vector<LostEpisode> lost_episodes;
   std::vector<std::string> skip_reasons;
   StageTimes source_times;  // time spent waiting for/reading frames

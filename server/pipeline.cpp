@@ -18,6 +18,7 @@
 #include "io/trajectory.h"
 #include "report.h"
 #include "sim_runner.h"
+#include "source/capture.h"
 #include "synthetic/room.h"
 #ifdef ARSIM_HAVE_VIDEO
 #include "video_output.h"
@@ -56,6 +57,8 @@ Pipeline::Pipeline(PipelineConfig config) : config_(std::move(config)) {
   } catch (const std::exception& e) {
     throw StartError(std::string("cannot open source: ") + e.what(), 1);
   }
+  // Capture apart from processing, for a live source and a paced replay.
+  if (source_->is_live() || c.server.realtime) source_ = std::make_unique<source::CapturedSource>(std::move(source_));
   spdlog::info("source: {}", source_->describe());
   if (session_) session_->set_source(source_.get());
   if (c.video.wanted()) open_video();
@@ -267,7 +270,8 @@ int Pipeline::write_outputs(const RunResult& result) {
 
 void Pipeline::print_summary(const RunResult& result) const {
   std::cout << "frames: read " << result.read << ", processed " << result.processed << ", tracked " << result.tracked
-            << ", lost " << result.lost << ", skipped " << result.skipped << " in " << result.wall_seconds << " s\n";
+            << ", lost " << result.lost << ", skipped " << result.skipped << ", dropped by capture "
+            << result.capture_dropped << " in " << result.wall_seconds << " s\n";
   if (!result.lost_episodes.empty()) {
     int recovered = 0, longest = 0;
     for (const auto& e : result.lost_episodes) recovered += e.recovered, longest = std::max(longest, e.frames);

@@ -41,7 +41,7 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   j["device"] = backend::device_description();
   j["frames"] = {{"read", r.read},       {"processed", r.processed}, {"tracked", r.tracked},
                  {"lost", r.lost},       {"skipped", r.skipped},     {"resets", r.resets},
-                 {"dropped", r.dropped}};
+                 {"dropped", r.dropped},  {"dropped_by_capture", r.capture_dropped}};
   j["skipped_frames"] = r.skip_reasons;
   j["wall_seconds"] = r.wall_seconds;
   j["fps"] = r.wall_seconds > 0 ? r.read / r.wall_seconds : 0.0;

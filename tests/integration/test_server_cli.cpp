@@ -42,6 +42,27 @@ TEST(ServerCli, RunsTheSyntheticRoomAndWritesEveryOutput) {
   EXPECT_TRUE(stats.contains("surface_error"));
 }
 
+// A recording read as fast as the pipeline goes drops nothing; replayed at
+// its recorded pace (--realtime) it takes its length in time, and each of its
+// frames is processed or counted as dropped by the capture.
+TEST(ServerCli, ARecordingDropsNothingAndARealtimeReplayCountsWhatItDrops) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("c.json"), R"({"synthetic": {"frames": 20}})");
+  const std::string common = "--no-stream --quiet --source synthetic:room --volume-dims 128 --voxel-size 0.02 --config " +
+                             tmp.file("c.json") + " --stats ";
+  std::string out;
+  ASSERT_EQ(server(common + tmp.file("read.json"), out), 0) << out;
+  const auto read = nlohmann::json::parse(test::read_text(tmp.file("read.json")));
+  EXPECT_EQ(read["frames"]["read"], 20);
+  EXPECT_EQ(read["frames"]["processed"], 20);
+  EXPECT_EQ(read["frames"]["dropped_by_capture"], 0);
+  ASSERT_EQ(server(common + tmp.file("paced.json") + " --realtime", out), 0) << out;
+  EXPECT_TRUE(contains(out, "at its recorded pace")) << out;
+  const auto paced = nlohmann::json::parse(test::read_text(tmp.file("paced.json")));
+  EXPECT_EQ(paced["frames"]["read"].get<int>() + paced["frames"]["dropped_by_capture"].get<int>(), 20);
+  EXPECT_GE(paced["wall_seconds"].get<double>(), 19 / 30.0);
+}
+
 TEST(ServerCli, RefusesBadInputWithAClearMessage) {
   std::string out;
   EXPECT_EQ(server("--source synthetic:room --frames 1 --curve-key /nowhere.key", out), 2);

@@ -5,9 +5,12 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <thread>
 
 #include "media/image_io.h"
+#include "source/capture.h"
 #include "source/freenect_source.h"
 #include "source/seven_scenes_source.h"
 #include "source/source.h"
@@ -257,4 +260,40 @@ TEST(SyntheticSource, KnowsItsTrajectoryAndLength) {
     EXPECT_NEAR(s.frame.timestamp, i / 30.0, 1e-12);
   }
   EXPECT_EQ(src->next().kind, Kind::End);
+}
+
+// Capture apart from processing: a source three times faster than its reader
+// (the synthetic room replayed at its 30 Hz) hands the reader the newest
+// frame, never a queue of old ones.
+TEST(CapturedSource, AReaderSlowerThanThePaceGetsTheNewestFrameAndTheRestAreCountedDropped) {
+  constexpr int kFrames = 45;
+  SourceOptions o;
+  o.synthetic_frames = kFrames;
+  o.intrinsics = Intrinsics{131.25f, 131.25f, 79.5f, 59.5f, 160, 120};  // rendered well within its 33 ms
+  CapturedSource src(open_source("synthetic:room", o));
+  int read = 0, first_index = -1, last_index = -1;
+  uint64_t first_stamp = 0, last_stamp = 0;
+  double oldest_ms = 0;
+  for (SourceStep s; (s = src.next()).kind != Kind::End;) {
+    ASSERT_EQ(s.kind, Kind::Frame);
+    oldest_ms = std::max(oldest_ms, double(unix_now_ns() - s.frame.received_unix_ns) * 1e-6);
+    EXPECT_GT(s.frame.index, last_index);
+    if (first_index < 0) first_index = s.frame.index, first_stamp = s.frame.received_unix_ns;
+    last_index = s.frame.index, last_stamp = s.frame.received_unix_ns;
+    ++read;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // the busy pipeline
+  }
+  EXPECT_EQ(read + int(src.dropped_frames()), kFrames);
+  EXPECT_EQ(last_index, kFrames - 1);  // the last frame is not lost to the end
+  // About two frames of three are replaced while the reader sleeps.
+  EXPECT_GE(int(src.dropped_frames()), kFrames / 2);
+  // The frame taken waited at most until the next would have replaced it:
+  // one period of the capture (30 Hz, or the time a frame takes to render
+  // where that is longer), where a queue would hand over frames a second old.
+  const double period_ms = double(last_stamp - first_stamp) * 1e-6 / std::max(1, last_index - first_index);
+  std::printf("%d of %d frames read, %d dropped; the oldest taken %.1f ms after its capture (period %.1f ms)\n", read,
+              kFrames, int(src.dropped_frames()), oldest_ms, period_ms);
+  EXPECT_LE(oldest_ms, 2 * std::max(period_ms, 1000.0 / 30)) << "capture period " << period_ms << " ms";
+  src.rewind();
+  EXPECT_EQ(src.next().frame.index, 0);
 }
