@@ -1,48 +1,69 @@
 #include "commands.h"
 
-#include <google/protobuf/util/json_util.h>
 #include <spdlog/spdlog.h>
 
 #include <cmath>
 #include <sstream>
 
 #include "config.h"
+#include "fields.h"
 #include "solver/shapes.h"
 
 namespace arsim {
 namespace {
 
-using nlohmann::json;
-
 v1::ObjectKind wire_kind(solver::ObjectKind k) {
   switch (k) {
-    case solver::ObjectKind::Rigid: return v1::OBJECT_KIND_RIGID;
-    case solver::ObjectKind::Cloth: return v1::OBJECT_KIND_CLOTH;
-    case solver::ObjectKind::Fluid: return v1::OBJECT_KIND_FLUID;
-    default: return v1::OBJECT_KIND_UNSPECIFIED;
+    case solver::ObjectKind::Rigid:
+      return v1::OBJECT_KIND_RIGID;
+    case solver::ObjectKind::Cloth:
+      return v1::OBJECT_KIND_CLOTH;
+    case solver::ObjectKind::Fluid:
+      return v1::OBJECT_KIND_FLUID;
+    default:
+      return v1::OBJECT_KIND_UNSPECIFIED;
   }
 }
 
-// The message's set fields as JSON with the proto's field names, which are
-// the scene file's keys.
-json to_json(const google::protobuf::Message& m) {
-  google::protobuf::util::JsonPrintOptions o;
-  o.preserve_proto_field_names = true;
-  std::string text;
-  const auto status = google::protobuf::util::MessageToJsonString(m, &text, o);
-  if (!status.ok()) throw ConfigError(std::string(status.message()));
-  return json::parse(text);
-}
+// A spawn message's fields with the type its action names: the one key of
+// a scene file's entry that the message has no field for.
+class TypedFields : public Fields {
+ public:
+  TypedFields(std::unique_ptr<Fields> fields, std::string type) : fields_(std::move(fields)), type_(std::move(type)) {}
+  std::vector<std::string> keys() const override {
+    std::vector<std::string> k = fields_->keys();
+    k.push_back("type");
+    return k;
+  }
+  bool has(const std::string& key) const override { return key == "type" || fields_->has(key); }
+  double number(const std::string& key, const std::string& where) const override { return fields_->number(key, where); }
+  int integer(const std::string& key, const std::string& where) const override { return fields_->integer(key, where); }
+  bool flag(const std::string& key, const std::string& where) const override { return fields_->flag(key, where); }
+  std::string text(const std::string& key, const std::string& where) const override {
+    return key == "type" ? type_ : fields_->text(key, where);
+  }
+  bool is_text(const std::string& key) const override { return key == "type" || fields_->is_text(key); }
+  std::vector<double> numbers(const std::string& key, const std::string& where) const override {
+    return fields_->numbers(key, where);
+  }
+  std::vector<std::array<int, 2>> index_pairs(const std::string& key, const std::string& where) const override {
+    return fields_->index_pairs(key, where);
+  }
+  std::unique_ptr<Fields> record(const std::string& key, const std::string& where) const override {
+    return fields_->record(key, where);
+  }
 
-// "field: message" (the parsers' and the solver's form) split for the reply.
-v1::Reply refusal(const v1::Command& c, const std::string& what, const std::string& default_field) {
+ private:
+  std::unique_ptr<Fields> fields_;
+  std::string type_;
+};
+
+v1::Reply refusal(const v1::Command& c, const std::string& field, const std::string& message) {
   v1::Reply r;
   r.set_request_id(c.request_id());
   r.set_ok(false);
-  const auto colon = what.find(": ");
-  const bool named = colon != std::string::npos && what.find(' ') > colon - 1 && colon > 0;
-  r.mutable_error()->set_field(named ? what.substr(0, colon) : default_field);
-  r.mutable_error()->set_message(what);
+  r.mutable_error()->set_field(field);
+  r.mutable_error()->set_message(message);
   return r;
 }
 
@@ -90,25 +111,18 @@ v1::ObjectRegistry object_registry(const SimRunner& sim, uint64_t sequence, bool
 void CommandExecutor::check_inside(Vec3 p, const std::string& field) const {
   const Vec3 lo = bounds_.min, hi = bounds_.max;
   if (!(p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z))
-    throw ConfigError(field + ": " + str(p) + " is outside the scene bounds " + str(lo) + " to " + str(hi));
+    throw ConfigError(field, str(p) + " is outside the scene bounds " + str(lo) + " to " + str(hi));
 }
 
-v1::Reply CommandExecutor::spawn(const google::protobuf::Message& msg, const std::string& field, const std::string& type,
-                                 bool camera, const Rigid3& T, const v1::Command& c) {
-  json j = to_json(msg);
-  j.erase("coordinates");
-  j["type"] = type;
-  if (j.contains("pinned")) {
-    // On the wire the pins are a flat list of i j pairs; the file has [[i, j], ...].
-    const json flat = j["pinned"];
-    if (flat.size() % 2) throw ConfigError(field + ".pinned: expected i j pairs (an even count)");
-    json pairs = json::array();
-    for (std::size_t k = 0; k < flat.size(); k += 2) pairs.push_back({flat[k], flat[k + 1]});
-    j["pinned"] = pairs;
-  }
+v1::Reply CommandExecutor::spawn(const google::protobuf::Message& msg, const std::string& field,
+                                 const std::string& type, bool camera, const Rigid3& T, const v1::Command& c) {
+  // The message's fields by the names a scene file's entry has; where they
+  // are in camera coordinates is the command's, not the object's.
+  const TypedFields fields(message_fields(msg, {"coordinates"}), type);
   const solver::SolverParams& params = sim_.solver().params();
   const int next_id = int(sim_.solver().objects().size());
-  TimedObject t = parse_scene_object(j, field, params, "", {}, next_id);
+  TimedObject t = parse_scene_object(fields, field, params, "", {}, next_id);
+  const bool direction_given = fields.has("direction");
   const Mat3& R = T.R;
   std::visit(
       [&](auto& d) {
@@ -132,15 +146,15 @@ v1::Reply CommandExecutor::spawn(const google::protobuf::Message& msg, const std
         } else if constexpr (std::is_same_v<D, solver::FluidDesc>) {
           for (Vec3& p : d.positions) {
             if (camera) p = T * p;
-            check_inside(p, field + (j.contains("min") ? ".min/max" : ""));
+            check_inside(p, field + ".min/max");
           }
           if (camera) d.velocity = R * d.velocity;
         } else {
           if (camera) {
             d.position = T * d.position;
-            if (j.contains("direction")) d.direction = R * d.direction;
+            if (direction_given) d.direction = R * d.direction;
           }
-          if (!j.contains("direction")) {
+          if (!direction_given) {
             const Vec3 g = params.gravity;
             if (norm(g) > 0) d.direction = g * (1.0f / norm(g));
           }
@@ -185,9 +199,9 @@ v1::Reply CommandExecutor::execute(const v1::Command& c, const Rigid3& camera_to
         const auto& objects = sim_.solver().objects();
         const uint32_t id = c.remove().object_id();
         if (id >= objects.size())
-          throw ConfigError(field + ": no object " + std::to_string(id) + " (the server has " +
-                            std::to_string(objects.size()) + ")");
-        if (objects[id].removed) throw ConfigError(field + ": object " + std::to_string(id) + " is removed already");
+          throw ConfigError(
+              field, "no object " + std::to_string(id) + " (the server has " + std::to_string(objects.size()) + ")");
+        if (objects[id].removed) throw ConfigError(field, "object " + std::to_string(id) + " is removed already");
         sim_.remove(int(id));
         r.set_ok(true);
         r.set_object_id(id);
@@ -201,7 +215,7 @@ v1::Reply CommandExecutor::execute(const v1::Command& c, const Rigid3& camera_to
       case v1::Command::kSetSolverParams: {
         field = "set_solver_params";
         solver::SolverParams p = sim_.solver().params();
-        parse_solver_section(to_json(c.set_solver_params()), p, nullptr);
+        parse_solver_section(*message_fields(c.set_solver_params()), field, p, nullptr);
         try {
           sim_.set_params(p);
         } catch (const std::invalid_argument& e) {
@@ -212,30 +226,27 @@ v1::Reply CommandExecutor::execute(const v1::Command& c, const Rigid3& camera_to
       }
       case v1::Command::kRequestKeyframe:
         if (!keyframe_)
-          return refusal(c, "request_keyframe: this server sends no video (start it with --stream-video)",
-                         "request_keyframe");
+          return refusal(c, "request_keyframe", "this server sends no video (start it with --stream-video)");
         field = "request_keyframe";
         keyframe_();
         r.set_ok(true);
         break;
       default:
-        return refusal(c, "action: not one this server carries out here", "action");
+        return refusal(c, "action", "not one this server carries out here");
     }
     r.set_request_id(c.request_id());
     *r.mutable_objects() = object_registry(sim_, 0).objects();
     return r;
   } catch (const ConfigError& e) {
-    std::string what = e.what();
-    // The parsers and the solver name parameters as a scene file does ("solver.substeps").
-    if (field == "set_solver_params" && what.rfind("solver.", 0) == 0) what = field + "." + what.substr(7);
-    return refusal(c, what, field);
+    // The solver's own checks name its parameters as a scene file does ("solver.substeps").
+    if (field == "set_solver_params" && e.field().rfind("solver.", 0) == 0)
+      return refusal(c, field + e.field().substr(6), e.message());
+    return refusal(c, e.field().empty() ? field : e.field(), e.message());
   } catch (const std::invalid_argument& e) {
-    return refusal(c, field + ": " + e.what(), field);
-  } catch (const json::exception& e) {
-    return refusal(c, field + ": " + e.what(), field);
+    return refusal(c, field, e.what());
   } catch (const std::exception& e) {
     // Anything else (out of memory, say) refuses this command; the server goes on.
-    return refusal(c, field + ": cannot carry this out: " + e.what(), field);
+    return refusal(c, field, std::string("cannot carry this out: ") + e.what());
   }
 }
 

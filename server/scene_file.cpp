@@ -5,20 +5,46 @@
 #include <fstream>
 #include <map>
 
+#include "config_error.h"
+#include "fields.h"
 #include "io/obj.h"
 #include "io/ply.h"
-#include "json_util.h"
 #include "solver/shapes.h"
 
 namespace arsim {
 
-using json_util::check_keys;
-using json_util::get;
-using json_util::get_vec3;
-using json_util::read_field;
 using nlohmann::json;
 
 namespace {
+
+std::string at(const std::string& where, const std::string& key) { return where.empty() ? key : where + "." + key; }
+
+float number_in(const Fields& o, const std::string& key, const std::string& where) {
+  return float(o.number(key, where));
+}
+
+Vec3 vec3_in(const Fields& o, const std::string& key, const std::string& where) {
+  const std::vector<double> v = o.numbers(key, where);
+  if (v.size() != 3) throw ConfigError(at(where, key), "expected [x, y, z]");
+  return Vec3{float(v[0]), float(v[1]), float(v[2])};
+}
+
+// out = the field if it is given; else out is kept.
+void read(const Fields& o, const char* key, const std::string& where, float& out) {
+  if (o.has(key)) out = number_in(o, key, where);
+}
+void read(const Fields& o, const char* key, const std::string& where, int& out) {
+  if (o.has(key)) out = o.integer(key, where);
+}
+void read(const Fields& o, const char* key, const std::string& where, bool& out) {
+  if (o.has(key)) out = o.flag(key, where);
+}
+void read(const Fields& o, const char* key, const std::string& where, Vec3& out) {
+  if (o.has(key)) out = vec3_in(o, key, where);
+}
+
+// The solver's checks name their field in the message ("field: what").
+ConfigError named(const std::invalid_argument& e) { return ConfigError(e.what()); }
 
 Mat3 rotation_from_degrees(Vec3 deg) {
   // Rotations about the fixed axes x, then y, then z: R = Rz Ry Rx.
@@ -30,159 +56,172 @@ Mat3 rotation_from_degrees(Vec3 deg) {
   return rz * ry * rx;
 }
 
-solver::Material parse_material(const json& j, const std::string& where, solver::Material m) {
+solver::Material parse_material(const Fields& j, const std::string& where, solver::Material m) {
   check_keys(j, where, {"static_friction", "dynamic_friction", "friction", "density"});
-  if (j.contains("friction")) m.static_friction = m.dynamic_friction = get<float>(j["friction"], where + ".friction");
-  if (j.contains("static_friction")) m.static_friction = get<float>(j["static_friction"], where + ".static_friction");
-  if (j.contains("dynamic_friction")) m.dynamic_friction = get<float>(j["dynamic_friction"], where + ".dynamic_friction");
-  if (j.contains("density")) m.density = get<float>(j["density"], where + ".density");
+  if (j.has("friction")) m.static_friction = m.dynamic_friction = number_in(j, "friction", where);
+  read(j, "static_friction", where, m.static_friction);
+  read(j, "dynamic_friction", where, m.dynamic_friction);
+  read(j, "density", where, m.density);
   try {
     solver::validate(m, where);
   } catch (const std::invalid_argument& e) {
-    throw ConfigError(e.what());
+    throw named(e);
   }
   return m;
 }
 
-// "material": a name from the file's materials, or an inline object.
-solver::Material material_of(const json& o, const std::string& where, const std::map<std::string, solver::Material>& named,
+// "material": a name from the file's materials, or one given in place.
+solver::Material material_of(const Fields& o, const std::string& where,
+                             const std::map<std::string, solver::Material>& named_materials,
                              solver::Material fallback) {
-  if (!o.contains("material")) return fallback;
-  const json& m = o["material"];
-  if (m.is_string()) {
-    const auto it = named.find(m.get<std::string>());
-    if (it == named.end()) throw ConfigError(where + ".material: no material named '" + m.get<std::string>() + "'");
+  if (!o.has("material")) return fallback;
+  if (o.is_text("material")) {
+    const std::string name = o.text("material", where);
+    const auto it = named_materials.find(name);
+    if (it == named_materials.end()) throw ConfigError(at(where, "material"), "no material named '" + name + "'");
     return it->second;
   }
-  return parse_material(m, where + ".material", fallback);
+  return parse_material(*o.record("material", where), at(where, "material"), fallback);
 }
 
 }  // namespace
 
-void parse_solver_section(const json& j, solver::SolverParams& p, int* capacity) {
-  check_keys(j, "solver", {"radius", "gravity", "substeps", "iterations", "cloth_stretch_passes", "sor",
-                           "max_speed", "sleep_speed", "sleep_frames", "damping", "scene_friction", "scene_static_friction",
-                           "scene_dynamic_friction", "collision_margin", "mass_scaling", "mass_scaling_k",
-                           "bounds_min", "bounds_max", "wind", "air_density", "capacity", "fluid"});
-  auto f = [&](const char* key, float& v) {
-    if (j.contains(key)) v = get<float>(j[key], std::string("solver.") + key);
-  };
-  auto i = [&](const char* key, int& v) {
-    if (j.contains(key)) v = get<int>(j[key], std::string("solver.") + key);
-  };
-  auto v3 = [&](const char* key, Vec3& v) {
-    if (j.contains(key)) v = get_vec3(j[key], std::string("solver.") + key);
-  };
-  f("radius", p.radius);
-  v3("gravity", p.gravity);
-  i("substeps", p.substeps);
-  i("iterations", p.iterations);
-  i("cloth_stretch_passes", p.cloth_stretch_passes);
-  f("sor", p.sor);
-  f("max_speed", p.max_speed);
-  f("sleep_speed", p.sleep_speed);
-  i("sleep_frames", p.sleep_frames);
-  f("damping", p.damping);
-  if (j.contains("scene_friction"))
-    p.scene_static_friction = p.scene_dynamic_friction = get<float>(j["scene_friction"], "solver.scene_friction");
-  f("scene_static_friction", p.scene_static_friction);
-  f("scene_dynamic_friction", p.scene_dynamic_friction);
-  f("collision_margin", p.collision_margin);
-  if (j.contains("mass_scaling")) p.mass_scaling = get<bool>(j["mass_scaling"], "solver.mass_scaling");
-  f("mass_scaling_k", p.mass_scaling_k);
-  v3("bounds_min", p.bounds_min);
-  v3("bounds_max", p.bounds_max);
-  v3("wind", p.wind);
-  f("air_density", p.air_density);
-  if (j.contains("capacity")) {
-    if (!capacity) throw ConfigError("solver.capacity: fixed for the run");
-    i("capacity", *capacity);
+void parse_solver_section(const Fields& j, const std::string& where, solver::SolverParams& p, int* capacity) {
+  check_keys(j, where,
+             {"radius",
+              "gravity",
+              "substeps",
+              "iterations",
+              "cloth_stretch_passes",
+              "sor",
+              "max_speed",
+              "sleep_speed",
+              "sleep_frames",
+              "damping",
+              "scene_friction",
+              "scene_static_friction",
+              "scene_dynamic_friction",
+              "collision_margin",
+              "mass_scaling",
+              "mass_scaling_k",
+              "bounds_min",
+              "bounds_max",
+              "wind",
+              "air_density",
+              "capacity",
+              "fluid"});
+  read(j, "radius", where, p.radius);
+  read(j, "gravity", where, p.gravity);
+  read(j, "substeps", where, p.substeps);
+  read(j, "iterations", where, p.iterations);
+  read(j, "cloth_stretch_passes", where, p.cloth_stretch_passes);
+  read(j, "sor", where, p.sor);
+  read(j, "max_speed", where, p.max_speed);
+  read(j, "sleep_speed", where, p.sleep_speed);
+  read(j, "sleep_frames", where, p.sleep_frames);
+  read(j, "damping", where, p.damping);
+  if (j.has("scene_friction"))
+    p.scene_static_friction = p.scene_dynamic_friction = number_in(j, "scene_friction", where);
+  read(j, "scene_static_friction", where, p.scene_static_friction);
+  read(j, "scene_dynamic_friction", where, p.scene_dynamic_friction);
+  read(j, "collision_margin", where, p.collision_margin);
+  read(j, "mass_scaling", where, p.mass_scaling);
+  read(j, "mass_scaling_k", where, p.mass_scaling_k);
+  read(j, "bounds_min", where, p.bounds_min);
+  read(j, "bounds_max", where, p.bounds_max);
+  read(j, "wind", where, p.wind);
+  read(j, "air_density", where, p.air_density);
+  if (j.has("capacity")) {
+    if (!capacity) throw ConfigError(at(where, "capacity"), "fixed for the run");
+    read(j, "capacity", where, *capacity);
   }
-  if (j.contains("fluid")) {
-    const json& fl = j["fluid"];
-    check_keys(fl, "solver.fluid", {"rest_density", "rest_distance_ratio", "relaxation", "artificial_pressure_k",
-                                    "artificial_pressure_dq", "artificial_pressure_n", "viscosity", "vorticity",
-                                    "cohesion", "surface_tension", "scene_friction"});
-    auto ff = [&](const char* key, float& v) {
-      if (fl.contains(key)) v = get<float>(fl[key], std::string("solver.fluid.") + key);
-    };
-    ff("rest_density", p.fluid.rest_density);
-    ff("rest_distance_ratio", p.fluid.rest_distance_ratio);
-    ff("relaxation", p.fluid.relaxation);
-    ff("artificial_pressure_k", p.fluid.artificial_pressure_k);
-    ff("artificial_pressure_dq", p.fluid.artificial_pressure_dq);
-    if (fl.contains("artificial_pressure_n"))
-      p.fluid.artificial_pressure_n = get<int>(fl["artificial_pressure_n"], "solver.fluid.artificial_pressure_n");
-    ff("viscosity", p.fluid.viscosity);
-    ff("vorticity", p.fluid.vorticity);
-    ff("cohesion", p.fluid.cohesion);
-    ff("surface_tension", p.fluid.surface_tension);
-    ff("scene_friction", p.fluid.scene_friction);
+  if (j.has("fluid")) {
+    const std::string fw = at(where, "fluid");
+    const std::unique_ptr<Fields> fl = j.record("fluid", where);
+    check_keys(*fl, fw,
+               {"rest_density", "rest_distance_ratio", "relaxation", "artificial_pressure_k", "artificial_pressure_dq",
+                "artificial_pressure_n", "viscosity", "vorticity", "cohesion", "surface_tension", "scene_friction"});
+    read(*fl, "rest_density", fw, p.fluid.rest_density);
+    read(*fl, "rest_distance_ratio", fw, p.fluid.rest_distance_ratio);
+    read(*fl, "relaxation", fw, p.fluid.relaxation);
+    read(*fl, "artificial_pressure_k", fw, p.fluid.artificial_pressure_k);
+    read(*fl, "artificial_pressure_dq", fw, p.fluid.artificial_pressure_dq);
+    read(*fl, "artificial_pressure_n", fw, p.fluid.artificial_pressure_n);
+    read(*fl, "viscosity", fw, p.fluid.viscosity);
+    read(*fl, "vorticity", fw, p.fluid.vorticity);
+    read(*fl, "cohesion", fw, p.fluid.cohesion);
+    read(*fl, "surface_tension", fw, p.fluid.surface_tension);
+    read(*fl, "scene_friction", fw, p.fluid.scene_friction);
   }
+}
+
+void parse_solver_section(const json& section, solver::SolverParams& p, int* capacity) {
+  parse_solver_section(*json_fields(section, "solver"), "solver", p, capacity);
 }
 
 namespace {
 
-// An inline mesh: "vertices" [x, y, z, x, y, z, ...], "triangles" [a, b, c, ...].
-std::vector<Vec3> inline_mesh_vertices(const json& o, const std::string& where, float scale) {
-  const json& v = o.contains("vertices") ? o["vertices"] : json();
-  if (!v.is_array() || v.empty() || v.size() % 3)
-    throw ConfigError(where + ".vertices: expected x y z triples (a flat array of 3n numbers)");
+// A mesh given in place: "vertices" [x, y, z, x, y, z, ...], "triangles" [a, b, c, ...].
+std::vector<Vec3> inline_mesh_vertices(const Fields& o, const std::string& where, float scale) {
+  const std::vector<double> v = o.has("vertices") ? o.numbers("vertices", where) : std::vector<double>{};
+  if (v.empty() || v.size() % 3)
+    throw ConfigError(at(where, "vertices"), "expected x y z triples (a flat array of 3n numbers)");
   std::vector<Vec3> out(v.size() / 3);
   for (std::size_t i = 0; i < out.size(); ++i)
-    out[i] = Vec3{get<float>(v[3 * i], where + ".vertices"), get<float>(v[3 * i + 1], where + ".vertices"),
-                  get<float>(v[3 * i + 2], where + ".vertices")} * scale;
+    out[i] = Vec3{float(v[3 * i]), float(v[3 * i + 1]), float(v[3 * i + 2])} * scale;
   return out;
 }
 
-std::vector<std::array<int, 3>> inline_mesh_triangles(const json& o, const std::string& where) {
-  const json& t = o.contains("triangles") ? o["triangles"] : json();
-  if (!t.is_array() || t.empty() || t.size() % 3)
-    throw ConfigError(where + ".triangles: expected vertex index triples (a flat array of 3n indices)");
-  const std::size_t nv = o["vertices"].size() / 3;
+std::vector<std::array<int, 3>> inline_mesh_triangles(const Fields& o, const std::string& where,
+                                                      std::size_t vertex_count) {
+  const std::vector<double> t = o.has("triangles") ? o.numbers("triangles", where) : std::vector<double>{};
+  const std::string field = at(where, "triangles");
+  if (t.empty() || t.size() % 3) throw ConfigError(field, "expected vertex index triples (a flat array of 3n indices)");
   std::vector<std::array<int, 3>> out(t.size() / 3);
   for (std::size_t i = 0; i < t.size(); ++i) {
-    const int k = get<int>(t[i], where + ".triangles");
-    if (k < 0 || std::size_t(k) >= nv)
-      throw ConfigError(where + ".triangles: index " + std::to_string(k) + " is not one of the " + std::to_string(nv) +
-                        " vertices");
-    out[i / 3][i % 3] = k;
+    if (std::trunc(t[i]) != t[i]) throw ConfigError(field, "wrong type (got " + std::to_string(t[i]) + ")");
+    if (t[i] < 0 || t[i] >= double(vertex_count))
+      throw ConfigError(field, "index " + std::to_string(int64_t(t[i])) + " is not one of the " +
+                                   std::to_string(vertex_count) + " vertices");
+    out[i / 3][i % 3] = int(t[i]);
   }
   return out;
 }
 
 // The particles of a rigid shape and the surface it is drawn with.
-void rigid_shape(const json& o, const std::string& where, float spacing, const std::string& base_dir,
+void rigid_shape(const Fields& o, const std::string& where, float spacing, const std::string& base_dir,
                  solver::RigidDesc& d) {
-  const std::string shape = get<std::string>(o.at("shape"), where + ".shape");
+  const std::string shape = o.text("shape", where);
   try {
     if (shape == "box") {
-      if (!o.contains("half_extents")) throw ConfigError(where + ".half_extents: required for a box");
-      d.local_points = solver::box_points(get_vec3(o["half_extents"], where + ".half_extents"), spacing);
+      if (!o.has("half_extents")) throw ConfigError(at(where, "half_extents"), "required for a box");
+      d.local_points = solver::box_points(vec3_in(o, "half_extents", where), spacing);
       d.surface = solver::particle_box_surface(d.local_points, 0.5f * spacing);
       return;
     }
     if (shape == "sphere") {
-      if (!o.contains("radius")) throw ConfigError(where + ".radius: required for a sphere");
-      const float radius = get<float>(o["radius"], where + ".radius");
+      if (!o.has("radius")) throw ConfigError(at(where, "radius"), "required for a sphere");
+      const float radius = number_in(o, "radius", where);
       d.local_points = solver::sphere_points(radius, spacing);
       d.surface = solver::sphere_surface(Vec3{0, 0, 0}, radius);
       d.collision_radius = radius;  // it meets the scene as the ball it draws, and rolls
       return;
     }
     if (shape == "mesh") {
-      const float scale = o.contains("scale") ? get<float>(o["scale"], where + ".scale") : 1.0f;
-      if (!(scale > 0.0f) || !std::isfinite(scale)) throw ConfigError(where + ".scale: must be > 0");
-      if (o.contains("vertices") || o.contains("triangles")) {
-        if (o.contains("file")) throw ConfigError(where + ".file: give a file or vertices and triangles, not both");
+      const float scale = o.has("scale") ? number_in(o, "scale", where) : 1.0f;
+      if (!(scale > 0.0f) || !std::isfinite(scale)) throw ConfigError(at(where, "scale"), "must be > 0");
+      if (o.has("vertices") || o.has("triangles")) {
+        if (o.has("file")) throw ConfigError(at(where, "file"), "give a file or vertices and triangles, not both");
         d.surface.vertices = inline_mesh_vertices(o, where, scale);
-        d.surface.triangles = inline_mesh_triangles(o, where);
+        d.surface.triangles = inline_mesh_triangles(o, where, d.surface.vertices.size());
         d.local_points = solver::mesh_points(d.surface.vertices, d.surface.triangles, spacing);
         return;
       }
-      if (!o.contains("file")) throw ConfigError(where + ".file: required for a mesh (OBJ or PLY), or vertices and triangles");
-      if (base_dir.empty()) throw ConfigError(where + ".file: mesh files are not read here; send vertices and triangles");
-      std::string file = get<std::string>(o["file"], where + ".file");
+      if (!o.has("file"))
+        throw ConfigError(at(where, "file"), "required for a mesh (OBJ or PLY), or vertices and triangles");
+      if (base_dir.empty())
+        throw ConfigError(at(where, "file"), "mesh files are not read here; send vertices and triangles");
+      std::string file = o.text("file", where);
       if (!file.empty() && file[0] != '/') file = base_dir + "/" + file;
       io::TriangleMesh m;
       const bool is_ply = file.size() > 4 && file.substr(file.size() - 4) == ".ply";
@@ -201,135 +240,146 @@ void rigid_shape(const json& o, const std::string& where, float spacing, const s
       return;
     }
   } catch (const std::invalid_argument& e) {
-    throw ConfigError(where + ": " + e.what());
+    throw ConfigError(where, e.what());
+  } catch (const ConfigError&) {
+    throw;
   } catch (const std::runtime_error& e) {
-    if (dynamic_cast<const ConfigError*>(&e)) throw;
-    throw ConfigError(where + ".file: " + e.what());
+    throw ConfigError(at(where, "file"), e.what());
   }
-  throw ConfigError(where + ".shape: expected box, sphere or mesh, got '" + shape + "'");
+  throw ConfigError(at(where, "shape"), "expected box, sphere or mesh, got '" + shape + "'");
 }
 
 }  // namespace
 
-TimedObject parse_scene_object(const json& o, const std::string& where, const solver::SolverParams& params,
-                               const std::string& base_dir, const std::map<std::string, solver::Material>& named,
-                               int index) {
-  if (!o.is_object() || !o.contains("type")) throw ConfigError(where + ".type: required (rigid, cloth, fluid_block or emitter)");
+TimedObject parse_scene_object(const Fields& o, const std::string& where, const solver::SolverParams& params,
+                               const std::string& base_dir,
+                               const std::map<std::string, solver::Material>& named_materials, int index) {
+  if (!o.has("type")) throw ConfigError(at(where, "type"), "required (rigid, cloth, fluid_block or emitter)");
   const float diameter = 2.0f * params.radius;
-  const std::string type = get<std::string>(o["type"], where + ".type");
+  const std::string type = o.text("type", where);
   TimedObject t;
-  if (o.contains("appear_s")) t.appear_s = get<double>(o["appear_s"], where + ".appear_s");
-  if (!(t.appear_s >= 0.0) || !std::isfinite(t.appear_s)) throw ConfigError(where + ".appear_s: must be >= 0");
-  const std::string name = o.contains("name") ? get<std::string>(o["name"], where + ".name") : type + std::to_string(index);
+  if (o.has("appear_s")) t.appear_s = o.number("appear_s", where);
+  if (!(t.appear_s >= 0.0) || !std::isfinite(t.appear_s)) throw ConfigError(at(where, "appear_s"), "must be >= 0");
+  const std::string name = o.has("name") ? o.text("name", where) : type + std::to_string(index);
   if (type == "rigid") {
-    check_keys(o, where, {"type", "name", "appear_s", "shape", "half_extents", "radius", "file", "vertices", "triangles", "scale", "position",
-                          "rotation_deg", "velocity", "angular_velocity", "material", "stiffness"});
+    check_keys(o, where,
+               {"type", "name", "appear_s", "shape", "half_extents", "radius", "file", "vertices", "triangles", "scale",
+                "position", "rotation_deg", "velocity", "angular_velocity", "material", "stiffness"});
     solver::RigidDesc d;
     d.name = name;
-    if (!o.contains("shape")) throw ConfigError(where + ".shape: required (box, sphere or mesh)");
+    if (!o.has("shape")) throw ConfigError(at(where, "shape"), "required (box, sphere or mesh)");
     rigid_shape(o, where, diameter, base_dir, d);
-    d.pose.t = o.contains("position") ? get_vec3(o["position"], where + ".position") : Vec3{0, 0, 0};
-    if (o.contains("rotation_deg")) d.pose.R = rotation_from_degrees(get_vec3(o["rotation_deg"], where + ".rotation_deg"));
-    read_field(o, "velocity", where, d.velocity);
-    read_field(o, "angular_velocity", where, d.angular_velocity);
-    read_field(o, "stiffness", where, d.stiffness);
-    d.material = material_of(o, where, named, d.material);
+    d.pose.t = o.has("position") ? vec3_in(o, "position", where) : Vec3{0, 0, 0};
+    if (o.has("rotation_deg")) d.pose.R = rotation_from_degrees(vec3_in(o, "rotation_deg", where));
+    read(o, "velocity", where, d.velocity);
+    read(o, "angular_velocity", where, d.angular_velocity);
+    read(o, "stiffness", where, d.stiffness);
+    d.material = material_of(o, where, named_materials, d.material);
     t.desc = d;
   } else if (type == "cloth") {
-    check_keys(o, where, {"type", "name", "appear_s", "origin", "edge_u", "edge_v", "resolution", "pinned",
-                          "velocity", "material", "stretch_stiffness", "bend_stiffness", "drag", "lift",
-                          "self_collision"});
+    check_keys(o, where,
+               {"type", "name", "appear_s", "origin", "edge_u", "edge_v", "resolution", "pinned", "velocity",
+                "material", "stretch_stiffness", "bend_stiffness", "drag", "lift", "self_collision"});
     solver::ClothDesc d;
     d.name = name;
-    read_field(o, "origin", where, d.origin);
-    read_field(o, "edge_u", where, d.edge_u);
-    read_field(o, "edge_v", where, d.edge_v);
-    if (o.contains("resolution")) {
-      const json& r = o["resolution"];
-      if (!r.is_array() || r.size() != 2) throw ConfigError(where + ".resolution: expected [nu, nv]");
-      d.nu = get<int>(r[0], where + ".resolution");
-      d.nv = get<int>(r[1], where + ".resolution");
+    read(o, "origin", where, d.origin);
+    read(o, "edge_u", where, d.edge_u);
+    read(o, "edge_v", where, d.edge_v);
+    if (o.has("resolution")) {
+      const std::vector<double> r = o.numbers("resolution", where);
+      if (r.size() != 2 || std::trunc(r[0]) != r[0] || std::trunc(r[1]) != r[1])
+        throw ConfigError(at(where, "resolution"), "expected [nu, nv]");
+      d.nu = int(r[0]);
+      d.nv = int(r[1]);
     }
-    if (o.contains("pinned")) {
-      const json& p = o["pinned"];
-      if (!p.is_array()) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
-      for (const json& q : p) {
-        if (!q.is_array() || q.size() != 2) throw ConfigError(where + ".pinned: expected [[i, j], ...] grid positions");
-        const int i = get<int>(q[0], where + ".pinned"), jj = get<int>(q[1], where + ".pinned");
-        if (i < 0 || i >= d.nu || jj < 0 || jj >= d.nv)
-          throw ConfigError(where + ".pinned: [" + std::to_string(i) + ", " + std::to_string(jj) +
-                            "] is outside the " + std::to_string(d.nu) + " x " + std::to_string(d.nv) + " grid");
-        d.pinned.push_back(i + d.nu * jj);
+    if (o.has("pinned")) {
+      for (const auto& [i, j] : o.index_pairs("pinned", where)) {
+        if (i < 0 || i >= d.nu || j < 0 || j >= d.nv)
+          throw ConfigError(at(where, "pinned"), "[" + std::to_string(i) + ", " + std::to_string(j) +
+                                                     "] is outside the " + std::to_string(d.nu) + " x " +
+                                                     std::to_string(d.nv) + " grid");
+        d.pinned.push_back(i + d.nu * j);
       }
     }
-    read_field(o, "velocity", where, d.velocity);
-    read_field(o, "stretch_stiffness", where, d.stretch_stiffness);
-    read_field(o, "bend_stiffness", where, d.bend_stiffness);
-    read_field(o, "drag", where, d.drag);
-    read_field(o, "lift", where, d.lift);
-    read_field(o, "self_collision", where, d.self_collision);
-    d.material = material_of(o, where, named, d.material);
+    read(o, "velocity", where, d.velocity);
+    read(o, "stretch_stiffness", where, d.stretch_stiffness);
+    read(o, "bend_stiffness", where, d.bend_stiffness);
+    read(o, "drag", where, d.drag);
+    read(o, "lift", where, d.lift);
+    read(o, "self_collision", where, d.self_collision);
+    d.material = material_of(o, where, named_materials, d.material);
     t.desc = d;
   } else if (type == "fluid_block") {
     check_keys(o, where, {"type", "name", "appear_s", "min", "max", "velocity", "material"});
-    if (!o.contains("min") || !o.contains("max")) throw ConfigError(where + ": a fluid_block needs min and max corners");
-    const Vec3 lo = get_vec3(o["min"], where + ".min"), hi = get_vec3(o["max"], where + ".max");
-    if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z)) throw ConfigError(where + ".max: must exceed min on every axis");
+    if (!o.has("min") || !o.has("max")) throw ConfigError(where, "a fluid_block needs min and max corners");
+    const Vec3 lo = vec3_in(o, "min", where), hi = vec3_in(o, "max", where);
+    if (!(lo.x < hi.x && lo.y < hi.y && lo.z < hi.z))
+      throw ConfigError(at(where, "max"), "must exceed min on every axis");
     solver::FluidDesc d;
     d.name = name;
     const float s = solver::fluid_spacing(params);
     try {
       d.positions = solver::fluid_block_points(lo, hi, s);
     } catch (const std::invalid_argument& e) {
-      throw ConfigError(where + ": " + e.what());
+      throw ConfigError(where, e.what());
     }
-    if (d.positions.empty()) throw ConfigError(where + ": the block is smaller than one fluid particle spacing");
-    read_field(o, "velocity", where, d.velocity);
-    d.material = material_of(o, where, named, d.material);
+    if (d.positions.empty()) throw ConfigError(where, "the block is smaller than one fluid particle spacing");
+    read(o, "velocity", where, d.velocity);
+    d.material = material_of(o, where, named_materials, d.material);
     t.desc = d;
   } else if (type == "emitter") {
-    check_keys(o, where, {"type", "name", "appear_s", "position", "direction", "speed", "nozzle_radius",
-                          "max_particles", "duration_s", "material"});
+    check_keys(o, where,
+               {"type", "name", "appear_s", "position", "direction", "speed", "nozzle_radius", "max_particles",
+                "duration_s", "material"});
     solver::EmitterDesc d;
     d.name = name;
-    read_field(o, "position", where, d.position);
-    read_field(o, "direction", where, d.direction);
-    read_field(o, "speed", where, d.speed);
-    read_field(o, "nozzle_radius", where, d.nozzle_radius_m);
-    read_field(o, "max_particles", where, d.max_particles);
-    read_field(o, "duration_s", where, d.stop_s);
-    d.material = material_of(o, where, named, d.material);
+    read(o, "position", where, d.position);
+    read(o, "direction", where, d.direction);
+    read(o, "speed", where, d.speed);
+    read(o, "nozzle_radius", where, d.nozzle_radius_m);
+    read(o, "max_particles", where, d.max_particles);
+    read(o, "duration_s", where, d.stop_s);
+    d.material = material_of(o, where, named_materials, d.material);
     t.desc = d;
   } else {
-    throw ConfigError(where + ".type: expected rigid, cloth, fluid_block or emitter, got '" + type + "'");
+    throw ConfigError(at(where, "type"), "expected rigid, cloth, fluid_block or emitter, got '" + type + "'");
   }
   return t;
 }
 
+TimedObject parse_scene_object(const json& object, const std::string& where, const solver::SolverParams& params,
+                               const std::string& base_dir, const std::map<std::string, solver::Material>& materials,
+                               int index) {
+  return parse_scene_object(*json_fields(object, where), where, params, base_dir, materials, index);
+}
+
 SceneSpec parse_scene(const json& j, const std::string& base_dir) {
-  check_keys(j, "", {"solver", "materials", "objects", "description"});
+  check_keys(*json_fields(j, ""), "", {"solver", "materials", "objects", "description"});
   SceneSpec spec;
-  if (j.contains("solver")) parse_solver_section(j["solver"], spec.params, &spec.capacity);
+  if (j.contains("solver"))
+    parse_solver_section(*json_fields(j["solver"], "solver"), "solver", spec.params, &spec.capacity);
   try {
     solver::validate(spec.params);
   } catch (const std::invalid_argument& e) {
-    throw ConfigError(e.what());
+    throw named(e);
   }
-  if (spec.capacity < 1 || spec.capacity > (1 << 26)) throw ConfigError("solver.capacity: 1 to 67108864 particles");
+  if (spec.capacity < 1 || spec.capacity > (1 << 26)) throw ConfigError("solver.capacity", "1 to 67108864 particles");
 
-  std::map<std::string, solver::Material> named;
+  std::map<std::string, solver::Material> materials;
   if (j.contains("materials")) {
     const json& ms = j["materials"];
-    if (!ms.is_object()) throw ConfigError("materials: expected an object of named materials");
-    for (auto it = ms.begin(); it != ms.end(); ++it)
-      named[it.key()] = parse_material(it.value(), "materials." + it.key(), solver::Material{});
+    if (!ms.is_object()) throw ConfigError("materials", "expected an object of named materials");
+    for (auto it = ms.begin(); it != ms.end(); ++it) {
+      const std::string where = "materials." + it.key();
+      materials[it.key()] = parse_material(*json_fields(it.value(), where), where, solver::Material{});
+    }
   }
   if (!j.contains("objects")) return spec;
   const json& objs = j["objects"];
-  if (!objs.is_array()) throw ConfigError("objects: expected an array");
+  if (!objs.is_array()) throw ConfigError("objects", "expected an array");
   for (std::size_t n = 0; n < objs.size(); ++n)
     spec.objects.push_back(
-        parse_scene_object(objs[n], "objects[" + std::to_string(n) + "]", spec.params, base_dir, named, int(n)));
+        parse_scene_object(objs[n], "objects[" + std::to_string(n) + "]", spec.params, base_dir, materials, int(n)));
   std::stable_sort(spec.objects.begin(), spec.objects.end(),
                    [](const TimedObject& a, const TimedObject& b) { return a.appear_s < b.appear_s; });
   return spec;
@@ -337,18 +387,18 @@ SceneSpec parse_scene(const json& j, const std::string& base_dir) {
 
 SceneSpec load_scene_file(const std::string& path) {
   std::ifstream f(path);
-  if (!f) throw ConfigError(path + ": cannot open scene file");
+  if (!f) throw ConfigError(path, "cannot open scene file");
   json j;
   try {
     f >> j;
   } catch (const json::exception& e) {
-    throw ConfigError(path + ": not valid JSON: " + e.what());
+    throw ConfigError(path, std::string("not valid JSON: ") + e.what());
   }
   const auto slash = path.find_last_of('/');
   try {
     return parse_scene(j, slash == std::string::npos ? "." : path.substr(0, slash));
   } catch (const ConfigError& e) {
-    throw ConfigError(path + ": " + e.what());
+    throw e.in_file(path);
   }
 }
 

@@ -1,13 +1,13 @@
 #pragma once
 // Scene files (JSON, documented in docs/scenes.md): the solver's parameters,
 // named materials, and the virtual objects with the time each appears.
-#include <string>
 #include <map>
-#include <variant>
-
 #include <nlohmann/json.hpp>
+#include <string>
+#include <variant>
 #include <vector>
 
+#include "fields.h"
 #include "solver/solver.h"
 
 namespace arsim {
@@ -28,15 +28,22 @@ struct SceneSpec {
 SceneSpec parse_scene(const nlohmann::json& j, const std::string& base_dir);
 SceneSpec load_scene_file(const std::string& path);
 
-// One entry of "objects" (also what a spawn command carries). Mesh files are
-// read relative to base_dir; with base_dir "" only inline meshes (vertices
-// and triangles) are accepted. index names an object that has no name.
+// One entry of "objects", from a file or a spawn command (fields.h: the same
+// rules for both, the same field paths in their errors). Mesh files are
+// read relative to base_dir; with base_dir "" only meshes given in place
+// (vertices and triangles) are accepted. index names an object that has no
+// name.
+TimedObject parse_scene_object(const Fields& object, const std::string& where, const solver::SolverParams& params,
+                               const std::string& base_dir,
+                               const std::map<std::string, solver::Material>& materials = {}, int index = 0);
 TimedObject parse_scene_object(const nlohmann::json& object, const std::string& where,
                                const solver::SolverParams& params, const std::string& base_dir,
                                const std::map<std::string, solver::Material>& materials = {}, int index = 0);
-// The "solver" section applied on top of p; capacity null refuses a
-// "capacity" key (it is fixed once a solver runs). Validation of the result
-// is the caller's (solver::validate).
+// The "solver" section (a file's, or a set_solver_params command: where
+// names it) applied on top of p; capacity null refuses a "capacity" key (it
+// is fixed once a solver runs). Validation of the result is the caller's
+// (solver::validate).
+void parse_solver_section(const Fields& section, const std::string& where, solver::SolverParams& p, int* capacity);
 void parse_solver_section(const nlohmann::json& section, solver::SolverParams& p, int* capacity);
 
 }  // namespace arsim

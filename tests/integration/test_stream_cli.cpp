@@ -225,9 +225,9 @@ TEST(StreamCli, ServerStreamsFramesAndServesSpawnCommands) {
   EXPECT_TRUE(contains(out, "ok: object 1")) << out;
   // Refusals name the field, and the client exits non-zero with the server's message.
   EXPECT_EQ(spawn_cli(connect + "--world rigid --position 0,0,40", out), 1);
-  EXPECT_TRUE(contains(out, "spawn_rigid.position: (0, 0, 40) is outside the scene bounds")) << out;
+  EXPECT_TRUE(contains(out, "refused (spawn_rigid.position): (0, 0, 40) is outside the scene bounds")) << out;
   EXPECT_EQ(spawn_cli(connect + "remove 9", out), 1);
-  EXPECT_TRUE(contains(out, "remove.object_id: no object 9 (the server has 2)")) << out;
+  EXPECT_TRUE(contains(out, "refused (remove.object_id): no object 9 (the server has 2)")) << out;
   EXPECT_EQ(spawn_cli(connect + "params --substeps 0", out), 1);
   EXPECT_TRUE(contains(out, "set_solver_params.substeps")) << out;
   EXPECT_NE(spawn_cli(connect + "rigid --half-extents 0.1,0.1", out), 0);  // refused before sending

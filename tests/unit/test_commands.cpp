@@ -9,7 +9,11 @@
 #include <set>
 #include <unistd.h>
 
+#include <google/protobuf/util/json_util.h>
+
 #include "commands.h"
+#include "config_error.h"
+#include "scene_file.h"
 #include "core/image.h"
 #include "fusion/volume.h"
 #include "test_util.h"
@@ -157,4 +161,74 @@ TEST(Commands, TenThousandSpawnRemoveCyclesKeepServingInAFixedCapacity) {
   // most with the vector's spare room): 9,000 more objects stay under 4 MiB.
   const long growth_kib = resident_kib() - rss_after_warmup;
   EXPECT_LT(growth_kib, 4 * 1024) << "resident memory grew by " << growth_kib << " KiB over 9,000 cycles";
+}
+
+// One set of rules, two front ends: each refusal a scene file's object gets,
+// a spawn command of the same fields gets with the same field path (the
+// command's action in place of objects[0]) and the same message. The wire
+// message is written here as protobuf's JSON form of it; the server decodes
+// the binary message straight into the rules (fields.h).
+TEST(Commands, ASpawnIsRefusedAsTheSameObjectInAFileIs) {
+  struct Case {
+    const char* type;          // the file's "type", and which spawn
+    nlohmann::json file;       // the object's fields as a scene file gives them
+    const char* wire;          // the same on the wire (protobuf's JSON form)
+    const char* field;         // the field both name, after the object
+  };
+  const std::vector<Case> cases = {
+      {"rigid", {{"position", {0, 0, 0.8}}}, R"({"position": [0, 0, 0.8]})", ".shape"},
+      {"rigid", {{"shape", "cone"}}, R"({"shape": "cone"})", ".shape"},
+      {"rigid", {{"shape", "box"}}, R"({"shape": "box"})", ".half_extents"},
+      {"rigid", {{"shape", "box"}, {"half_extents", {0.1, 0.1}}}, R"({"shape": "box", "half_extents": [0.1, 0.1]})",
+       ".half_extents"},
+      {"rigid", {{"shape", "sphere"}}, R"({"shape": "sphere"})", ".radius"},
+      {"rigid", {{"shape", "mesh"}, {"scale", -1}}, R"({"shape": "mesh", "scale": -1})", ".scale"},
+      {"rigid", {{"shape", "mesh"}}, R"({"shape": "mesh"})", ".file"},
+      {"rigid", {{"shape", "mesh"}, {"vertices", {0, 0, 0, 1}}, {"triangles", {0, 1, 2}}},
+       R"({"shape": "mesh", "vertices": [0, 0, 0, 1], "triangles": [0, 1, 2]})", ".vertices"},
+      {"rigid", {{"shape", "mesh"}, {"vertices", {0, 0, 0, 0.1, 0, 0, 0, 0.1, 0}}, {"triangles", {0, 1, 9}}},
+       R"({"shape": "mesh", "vertices": [0, 0, 0, 0.1, 0, 0, 0, 0.1, 0], "triangles": [0, 1, 9]})", ".triangles"},
+      {"rigid", {{"shape", "box"}, {"half_extents", {0.1, 0.1, 0.1}}, {"position", {0, 0}}},
+       R"({"shape": "box", "half_extents": [0.1, 0.1, 0.1], "position": [0, 0]})", ".position"},
+      {"rigid", {{"shape", "box"}, {"half_extents", {0.1, 0.1, 0.1}}, {"material", {{"density", -1}}}},
+       R"({"shape": "box", "half_extents": [0.1, 0.1, 0.1], "material": {"density": -1}})", ".material.density"},
+      {"cloth", {{"resolution", {8}}}, R"({"resolution": [8]})", ".resolution"},
+      {"cloth", {{"resolution", {8, 8}}, {"pinned", {{8, 0}}}}, R"({"resolution": [8, 8], "pinned": [8, 0]})",
+       ".pinned"},
+      {"cloth", {{"edge_u", {0.2, 0}}}, R"({"edge_u": [0.2, 0]})", ".edge_u"},
+      {"fluid_block", {{"min", {0, 0, 0.7}}}, R"({"min": [0, 0, 0.7]})", ""},
+      {"fluid_block", {{"min", {0, 0, 0.7}}, {"max", {0.1, 0.1, 0.6}}}, R"({"min": [0, 0, 0.7], "max": [0.1, 0.1, 0.6]})",
+       ".max"},
+      {"fluid_block", {{"min", {0, 0, 0.7}}, {"max", {0.001, 0.001, 0.701}}},
+       R"({"min": [0, 0, 0.7], "max": [0.001, 0.001, 0.701]})", ""},
+      {"emitter", {{"direction", {0, 1}}}, R"({"direction": [0, 1]})", ".direction"},
+  };
+  auto floor = fused_floor();
+  SimRunner sim(SceneSpec{}, "");
+  CommandExecutor exec(sim, floor->bounds());
+  for (const Case& c : cases) {
+    nlohmann::json object = c.file;
+    object["type"] = c.type;
+    std::string file_field, file_message;
+    try {
+      parse_scene(nlohmann::json{{"objects", {object}}}, ".");
+      ADD_FAILURE() << object.dump() << ": the file's object was not refused";
+      continue;
+    } catch (const ConfigError& e) {
+      file_field = e.field(), file_message = e.message();
+    }
+    EXPECT_EQ(file_field, std::string("objects[0]") + c.field) << object.dump() << ": " << file_message;
+
+    v1::Command command;
+    const std::string action = std::string("spawn_") + c.type;
+    const auto* spawn = command.GetDescriptor()->FindFieldByName(action);
+    ASSERT_NE(spawn, nullptr) << action;
+    google::protobuf::Message* message = command.GetReflection()->MutableMessage(&command, spawn);
+    ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(c.wire, message).ok()) << c.wire;
+    const v1::Reply reply = exec.execute(command, rigid_identity());
+    EXPECT_FALSE(reply.ok()) << action << " " << c.wire;
+    EXPECT_EQ(reply.error().field(), action + c.field) << c.wire;
+    EXPECT_EQ(reply.error().message(), file_message) << c.wire;
+  }
+  EXPECT_EQ(sim.spawned(), 0);
 }
