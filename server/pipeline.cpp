@@ -147,6 +147,24 @@ void Pipeline::process(const source::RgbdFrame& frame, const fusion::FrameReport
   if (sim_) sim_->advance(frame.timestamp, fusion.volume());
   publish_state(frame, report, fusion);
   composite(frame, fusion);
+  const uint64_t done = source::unix_now_ns();
+  if (frame.received_unix_ns && done > frame.received_unix_ns)
+    latency_.add("latency.frame", double(done - frame.received_unix_ns) * 1e-6);
+}
+
+StageTimes Pipeline::pipeline_times() const {
+  StageTimes all;
+  auto add = [&all](const StageTimes& t) {
+    for (const auto& stage : t.stages())
+      for (double ms : t.samples(stage)) all.add(stage, ms);
+  };
+  if (sim_) add(sim_->times());
+#ifdef ARSIM_HAVE_VIDEO
+  if (video_) add(video_->times());
+#endif
+  if (session_) add(session_->times());
+  add(latency_);
+  return all;
 }
 
 void Pipeline::publish_state(const source::RgbdFrame& frame, const fusion::FrameReport& report,
@@ -259,7 +277,7 @@ int Pipeline::write_outputs(const RunResult& result) {
     if (!out.stats.empty()) {
       std::ofstream f(out.stats);
       if (!f) throw std::runtime_error(out.stats + ": cannot write stats");
-      f << stats_json(result, ev, to_json(config_.server)).dump(2) << "\n";
+      f << stats_json(result, ev, to_json(config_.server), pipeline_times()).dump(2) << "\n";
     }
   } catch (const std::exception& e) {
     std::cerr << "arsim-server: " << e.what() << "\n";
@@ -290,6 +308,9 @@ void Pipeline::print_summary(const RunResult& result) const {
 #ifdef ARSIM_HAVE_VIDEO
   if (video_) print_timing_table(std::cout, video_->times());
 #endif
+  // What a user feels: from a frame's capture to its stages done (and, in
+  // the stream's table, to its state and video published).
+  print_timing_table(std::cout, latency_);
   if (session_) {
     const wire::StreamCounters c = session_->counters();
     uint64_t published = 0, dropped = 0;

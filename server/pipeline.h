@@ -78,6 +78,7 @@ class Pipeline {
   int close_outputs(const RunResult& result);
   int write_outputs(const RunResult& result);
   void print_summary(const RunResult& result) const;
+  StageTimes pipeline_times() const;
 
   PipelineConfig config_;
   // Declared before the session, which holds pointers to them.
@@ -88,6 +89,7 @@ class Pipeline {
   // Without a scene file nothing says which way is down: the first camera's
   // y axis (down in its image) is, for a camera held level.
   bool gravity_from_camera_ = false;
+  StageTimes latency_;  // "latency.frame": from a frame's capture to its last stage done
   bool tty_ = false;
   int last_printed_ = 0;
 };

@@ -22,18 +22,19 @@ void print_timing_table(std::ostream& out, const StageTimes& times) {
   int width = 12;
   for (const auto& s : times.stages()) width = std::max(width, int(s.size()));
   char line[256];
-  std::snprintf(line, sizeof line, "%-*s %8s %10s %10s %10s\n", width, "stage", "frames", "median ms", "p95 ms",
-                "mean ms");
+  std::snprintf(line, sizeof line, "%-*s %8s %10s %10s %10s %10s\n", width, "stage", "frames", "median ms", "p95 ms",
+                "p99 ms", "mean ms");
   out << line;
   for (const auto& s : times.stages()) {
     const StageSummary m = times.summary(s);
-    std::snprintf(line, sizeof line, "%-*s %8zu %10.2f %10.2f %10.2f\n", width, s.c_str(), m.count, m.median_ms,
-                  m.p95_ms, m.mean_ms);
+    std::snprintf(line, sizeof line, "%-*s %8zu %10.2f %10.2f %10.2f %10.2f\n", width, s.c_str(), m.count, m.median_ms,
+                  m.p95_ms, m.p99_ms, m.mean_ms);
     out << line;
   }
 }
 
-nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nlohmann::json& config) {
+nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nlohmann::json& config,
+                          const StageTimes& pipeline_times) {
   using nlohmann::json;
   json j;
   j["source"] = r.source_description;
@@ -45,14 +46,26 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   j["skipped_frames"] = r.skip_reasons;
   j["wall_seconds"] = r.wall_seconds;
   j["fps"] = r.wall_seconds > 0 ? r.read / r.wall_seconds : 0.0;
-  json stages = json::object();
-  const StageTimes t = all_stage_times(r);
-  for (const auto& s : t.stages()) {
-    const StageSummary m = t.summary(s);
-    stages[s] = {{"count", m.count}, {"median_ms", m.median_ms}, {"p95_ms", m.p95_ms}, {"mean_ms", m.mean_ms},
-                 {"max_ms", m.max_ms}};
+  j["processed_fps"] = r.wall_seconds > 0 ? r.processed / r.wall_seconds : 0.0;
+  auto rows = [](const StageTimes& t) {
+    json out = json::object();
+    for (const auto& s : t.stages()) {
+      const StageSummary m = t.summary(s);
+      out[s] = {{"count", m.count},   {"median_ms", m.median_ms}, {"p95_ms", m.p95_ms},
+                {"p99_ms", m.p99_ms}, {"mean_ms", m.mean_ms},     {"max_ms", m.max_ms}};
+    }
+    return out;
+  };
+  json stages = rows(all_stage_times(r));
+  json latency = json::object();
+  const json pipeline_rows = rows(pipeline_times);
+  for (const auto& [stage, row] : pipeline_rows.items()) {
+    // From a frame's capture: "latency.frame" (its stages done), ".state" and ".video" (published).
+    if (stage.rfind("latency.", 0) == 0) latency[stage.substr(8)] = row;
+    else stages[stage] = row;
   }
   j["stages"] = stages;
+  j["latency"] = latency;
   std::vector<double> inliers, rmse;
   double seen_through_max = 0;
   json lost = json::array();

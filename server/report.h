@@ -21,6 +21,9 @@ struct RunEvaluation {
   std::optional<eval::SurfaceError> surface;
 };
 
-nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nlohmann::json& config);
+// pipeline_times: the stages after fusion (solver, stream, video) and the
+// latencies from capture ("latency.*"), kept apart in the JSON.
+nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nlohmann::json& config,
+                          const StageTimes& pipeline_times = {});
 
 }  // namespace arsim

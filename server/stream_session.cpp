@@ -118,8 +118,8 @@ void StreamSession::set_keyframe_handler(std::function<void()> handler) {
   if (commands_) commands_->set_keyframe_handler(keyframe_handler_);
 }
 
-void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, int width,
-                                  int height) {
+void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time,
+                                  uint64_t capture_ns, int width, int height) {
   v1::VideoPacket v;
   v.set_sequence(++video_seq_);
   v.set_source_time(source_time);
@@ -128,7 +128,11 @@ void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyfr
   v.set_height(height);
   v.set_keyframe(keyframe);
   v.set_data(annexb.data(), annexb.size());
+  v.set_capture_time_ns(capture_ns);
+  const uint64_t published = wire::unix_time_ns();
+  v.set_publish_time_ns(published);
   publish(Topic::Video, v.SerializeAsString());
+  if (capture_ns && published > capture_ns) times_.add("latency.video", double(published - capture_ns) * 1e-6);
 }
 
 void StreamSession::serve_commands(const fusion::KinectFusion& fusion) {
@@ -327,8 +331,11 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
       c->set_nv(uint32_t(nv));
     }
   }
-  f.set_publish_time_ns(wire::unix_time_ns());
+  const uint64_t published = wire::unix_time_ns();
+  f.set_publish_time_ns(published);
   publish(Topic::State, f.SerializeAsString());
+  if (frame.received_unix_ns && published > frame.received_unix_ns)
+    times_.add("latency.state", double(published - frame.received_unix_ns) * 1e-6);
 
   const auto now = std::chrono::steady_clock::now();
   if (settings_.mesh_interval_s > 0 && std::chrono::duration<double>(now - last_mesh_).count() >= settings_.mesh_interval_s) {

@@ -50,8 +50,10 @@ class StreamSession {
   // After it: publishes what the frame changed.
   void publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                      const fusion::FrameReport& report, const StageTimes& times);
-  // One encoded picture on the video topic (H.264, Annex B).
-  void publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, int width, int height);
+  // One encoded picture on the video topic (H.264, Annex B); capture_ns is
+  // when its camera frame was captured (RgbdFrame::received_unix_ns).
+  void publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, uint64_t capture_ns,
+                     int width, int height);
   // What a client's request_keyframe does (the video's encoder starts a GOP).
   void set_keyframe_handler(std::function<void()> handler);
   // More stage timings for the stats (the video's render and encode stages);
@@ -65,7 +67,9 @@ class StreamSession {
   const wire::StreamServer* server() const { return server_.get(); }
   wire::StreamCounters counters() const;
   // Time the pipeline spends on the stream: "stream.frame" each frame (the
-  // state, and the mesh and stats when due), "stream.mesh" the extractions.
+  // state, and the mesh and stats when due), "stream.mesh" the extractions;
+  // and the latencies from a frame's capture to its state published
+  // ("latency.state") and to its video packet published ("latency.video").
   const StageTimes& times() const { return times_; }
   uint64_t commands_served() const { return served_; }
   uint64_t commands_refused() const { return refused_; }

@@ -25,7 +25,7 @@ std::string VideoOutput::describe() const {
 void VideoOutput::process(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion, const SimRunner* sim,
                           StreamSession* session) {
   if (!settings_.read_behind) {
-    encode(renderer_.render(frame, fusion, sim), frame.timestamp, session);
+    encode(renderer_.render(frame, fusion, sim), frame.timestamp, frame.received_unix_ns, session);
     return;
   }
   renderer_.draw(frame, fusion, sim);
@@ -34,18 +34,23 @@ void VideoOutput::process(const source::RgbdFrame& frame, const fusion::KinectFu
   std::exception_ptr failed;
   if (held_) {
     try {
-      encode(*held_, held_time_s_, session);
+      encode(*held_, held_time_s_, held_capture_ns_, session);
     } catch (...) {
       failed = std::current_exception();
     }
   }
   held_ = &renderer_.picture();
   held_time_s_ = frame.timestamp;
+  held_capture_ns_ = frame.received_unix_ns;
   if (failed) std::rethrow_exception(failed);
 }
 
-void VideoOutput::encode(const std::vector<uint8_t>& rgb, double time_s, StreamSession* session) {
+void VideoOutput::encode(const std::vector<uint8_t>& rgb, double time_s, uint64_t capture_ns, StreamSession* session) {
   const auto t0 = std::chrono::steady_clock::now();
+  // Packets come out in the order their pictures went in, some later (an
+  // encoder that holds pictures back): each finds its capture time here.
+  captures_.push_back({time_s, capture_ns});
+  if (captures_.size() > 64) captures_.pop_front();
   const auto packets = encoder_.encode(rgb.data(), time_s, keyframe_requested_);
   keyframe_requested_ = false;
   times_.add("encode", ms_since(t0));
@@ -64,13 +69,17 @@ void VideoOutput::emit(const std::vector<video::EncodedPacket>& packets, StreamS
         mp4_.reset();
       }
     }
-    if (settings_.stream && session) session->publish_video(p.data, p.keyframe, p.time_s, encoder_.width(), encoder_.height());
+    uint64_t capture_ns = 0;
+    while (!captures_.empty() && captures_.front().first != p.time_s) captures_.pop_front();
+    if (!captures_.empty()) capture_ns = captures_.front().second, captures_.pop_front();
+    if (settings_.stream && session)
+      session->publish_video(p.data, p.keyframe, p.time_s, capture_ns, encoder_.width(), encoder_.height());
   }
   times_.add("video.write", ms_since(t0));
 }
 
 void VideoOutput::finish(StreamSession* session) {
-  if (held_) encode(*std::exchange(held_, nullptr), held_time_s_, session);
+  if (held_) encode(*std::exchange(held_, nullptr), held_time_s_, held_capture_ns_, session);
   emit(encoder_.flush(), session);
   if (mp4_) mp4_->close();
 }

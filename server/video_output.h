@@ -3,6 +3,7 @@
 // composited from the camera's point of view (render/scene_renderer.h),
 // encoded as H.264, and the packets go to a fragmented MP4 (--video) and/or
 // onto the stream's video topic (--stream-video).
+#include <deque>
 #include <memory>
 #include <string>
 
@@ -49,7 +50,7 @@ class VideoOutput {
   std::string describe() const;
 
  private:
-  void encode(const std::vector<uint8_t>& rgb, double time_s, StreamSession* session);
+  void encode(const std::vector<uint8_t>& rgb, double time_s, uint64_t capture_ns, StreamSession* session);
   void emit(const std::vector<video::EncodedPacket>& packets, StreamSession* session);
 
   VideoSettings settings_;
@@ -61,6 +62,8 @@ class VideoOutput {
   // Reading behind: the last frame's picture, drawn and read, not yet encoded.
   const std::vector<uint8_t>* held_ = nullptr;
   double held_time_s_ = 0;
+  uint64_t held_capture_ns_ = 0;
+  std::deque<std::pair<double, uint64_t>> captures_;  // pictures encoded, their packets not yet out: time, capture
 };
 
 }  // namespace arsim

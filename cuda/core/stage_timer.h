@@ -14,7 +14,7 @@ namespace arsim {
 
 struct StageSummary {
   std::size_t count = 0;
-  double median_ms = 0, p95_ms = 0, mean_ms = 0, max_ms = 0;
+  double median_ms = 0, p95_ms = 0, p99_ms = 0, mean_ms = 0, max_ms = 0;
 };
 
 // Nearest-rank percentile of a sample (q in [0, 1]).
@@ -53,6 +53,7 @@ class StageTimes {
     s.count = v.size();
     s.median_ms = median(v);
     s.p95_ms = percentile(v, 0.95);
+    s.p99_ms = percentile(v, 0.99);
     double sum = 0;
     for (double x : v) sum += x, s.max_ms = std::max(s.max_ms, x);
     s.mean_ms = sum / double(v.size());

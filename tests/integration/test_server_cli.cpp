@@ -40,6 +40,17 @@ TEST(ServerCli, RunsTheSyntheticRoomAndWritesEveryOutput) {
   }
   EXPECT_LT(stats["ate"]["rmse_m"].get<double>(), 0.01);
   EXPECT_TRUE(stats.contains("surface_error"));
+  // Every frame's latency from its capture to its last stage, at least the
+  // time its fusion stages took, and the percentiles in order.
+  const auto& latency = stats["latency"]["frame"];
+  EXPECT_EQ(latency["count"], 8);
+  double fusion_ms = 0;
+  for (const char* stage : {"preprocess", "track", "integrate", "raycast"})
+    fusion_ms += stats["stages"][stage]["median_ms"].get<double>();
+  EXPECT_GE(latency["median_ms"].get<double>(), 0.8 * fusion_ms);
+  EXPECT_GE(latency["p99_ms"].get<double>(), latency["p95_ms"].get<double>());
+  EXPECT_GE(latency["p95_ms"].get<double>(), latency["median_ms"].get<double>());
+  EXPECT_GT(stats["processed_fps"].get<double>(), 0.0);
 }
 
 // A recording read as fast as the pipeline goes drops nothing; replayed at

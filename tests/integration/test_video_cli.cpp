@@ -152,6 +152,9 @@ TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
   EXPECT_EQ(first.codec(), "h264");
   EXPECT_EQ(first.width(), 640);
   EXPECT_EQ(first.height(), 480);
+  // Each packet says when its camera frame was captured and when it was sent.
+  EXPECT_GT(first.capture_time_ns(), 0u);
+  EXPECT_GE(first.publish_time_ns(), first.capture_time_ns());
   v1::Command key;
   key.mutable_request_keyframe();
   const v1::Reply r = commands.request(key, 5000);
