@@ -49,6 +49,7 @@ class Background {
     return exited_ || pid_ <= 0;
   }
   std::string output() const { return test::read_text(log_); }
+  pid_t pid() const { return pid_; }  // the program's own (the shell execs it)
 
  private:
   pid_t pid_ = -1;
