@@ -25,39 +25,6 @@ v1::ObjectKind wire_kind(solver::ObjectKind k) {
   }
 }
 
-// A spawn message's fields with the type its action names: the one key of
-// a scene file's entry that the message has no field for.
-class TypedFields : public Fields {
- public:
-  TypedFields(std::unique_ptr<Fields> fields, std::string type) : fields_(std::move(fields)), type_(std::move(type)) {}
-  std::vector<std::string> keys() const override {
-    std::vector<std::string> k = fields_->keys();
-    k.push_back("type");
-    return k;
-  }
-  bool has(const std::string& key) const override { return key == "type" || fields_->has(key); }
-  double number(const std::string& key, const std::string& where) const override { return fields_->number(key, where); }
-  int integer(const std::string& key, const std::string& where) const override { return fields_->integer(key, where); }
-  bool flag(const std::string& key, const std::string& where) const override { return fields_->flag(key, where); }
-  std::string text(const std::string& key, const std::string& where) const override {
-    return key == "type" ? type_ : fields_->text(key, where);
-  }
-  bool is_text(const std::string& key) const override { return key == "type" || fields_->is_text(key); }
-  std::vector<double> numbers(const std::string& key, const std::string& where) const override {
-    return fields_->numbers(key, where);
-  }
-  std::vector<std::array<int, 2>> index_pairs(const std::string& key, const std::string& where) const override {
-    return fields_->index_pairs(key, where);
-  }
-  std::unique_ptr<Fields> record(const std::string& key, const std::string& where) const override {
-    return fields_->record(key, where);
-  }
-
- private:
-  std::unique_ptr<Fields> fields_;
-  std::string type_;
-};
-
 v1::Reply refusal(const v1::Command& c, const std::string& field, const std::string& message) {
   v1::Reply r;
   r.set_request_id(c.request_id());
@@ -118,11 +85,11 @@ v1::Reply CommandExecutor::spawn(const google::protobuf::Message& msg, const std
                                  const std::string& type, bool camera, const Rigid3& T, const v1::Command& c) {
   // The message's fields by the names a scene file's entry has; where they
   // are in camera coordinates is the command's, not the object's.
-  const TypedFields fields(message_fields(msg, {"coordinates"}), type);
+  const std::unique_ptr<Fields> fields = message_fields(msg, {"coordinates"});
   const solver::SolverParams& params = sim_.solver().params();
   const int next_id = int(sim_.solver().objects().size());
-  TimedObject t = parse_scene_object(fields, field, params, "", {}, next_id);
-  const bool direction_given = fields.has("direction");
+  TimedObject t = parse_object_of_type(type, *fields, field, params, "", {}, next_id);
+  const bool direction_given = fields->has("direction");
   const Mat3& R = T.R;
   std::visit(
       [&](auto& d) {

@@ -154,16 +154,12 @@ void Pipeline::process(const source::RgbdFrame& frame, const fusion::FrameReport
 
 StageTimes Pipeline::pipeline_times() const {
   StageTimes all;
-  auto add = [&all](const StageTimes& t) {
-    for (const auto& stage : t.stages())
-      for (double ms : t.samples(stage)) all.add(stage, ms);
-  };
-  if (sim_) add(sim_->times());
+  if (sim_) all.merge(sim_->times());
 #ifdef ARSIM_HAVE_VIDEO
-  if (video_) add(video_->times());
+  if (video_) all.merge(video_->times());
 #endif
-  if (session_) add(session_->times());
-  add(latency_);
+  if (session_) all.merge(session_->times());
+  all.merge(latency_);
   return all;
 }
 

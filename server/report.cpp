@@ -10,11 +10,8 @@ namespace arsim {
 
 StageTimes all_stage_times(const RunResult& r) {
   StageTimes t;
-  for (const auto& s : r.source_times.stages())
-    for (double v : r.source_times.samples(s)) t.add(s, v);
-  if (r.fusion)
-    for (const auto& s : r.fusion->times().stages())
-      for (double v : r.fusion->times().samples(s)) t.add(s, v);
+  t.merge(r.source_times);
+  if (r.fusion) t.merge(r.fusion->times());
   return t;
 }
 

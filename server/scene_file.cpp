@@ -255,8 +255,13 @@ TimedObject parse_scene_object(const Fields& o, const std::string& where, const 
                                const std::string& base_dir,
                                const std::map<std::string, solver::Material>& named_materials, int index) {
   if (!o.has("type")) throw ConfigError(at(where, "type"), "required (rigid, cloth, fluid_block or emitter)");
+  return parse_object_of_type(o.text("type", where), o, where, params, base_dir, named_materials, index);
+}
+
+TimedObject parse_object_of_type(const std::string& type, const Fields& o, const std::string& where,
+                                 const solver::SolverParams& params, const std::string& base_dir,
+                                 const std::map<std::string, solver::Material>& named_materials, int index) {
   const float diameter = 2.0f * params.radius;
-  const std::string type = o.text("type", where);
   TimedObject t;
   if (o.has("appear_s")) t.appear_s = o.number("appear_s", where);
   if (!(t.appear_s >= 0.0) || !std::isfinite(t.appear_s)) throw ConfigError(at(where, "appear_s"), "must be >= 0");

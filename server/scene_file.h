@@ -39,6 +39,11 @@ TimedObject parse_scene_object(const Fields& object, const std::string& where, c
 TimedObject parse_scene_object(const nlohmann::json& object, const std::string& where,
                                const solver::SolverParams& params, const std::string& base_dir,
                                const std::map<std::string, solver::Material>& materials = {}, int index = 0);
+// The same for an object whose type is known apart from its fields (a spawn
+// command's action names it; a file's entry has a "type").
+TimedObject parse_object_of_type(const std::string& type, const Fields& object, const std::string& where,
+                                 const solver::SolverParams& params, const std::string& base_dir,
+                                 const std::map<std::string, solver::Material>& materials = {}, int index = 0);
 // The "solver" section (a file's, or a set_solver_params command: where
 // names it) applied on top of p; capacity null refuses a "capacity" key (it
 // is fixed once a solver runs). Validation of the result is the caller's

@@ -86,8 +86,7 @@ void VideoOutput::finish(StreamSession* session) {
 
 StageTimes VideoOutput::times() const {
   StageTimes all = renderer_.times();
-  for (const auto& stage : times_.stages())
-    for (double ms : times_.samples(stage)) all.add(stage, ms);
+  all.merge(times_);
   return all;
 }
 

@@ -59,6 +59,11 @@ class StageTimes {
     s.mean_ms = sum / double(v.size());
     return s;
   }
+  // Every sample of other's stages, after this one's.
+  void merge(const StageTimes& other) {
+    for (const auto& stage : other.stages())
+      for (double ms : other.samples(stage)) add(stage, ms);
+  }
   // Stages in the order they were first seen.
   const std::vector<std::string>& stages() const { return order_; }
   const std::vector<double>& samples(const std::string& stage) const { return samples_.at(stage); }

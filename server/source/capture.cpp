@@ -1,5 +1,7 @@
 #include "source/capture.h"
 
+#include <algorithm>
+
 namespace arsim::source {
 
 uint64_t unix_now_ns() {
@@ -62,15 +64,9 @@ void CapturedSource::run() {
     if (stopping_) return;
     const bool end = step.kind == SourceStep::Kind::End;
     if (step.kind == SourceStep::Kind::Frame) {
-      if (frame_waiting_) {
-        for (auto it = waiting_.begin(); it != waiting_.end(); ++it)
-          if (it->kind == SourceStep::Kind::Frame) {
-            waiting_.erase(it);
-            break;
-          }
-        dropped_.fetch_add(1);
-      }
-      frame_waiting_ = true;
+      const auto waiting_frame = std::find_if(waiting_.begin(), waiting_.end(),
+                                              [](const SourceStep& s) { return s.kind == SourceStep::Kind::Frame; });
+      if (waiting_frame != waiting_.end()) waiting_.erase(waiting_frame), dropped_.fetch_add(1);
     }
     waiting_.push_back(std::move(step));
     ready_.notify_all();
@@ -89,7 +85,6 @@ SourceStep CapturedSource::next() {
     return SourceStep::end();
   }
   waiting_.pop_front();
-  if (step.kind == SourceStep::Kind::Frame) frame_waiting_ = false;
   return step;
 }
 
@@ -98,7 +93,6 @@ void CapturedSource::rewind() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     waiting_.clear();
-    frame_waiting_ = false;
     error_ = nullptr;
   }
   source_->rewind();

@@ -53,7 +53,6 @@ class CapturedSource : public RgbdSource {
   // Skipped frames and the end are kept in order; of the frames at most one
   // waits.
   std::deque<SourceStep> waiting_;
-  bool frame_waiting_ = false;
   bool stopping_ = false;
   std::exception_ptr error_;  // what ended the capture thread, rethrown by next()
   std::atomic<uint64_t> dropped_{0};

@@ -2,6 +2,7 @@
 // What the command-line tests share: programs run in the background (and the
 // ports they say they bound), and the small synthetic room with a scene of
 // fluid and a box that they run on.
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -106,6 +107,21 @@ inline bool answers_snapshots(zmq::context_t& ctx, const wire::ClientOptions& at
         }
       },
       limit, 0ms);
+}
+
+// The ports a server started with port 0 bound (ADD_FAILURE with its output
+// if it printed none in time), and a snapshot answered there.
+inline std::optional<Listening> wait_for_server(zmq::context_t& ctx, Background& program, std::chrono::seconds limit) {
+  const auto l = wait_for_listening(program, limit);
+  if (!l) {
+    ADD_FAILURE() << "no bound ports printed:\n" << program.output();
+    return std::nullopt;
+  }
+  if (!answers_snapshots(ctx, l->options(), limit)) {
+    ADD_FAILURE() << "no snapshot from " << l->connect() << ":\n" << program.output();
+    return std::nullopt;
+  }
+  return l;
 }
 
 inline const char* kSmallRoom = "--source synthetic:room --volume-dims 128 --voxel-size 0.03 --volume-center 0,0,1.6 --quiet";

@@ -63,10 +63,9 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
           " --stream-port 0 --command-port 0 --record " + tmp.file("rec.mcap") + " --stats " + tmp.file("stats.json"),
       tmp.file("server.log"));
   zmq::context_t ctx(1);
-  const auto listening = test::wait_for_listening(server, 60s);
-  ASSERT_TRUE(listening) << server.output();
+  const auto listening = test::wait_for_server(ctx, server, 60s);
+  ASSERT_TRUE(listening);
   const wire::ClientOptions at = listening->options();
-  ASSERT_TRUE(test::answers_snapshots(ctx, at, 60s)) << server.output();
   wire::CommandClient commands(ctx, at);
   // Subscribed, never read: its queue fills and the server must not wait on it.
   wire::StreamClient stalled(ctx, at);

@@ -28,6 +28,7 @@ using namespace std::chrono_literals;
 using test::Background;
 using test::kSmallRoom;
 using test::Listening;
+using test::wait_for_server;
 using test::wait_until;
 using test::write_scene;
 
@@ -76,21 +77,6 @@ wire::ClientOptions at(const Listening& l) {
   wire::ClientOptions o = l.options();
   o.receive_high_water_mark = 10000;
   return o;
-}
-
-// The ports a program started with kAnyPorts bound (ADD_FAILURE with its
-// output if it printed none in time), and a snapshot answered there.
-std::optional<Listening> wait_for_server(zmq::context_t& ctx, Background& program, std::chrono::seconds limit) {
-  const auto l = test::wait_for_listening(program, limit);
-  if (!l) {
-    ADD_FAILURE() << "no bound ports printed:\n" << program.output();
-    return std::nullopt;
-  }
-  if (!test::answers_snapshots(ctx, at(*l), limit)) {
-    ADD_FAILURE() << "no snapshot from " << l->connect() << ":\n" << program.output();
-    return std::nullopt;
-  }
-  return l;
 }
 
 std::vector<std::string> recorded_states(const std::string& file) {

@@ -128,10 +128,9 @@ TEST(VideoCli, VideoOnTheStreamDecodesAndAKeyframeComesOnRequest) {
                         write_scene(tmp) + " --stream-video --video-gop 600 --stream-port 0 --command-port 0",
                     tmp.file("server.log"));
   zmq::context_t ctx(1);
-  const auto listening = test::wait_for_listening(server, 60s);
-  ASSERT_TRUE(listening) << server.output();
+  const auto listening = test::wait_for_server(ctx, server, 60s);
+  ASSERT_TRUE(listening);
   const wire::ClientOptions o = listening->options();
-  ASSERT_TRUE(test::answers_snapshots(ctx, o, 60s)) << server.output();
   wire::CommandClient commands(ctx, o);
   wire::StreamClient viewer(ctx, o);
   viewer.join(commands);
