@@ -34,6 +34,25 @@ struct DepthMinMax {
   }
 };
 
+// The marching-cubes cells of a list of bricks, brick by brick: cell i is
+// voxel i % kCells of brick bricks[i / kCells] (x fastest); false where that
+// voxel is not the base of a cell (the grid's last voxel along an axis).
+struct BrickCells {
+  static constexpr int kCells = SurfaceBricks::kSize * SurfaceBricks::kSize * SurfaceBricks::kSize;
+  const int* bricks;
+  Int3 brick_dims;
+  Int3 cell_dims;  // cells per axis: voxels - 1
+  ARSIM_HD bool operator()(int i, int& x, int& y, int& z) const {
+    constexpr int s = SurfaceBricks::kShift, m = SurfaceBricks::kSize - 1;
+    const int b = bricks[i / kCells], v = i % kCells;
+    const int bx = b % brick_dims.x, by = (b / brick_dims.x) % brick_dims.y, bz = b / (brick_dims.x * brick_dims.y);
+    x = (bx << s) + (v & m);
+    y = (by << s) + ((v >> s) & m);
+    z = (bz << s) + (v >> (2 * s));
+    return x < cell_dims.x && y < cell_dims.y && z < cell_dims.z;
+  }
+};
+
 // Case index of a marching-cubes cell (corner voxel at x, y, z), or -1 where a
 // corner is unobserved or a sign change jumps across the whole truncation band
 // (the back of a surface next to free space seen from elsewhere), which is not
@@ -474,18 +493,29 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
 Mesh DenseTsdfVolume::extract_mesh() const {
   const DenseGridView g = view();
   const Int3 d = config_.dims;
-  const int cx = d.x - 1, cy = d.y - 1, cz = d.z - 1;
-  const int cells = cx * cy * cz;
   const int8_t* tri = mc_triangles_.data();
   const uint8_t* tri_count = mc_counts_.data();
 
   const CellClassifier cell_case{g};
 
+  // Only the cells of marked bricks are visited: a cell with a sign change
+  // has a corner that left the free-space value, and that corner marked the
+  // bricks of every voxel within one of it, the cell's base voxel among them
+  // (fusion/surface_bricks.h). The same triangles as a march over the whole
+  // grid, at the cost of the bricks near a surface.
+  const SurfaceBricks surface = bricks();
+  const int brick_count = surface.dims.x * surface.dims.y * surface.dims.z;
+  DeviceBuffer<int> marked(brick_count);
+  const int marked_count = select_indices(
+      "mc_bricks", brick_count, [=] ARSIM_DEVICE_LAMBDA(int b) { return surface.flags[b] != 0; }, marked.data());
+  const BrickCells cell_of{marked.data(), surface.dims, Int3{d.x - 1, d.y - 1, d.z - 1}};
+  const int cells = marked_count * BrickCells::kCells;
+
   DeviceBuffer<int> offsets(cells);
   int* off = offsets.data();
   parallel_for("mc_count", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    const int x = i % cx, y = (i / cx) % cy, z = i / (cx * cy);
-    const int cube = cell_case(x, y, z);
+    int x, y, z;
+    const int cube = cell_of(i, x, y, z) ? cell_case(x, y, z) : -1;
     off[i] = cube < 0 ? 0 : tri_count[cube];
   });
   const int triangles = exclusive_scan_total("mc_scan", off, cells);
@@ -497,7 +527,8 @@ Mesh DenseTsdfVolume::extract_mesh() const {
   DeviceBuffer<long long> corner_edges(std::size_t(triangles) * 3);
   long long* ce = corner_edges.data();
   parallel_for("mc_emit", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    const int x = i % cx, y = (i / cx) % cy, z = i / (cx * cy);
+    int x, y, z;
+    if (!cell_of(i, x, y, z)) return;
     const int cube = cell_case(x, y, z);
     if (cube <= 0 || cube == 255) return;
     const int n = tri_count[cube];
