@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -39,42 +40,89 @@ inline double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// Each stage's count, mean, maximum and last sample are exact. Its samples
+// are kept up to kKeptSamples (a quarter of an hour of frames at 30 Hz);
+// past that, a uniform sample of all of them is kept in that space
+// (reservoir sampling, Vitter's algorithm R), so a server that runs for days
+// holds a bounded amount and its percentiles are still the whole run's,
+// estimated from kKeptSamples values.
 class StageTimes {
  public:
+  static constexpr std::size_t kKeptSamples = 1 << 15;
+
   void add(const std::string& stage, double ms) {
-    if (!samples_.count(stage)) order_.push_back(stage);
-    samples_[stage].push_back(ms);
+    auto [it, fresh] = stages_.try_emplace(stage);
+    if (fresh) order_.push_back(stage);
+    Stage& s = it->second;
+    ++s.count;
+    s.sum += ms;
+    s.max = s.count == 1 ? ms : std::max(s.max, ms);
+    s.last = ms;
+    if (s.kept.size() < kKeptSamples) {
+      s.kept.push_back(ms);
+    } else {
+      const std::size_t j = std::size_t(random_() % s.count);
+      if (j < kKeptSamples) s.kept[j] = ms;
+    }
   }
   StageSummary summary(const std::string& stage) const {
     StageSummary s;
-    auto it = samples_.find(stage);
-    if (it == samples_.end() || it->second.empty()) return s;
-    const auto& v = it->second;
-    s.count = v.size();
-    s.median_ms = median(v);
-    s.p95_ms = percentile(v, 0.95);
-    s.p99_ms = percentile(v, 0.99);
-    double sum = 0;
-    for (double x : v) sum += x, s.max_ms = std::max(s.max_ms, x);
-    s.mean_ms = sum / double(v.size());
+    auto it = stages_.find(stage);
+    if (it == stages_.end() || it->second.count == 0) return s;
+    const Stage& st = it->second;
+    s.count = st.count;
+    s.median_ms = median(st.kept);
+    s.p95_ms = percentile(st.kept, 0.95);
+    s.p99_ms = percentile(st.kept, 0.99);
+    s.mean_ms = st.sum / double(st.count);
+    s.max_ms = st.max;
     return s;
   }
-  // Every sample of other's stages, after this one's.
+  // Nearest-rank percentile of the stage's samples (q in [0, 1]; 0 for a
+  // stage never timed).
+  double percentile_ms(const std::string& stage, double q) const {
+    auto it = stages_.find(stage);
+    return it == stages_.end() ? 0.0 : percentile(it->second.kept, q);
+  }
+  // The stage's latest sample (0 for a stage never timed).
+  double last(const std::string& stage) const {
+    auto it = stages_.find(stage);
+    return it == stages_.end() ? 0.0 : it->second.last;
+  }
+  // other's stages into this one's: a stage in both gets other's kept
+  // samples after its own, and other's count, sum and maximum.
   void merge(const StageTimes& other) {
-    for (const auto& stage : other.stages())
-      for (double ms : other.samples(stage)) add(stage, ms);
+    for (const auto& stage : other.stages()) {
+      const Stage& from = other.stages_.at(stage);
+      for (double ms : from.kept) add(stage, ms);
+      Stage& to = stages_.at(stage);
+      to.count += from.count - from.kept.size();
+      to.sum += from.sum - sum_of(from.kept);
+      to.max = std::max(to.max, from.max);
+      to.last = from.last;
+    }
   }
   // Stages in the order they were first seen.
   const std::vector<std::string>& stages() const { return order_; }
-  const std::vector<double>& samples(const std::string& stage) const { return samples_.at(stage); }
   void clear() {
-    samples_.clear();
+    stages_.clear();
     order_.clear();
   }
 
  private:
-  std::map<std::string, std::vector<double>> samples_;
+  struct Stage {
+    std::vector<double> kept;
+    std::size_t count = 0;
+    double sum = 0, max = 0, last = 0;
+  };
+  static double sum_of(const std::vector<double>& v) {
+    double sum = 0;
+    for (double x : v) sum += x;
+    return sum;
+  }
+  std::map<std::string, Stage> stages_;
   std::vector<std::string> order_;
+  std::minstd_rand random_;  // fixed seed: the same samples give the same summary
 };
 
 // Times one stage: synchronises the backend at the start and at the end.

@@ -60,6 +60,34 @@ TEST(StageTimes, MedianAndNearestRankPercentile) {
   EXPECT_EQ(t.summary("missing").count, 0u);
 }
 
+// A server timing every frame for days holds a bounded sample per stage, and
+// its percentiles stay the whole run's: a run whose first half took 1 ms a
+// frame and whose second half 3 ms has its median between the two and its
+// p95 at 3, not the last window's.
+TEST(StageTimes, KeepsABoundedUniformSampleOfALongRun) {
+  StageTimes t;
+  const std::size_t n = 10 * StageTimes::kKeptSamples;
+  for (std::size_t i = 0; i < n; ++i) t.add("frame", i < n / 2 ? 1.0 : 3.0);
+  t.add("frame", 50.0);
+  const StageSummary s = t.summary("frame");
+  EXPECT_EQ(s.count, n + 1);
+  EXPECT_DOUBLE_EQ(s.max_ms, 50.0);
+  EXPECT_NEAR(s.mean_ms, 2.0, 1e-3);
+  EXPECT_DOUBLE_EQ(t.last("frame"), 50.0);
+  EXPECT_DOUBLE_EQ(s.p95_ms, 3.0);
+  // The kept sample holds each half of the run in equal shares (within
+  // 0.3%, one standard deviation at 32768): percentiles 1 to 50 are the first
+  // half's 1 ms, 51 to 99 the second's 3 ms, give or take one.
+  int ones = 0;
+  for (int q = 1; q < 100; ++q) ones += t.percentile_ms("frame", q / 100.0) == 1.0;
+  EXPECT_NEAR(ones, 50, 1);
+  StageTimes copy;
+  copy.merge(t);
+  EXPECT_EQ(copy.summary("frame").count, n + 1);
+  EXPECT_NEAR(copy.summary("frame").mean_ms, 2.0, 1e-3);
+  EXPECT_DOUBLE_EQ(copy.summary("frame").max_ms, 50.0);
+}
+
 // --- LaunchGraph: a frame's launches captured once and replayed ---------------
 
 TEST(LaunchGraph, ACaptureRecordsWithoutRunningAndEachLaunchRunsItAll) {
