@@ -75,6 +75,9 @@ std::optional<int> parse_command_line(int argc, char** argv, PipelineConfig& con
                  "on: encode each picture while the GPU draws the next (its video a frame later, the drawing off the "
                  "CPU's path); off: in the frame it is drawn; auto: on unless the video is streamed")
       ->check(CLI::IsMember({"auto", "on", "off"}));
+  app.add_option("--video-encode-thread", video.encode_thread,
+                 "on (default): encode, write and publish each picture on a thread of its own while the next frame "
+                 "is processed; off: in the frame it is drawn");
   app.add_flag("--render-spheres", video.spheres,
                "draw every particle as a sphere (debug view) instead of meshes and fluid");
   app.add_option("--trajectory", outputs.trajectory, "write the camera trajectory (TUM format, camera-to-world)");

@@ -76,6 +76,7 @@ void Pipeline::open_video() {
     vs.encoder.encoder = v.encoder;
     vs.encoder.gop = v.gop;
     vs.read_behind = v.read_behind == "on" || (v.read_behind == "auto" && !v.stream);
+    vs.encode_thread = v.encode_thread;
     vs.render.particles_as_spheres = v.spheres;
     const Intrinsics k = source_->intrinsics();
     video_.reset(new VideoOutput(vs, k.width, k.height));

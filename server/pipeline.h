@@ -25,6 +25,7 @@ struct VideoRequest {
   std::string encoder = "auto";
   int gop = 30;
   std::string read_behind = "auto";  // on, off or auto (on unless streamed)
+  bool encode_thread = true;         // encode, write and publish on the encoder's own thread
   bool spheres = false;              // every particle as a sphere (debug view)
   bool wanted() const { return !file.empty() || stream; }
 };

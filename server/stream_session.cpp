@@ -40,44 +40,7 @@ v1::ObjectKind kind_of_phase(uint32_t ph) {
   return v1::OBJECT_KIND_UNSPECIFIED;
 }
 
-template <class T>
-void append_bytes(std::string& out, const T* data, std::size_t n) {
-  out.append(reinterpret_cast<const char*>(data), n * sizeof(T));
-}
-
 }  // namespace
-
-std::map<std::tuple<int, int, int>, v1::MeshChunk> mesh_chunks(const Mesh& mesh, float chunk_m) {
-  std::map<std::tuple<int, int, int>, v1::MeshChunk> chunks;
-  std::map<std::tuple<int, int, int>, std::map<uint32_t, uint32_t>> remap;
-  const bool colours = mesh.colors.size() == mesh.positions.size();
-  for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
-    const uint32_t a = mesh.indices[t], b = mesh.indices[t + 1], c = mesh.indices[t + 2];
-    const Vec3 centroid = (mesh.positions[a] + mesh.positions[b] + mesh.positions[c]) * (1.0f / 3.0f);
-    const auto key = std::make_tuple(int(std::floor(centroid.x / chunk_m)), int(std::floor(centroid.y / chunk_m)),
-                                     int(std::floor(centroid.z / chunk_m)));
-    v1::MeshChunk& chunk = chunks[key];
-    auto& ids = remap[key];
-    if (chunk.vertices().empty() && ids.empty()) {
-      chunk.set_x(std::get<0>(key));
-      chunk.set_y(std::get<1>(key));
-      chunk.set_z(std::get<2>(key));
-    }
-    for (uint32_t v : {a, b, c}) {
-      auto [it, fresh] = ids.emplace(v, uint32_t(ids.size()));
-      if (fresh) {
-        const Vec3& p = mesh.positions[v];
-        const float xyz[3] = {p.x, p.y, p.z};
-        append_bytes(*chunk.mutable_vertices(), xyz, 3);
-        const uint8_t rgb[3] = {colours ? mesh.colors[v].r : uint8_t(200), colours ? mesh.colors[v].g : uint8_t(200),
-                                colours ? mesh.colors[v].b : uint8_t(200)};
-        append_bytes(*chunk.mutable_colors(), rgb, 3);
-      }
-      append_bytes(*chunk.mutable_indices(), &it->second, 1);
-    }
-  }
-  return chunks;
-}
 
 StreamSession::StreamSession(StreamSettings settings, const std::string& source_uri, SimRunner* sim)
     : settings_(std::move(settings)), source_uri_(source_uri), sim_(sim) {
@@ -97,6 +60,7 @@ StreamSession::StreamSession(StreamSettings settings, const std::string& source_
     recorder_ = std::make_unique<wire::StreamRecorder>(settings_.record_file);
     spdlog::info("recording the stream to {}", settings_.record_file);
   }
+  if (settings_.mesh_interval_s > 0) mesh_updater_ = std::make_unique<MeshUpdater>(settings_.mesh_chunk_m);
   last_mesh_ = last_stats_ = std::chrono::steady_clock::now();
 }
 
@@ -109,6 +73,9 @@ wire::StreamCounters StreamSession::counters() const {
 }
 
 void StreamSession::publish(Topic topic, std::string payload) {
+  // The video comes from its encoder's thread: one message at a time, so the
+  // recording's log times follow its order.
+  std::lock_guard<std::mutex> lock(publish_mutex_);
   if (recorder_) recorder_->write(topic, server_ ? payload : std::move(payload), wire::unix_time_ns());
   if (server_) server_->publish(topic, std::move(payload));
 }
@@ -120,6 +87,7 @@ void StreamSession::set_keyframe_handler(std::function<void()> handler) {
 
 void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time,
                                   uint64_t capture_ns, int width, int height) {
+  std::lock_guard<std::mutex> lock(video_mutex_);
   v1::VideoPacket v;
   v.set_sequence(++video_seq_);
   v.set_source_time(source_time);
@@ -132,7 +100,7 @@ void StreamSession::publish_video(const std::vector<uint8_t>& annexb, bool keyfr
   const uint64_t published = wire::unix_time_ns();
   v.set_publish_time_ns(published);
   publish(Topic::Video, v.SerializeAsString());
-  if (capture_ns && published > capture_ns) times_.add("latency.video", double(published - capture_ns) * 1e-6);
+  if (capture_ns && published > capture_ns) video_times_.add("latency.video", double(published - capture_ns) * 1e-6);
 }
 
 void StreamSession::serve_commands(const fusion::KinectFusion& fusion) {
@@ -197,30 +165,31 @@ void StreamSession::publish_registry_if_changed() {
   publish(Topic::Objects, reg.SerializeAsString());
 }
 
-void StreamSession::publish_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion) {
-  const Mesh mesh = fusion.volume().extract_mesh();
-  auto chunks = mesh_chunks(mesh, settings_.mesh_chunk_m);
-  v1::MeshUpdate u;
-  std::map<std::tuple<int, int, int>, std::size_t> hashes;
-  for (auto& [key, chunk] : chunks) {
-    const std::size_t h = std::hash<std::string>{}(chunk.vertices()) ^ (std::hash<std::string>{}(chunk.indices()) * 31);
-    hashes[key] = h;
-    const auto it = mesh_hashes_.find(key);
-    if (it == mesh_hashes_.end() || it->second != h) *u.add_chunks() = std::move(chunk);
-  }
-  for (const auto& [key, h] : mesh_hashes_)
-    if (!hashes.count(key)) {  // lost its surface: an empty chunk says so
-      auto* c = u.add_chunks();
-      c->set_x(std::get<0>(key));
-      c->set_y(std::get<1>(key));
-      c->set_z(std::get<2>(key));
-    }
-  mesh_hashes_ = std::move(hashes);
-  if (u.chunks().empty()) return;
-  u.set_sequence(++mesh_seq_);
-  u.set_source_time(frame.timestamp);
-  u.set_chunk_size(settings_.mesh_chunk_m);
-  publish(Topic::Mesh, u.SerializeAsString());
+void StreamSession::update_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion) {
+  if (!mesh_updater_) return;
+  if (auto update = mesh_updater_->take()) publish_mesh(std::move(*update));
+  const auto now = std::chrono::steady_clock::now();
+  if (std::chrono::duration<double>(now - last_mesh_).count() < settings_.mesh_interval_s || mesh_updater_->busy())
+    return;
+  last_mesh_ = now;
+  // The extraction reads the volume, which the next frame's fusion writes:
+  // it stays on the frame's thread; the rest is the updater's.
+  Mesh mesh = fusion.volume().extract_mesh();
+  times_.add("stream.mesh", ms_since(now));
+  mesh_updater_->submit(std::move(mesh), frame.timestamp);
+}
+
+void StreamSession::publish_mesh(v1::MeshUpdate update) {
+  update.set_sequence(++mesh_seq_);
+  publish(Topic::Mesh, update.SerializeAsString());
+}
+
+StageTimes StreamSession::times() const {
+  StageTimes all = times_;
+  if (mesh_updater_) all.merge(mesh_updater_->times());
+  std::lock_guard<std::mutex> lock(video_mutex_);
+  all.merge(video_times_);
+  return all;
 }
 
 void StreamSession::publish_stats(double source_time, const StageTimes& times) {
@@ -234,10 +203,11 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
     x->set_name(name);
     x->set_median_ms(s.median_ms);
     x->set_p95_ms(s.p95_ms);
-    x->set_last_ms(t.samples(stage).back());
+    x->set_last_ms(t.last(stage));
   };
   for (const auto& stage : times.stages()) add(stage, times, stage);
-  for (const auto& stage : times_.stages()) add(stage, times_, stage);
+  const StageTimes own = this->times();
+  for (const auto& stage : own.stages()) add(stage, own, stage);
   for (const StageTimes* extra : extra_times_)
     for (const auto& stage : extra->stages()) add(stage, *extra, stage);
   if (sim_) {
@@ -337,13 +307,8 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
   if (frame.received_unix_ns && published > frame.received_unix_ns)
     times_.add("latency.state", double(published - frame.received_unix_ns) * 1e-6);
 
+  update_mesh(frame, fusion);
   const auto now = std::chrono::steady_clock::now();
-  if (settings_.mesh_interval_s > 0 && std::chrono::duration<double>(now - last_mesh_).count() >= settings_.mesh_interval_s) {
-    last_mesh_ = now;
-    const auto m0 = std::chrono::steady_clock::now();
-    publish_mesh(frame, fusion);
-    times_.add("stream.mesh", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - m0).count());
-  }
   if (std::chrono::duration<double>(now - last_stats_).count() >= settings_.stats_interval_s) {
     last_stats_ = now;
     publish_stats(frame.timestamp, times);
@@ -352,6 +317,9 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
 }
 
 void StreamSession::finish(const StageTimes& times) {
+  // The mesh in hand still goes out (and into the recording).
+  if (mesh_updater_)
+    if (auto update = mesh_updater_->wait()) publish_mesh(std::move(*update));
   if (header_sent_) publish_stats(last_source_time_, times);
   if (recorder_) {
     recorder_->close();

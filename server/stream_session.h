@@ -8,6 +8,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "commands.h"
 #include "core/stage_timer.h"
 #include "fusion/kinfu.h"
+#include "mesh_updates.h"
 #include "sim_runner.h"
 #include "source/source.h"
 #include "wire/recording.h"
@@ -35,10 +37,6 @@ struct StreamSettings {
   bool serve = true;                      // false: record only, no sockets
 };
 
-// The chunks of a mesh: each triangle goes to the chunk holding its centroid
-// (the chunk keeps its own copies of the vertices it uses).
-std::map<std::tuple<int, int, int>, v1::MeshChunk> mesh_chunks(const Mesh& mesh, float chunk_m);
-
 class StreamSession {
  public:
   StreamSession(StreamSettings settings, const std::string& source_uri, SimRunner* sim);
@@ -51,7 +49,8 @@ class StreamSession {
   void publish_frame(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion,
                      const fusion::FrameReport& report, const StageTimes& times);
   // One encoded picture on the video topic (H.264, Annex B); capture_ns is
-  // when its camera frame was captured (RgbdFrame::received_unix_ns).
+  // when its camera frame was captured (RgbdFrame::received_unix_ns). The
+  // one call that may come from another thread (the video's encoder).
   void publish_video(const std::vector<uint8_t>& annexb, bool keyframe, double source_time, uint64_t capture_ns,
                      int width, int height);
   // What a client's request_keyframe does (the video's encoder starts a GOP).
@@ -67,10 +66,12 @@ class StreamSession {
   const wire::StreamServer* server() const { return server_.get(); }
   wire::StreamCounters counters() const;
   // Time the pipeline spends on the stream: "stream.frame" each frame (the
-  // state, and the mesh and stats when due), "stream.mesh" the extractions;
-  // and the latencies from a frame's capture to its state published
-  // ("latency.state") and to its video packet published ("latency.video").
-  const StageTimes& times() const { return times_; }
+  // state, and the mesh extraction and stats when due), "stream.mesh" the
+  // extractions, "stream.mesh_update" the updater's work on each mesh (off
+  // the frame's thread); and the latencies from a frame's capture to its
+  // state published ("latency.state") and to its video packet published
+  // ("latency.video").
+  StageTimes times() const;
   uint64_t commands_served() const { return served_; }
   uint64_t commands_refused() const { return refused_; }
 
@@ -78,7 +79,9 @@ class StreamSession {
   void publish(wire::Topic topic, std::string payload);
   void publish_header(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
   void publish_registry_if_changed();
-  void publish_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
+  // Publishes what the updater finished, and when due extracts the next mesh for it.
+  void update_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
+  void publish_mesh(v1::MeshUpdate update);
   void publish_stats(double source_time, const StageTimes& times);
 
   StreamSettings settings_;
@@ -91,10 +94,13 @@ class StreamSession {
   uint64_t session_id_;
   std::function<void()> keyframe_handler_;
   std::vector<const StageTimes*> extra_times_;
+  std::mutex publish_mutex_;
+  mutable std::mutex video_mutex_;  // the video's sequence and latencies
   uint64_t video_seq_ = 0;
+  StageTimes video_times_;
   uint64_t frame_seq_ = 0, mesh_seq_ = 0, registry_seq_ = 0, stats_seq_ = 0;
   std::string last_registry_;
-  std::map<std::tuple<int, int, int>, std::size_t> mesh_hashes_;  // what clients hold
+  std::unique_ptr<MeshUpdater> mesh_updater_;  // null: no mesh on the stream
   std::chrono::steady_clock::time_point last_mesh_, last_stats_;
   bool header_sent_ = false;
   uint64_t served_ = 0, refused_ = 0;

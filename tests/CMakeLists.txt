@@ -84,7 +84,8 @@ arsim_test(test_host unit
   unit/test_ate.cpp
   unit/test_config.cpp
   unit/test_scene_file.cpp
-  unit/test_commands.cpp)
+  unit/test_commands.cpp
+  unit/test_mesh_updates.cpp)
 arsim_test(test_sources integration
   integration/test_sources.cpp
   integration/test_server_cli.cpp)
