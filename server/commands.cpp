@@ -88,7 +88,7 @@ v1::Reply CommandExecutor::spawn(const google::protobuf::Message& msg, const std
   const std::unique_ptr<Fields> fields = message_fields(msg, {"coordinates"});
   const solver::SolverParams& params = sim_.solver().params();
   const int next_id = int(sim_.solver().objects().size());
-  TimedObject t = parse_object_of_type(type, *fields, field, params, "", {}, next_id);
+  TimedObject t = parse_object_of_type(type, *fields, field, params, "", {}, next_id, sim_.solver().capacity());
   const bool direction_given = fields->has("direction");
   const Mat3& R = T.R;
   std::visit(

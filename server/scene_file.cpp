@@ -190,19 +190,19 @@ std::vector<std::array<int, 3>> inline_mesh_triangles(const Fields& o, const std
 
 // The particles of a rigid shape and the surface it is drawn with.
 void rigid_shape(const Fields& o, const std::string& where, float spacing, const std::string& base_dir,
-                 solver::RigidDesc& d) {
+                 int max_particles, solver::RigidDesc& d) {
   const std::string shape = o.text("shape", where);
   try {
     if (shape == "box") {
       if (!o.has("half_extents")) throw ConfigError(at(where, "half_extents"), "required for a box");
-      d.local_points = solver::box_points(vec3_in(o, "half_extents", where), spacing);
+      d.local_points = solver::box_points(vec3_in(o, "half_extents", where), spacing, max_particles);
       d.surface = solver::particle_box_surface(d.local_points, 0.5f * spacing);
       return;
     }
     if (shape == "sphere") {
       if (!o.has("radius")) throw ConfigError(at(where, "radius"), "required for a sphere");
       const float radius = number_in(o, "radius", where);
-      d.local_points = solver::sphere_points(radius, spacing);
+      d.local_points = solver::sphere_points(radius, spacing, max_particles);
       d.surface = solver::sphere_surface(Vec3{0, 0, 0}, radius);
       d.collision_radius = radius;  // it meets the scene as the ball it draws, and rolls
       return;
@@ -214,7 +214,7 @@ void rigid_shape(const Fields& o, const std::string& where, float spacing, const
         if (o.has("file")) throw ConfigError(at(where, "file"), "give a file or vertices and triangles, not both");
         d.surface.vertices = inline_mesh_vertices(o, where, scale);
         d.surface.triangles = inline_mesh_triangles(o, where, d.surface.vertices.size());
-        d.local_points = solver::mesh_points(d.surface.vertices, d.surface.triangles, spacing);
+        d.local_points = solver::mesh_points(d.surface.vertices, d.surface.triangles, spacing, max_particles);
         return;
       }
       if (!o.has("file"))
@@ -234,7 +234,7 @@ void rigid_shape(const Fields& o, const std::string& where, float spacing, const
         m = io::read_obj(file);
       }
       for (Vec3& v : m.vertices) v = v * scale;
-      d.local_points = solver::mesh_points(m.vertices, m.triangles, spacing);
+      d.local_points = solver::mesh_points(m.vertices, m.triangles, spacing, max_particles);
       d.surface.vertices = std::move(m.vertices);
       d.surface.triangles = std::move(m.triangles);
       return;
@@ -253,14 +253,17 @@ void rigid_shape(const Fields& o, const std::string& where, float spacing, const
 
 TimedObject parse_scene_object(const Fields& o, const std::string& where, const solver::SolverParams& params,
                                const std::string& base_dir,
-                               const std::map<std::string, solver::Material>& named_materials, int index) {
+                               const std::map<std::string, solver::Material>& named_materials, int index,
+                               int max_particles) {
   if (!o.has("type")) throw ConfigError(at(where, "type"), "required (rigid, cloth, fluid_block or emitter)");
-  return parse_object_of_type(o.text("type", where), o, where, params, base_dir, named_materials, index);
+  return parse_object_of_type(o.text("type", where), o, where, params, base_dir, named_materials, index,
+                              max_particles);
 }
 
 TimedObject parse_object_of_type(const std::string& type, const Fields& o, const std::string& where,
                                  const solver::SolverParams& params, const std::string& base_dir,
-                                 const std::map<std::string, solver::Material>& named_materials, int index) {
+                                 const std::map<std::string, solver::Material>& named_materials, int index,
+                                 int max_particles) {
   const float diameter = 2.0f * params.radius;
   TimedObject t;
   if (o.has("appear_s")) t.appear_s = o.number("appear_s", where);
@@ -273,7 +276,7 @@ TimedObject parse_object_of_type(const std::string& type, const Fields& o, const
     solver::RigidDesc d;
     d.name = name;
     if (!o.has("shape")) throw ConfigError(at(where, "shape"), "required (box, sphere or mesh)");
-    rigid_shape(o, where, diameter, base_dir, d);
+    rigid_shape(o, where, diameter, base_dir, max_particles, d);
     d.pose.t = o.has("position") ? vec3_in(o, "position", where) : Vec3{0, 0, 0};
     if (o.has("rotation_deg")) d.pose.R = rotation_from_degrees(vec3_in(o, "rotation_deg", where));
     read(o, "velocity", where, d.velocity);
@@ -324,7 +327,7 @@ TimedObject parse_object_of_type(const std::string& type, const Fields& o, const
     d.name = name;
     const float s = solver::fluid_spacing(params);
     try {
-      d.positions = solver::fluid_block_points(lo, hi, s);
+      d.positions = solver::fluid_block_points(lo, hi, s, max_particles);
     } catch (const std::invalid_argument& e) {
       throw ConfigError(where, e.what());
     }
@@ -354,8 +357,8 @@ TimedObject parse_object_of_type(const std::string& type, const Fields& o, const
 
 TimedObject parse_scene_object(const json& object, const std::string& where, const solver::SolverParams& params,
                                const std::string& base_dir, const std::map<std::string, solver::Material>& materials,
-                               int index) {
-  return parse_scene_object(*json_fields(object, where), where, params, base_dir, materials, index);
+                               int index, int max_particles) {
+  return parse_scene_object(*json_fields(object, where), where, params, base_dir, materials, index, max_particles);
 }
 
 SceneSpec parse_scene(const json& j, const std::string& base_dir) {
@@ -384,7 +387,8 @@ SceneSpec parse_scene(const json& j, const std::string& base_dir) {
   if (!objs.is_array()) throw ConfigError("objects", "expected an array");
   for (std::size_t n = 0; n < objs.size(); ++n)
     spec.objects.push_back(
-        parse_scene_object(objs[n], "objects[" + std::to_string(n) + "]", spec.params, base_dir, materials, int(n)));
+        parse_scene_object(objs[n], "objects[" + std::to_string(n) + "]", spec.params, base_dir, materials, int(n),
+                           spec.capacity));
   std::stable_sort(spec.objects.begin(), spec.objects.end(),
                    [](const TimedObject& a, const TimedObject& b) { return a.appear_s < b.appear_s; });
   return spec;

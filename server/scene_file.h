@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "fields.h"
+#include "solver/shapes.h"
 #include "solver/solver.h"
 
 namespace arsim {
@@ -32,18 +33,22 @@ SceneSpec load_scene_file(const std::string& path);
 // rules for both, the same field paths in their errors). Mesh files are
 // read relative to base_dir; with base_dir "" only meshes given in place
 // (vertices and triangles) are accepted. index names an object that has no
-// name.
+// name. An object of more than max_particles (the solver's capacity) is
+// refused before its particles are made.
 TimedObject parse_scene_object(const Fields& object, const std::string& where, const solver::SolverParams& params,
                                const std::string& base_dir,
-                               const std::map<std::string, solver::Material>& materials = {}, int index = 0);
+                               const std::map<std::string, solver::Material>& materials = {}, int index = 0,
+                               int max_particles = solver::kMaxShapeParticles);
 TimedObject parse_scene_object(const nlohmann::json& object, const std::string& where,
                                const solver::SolverParams& params, const std::string& base_dir,
-                               const std::map<std::string, solver::Material>& materials = {}, int index = 0);
+                               const std::map<std::string, solver::Material>& materials = {}, int index = 0,
+                               int max_particles = solver::kMaxShapeParticles);
 // The same for an object whose type is known apart from its fields (a spawn
 // command's action names it; a file's entry has a "type").
 TimedObject parse_object_of_type(const std::string& type, const Fields& object, const std::string& where,
                                  const solver::SolverParams& params, const std::string& base_dir,
-                                 const std::map<std::string, solver::Material>& materials = {}, int index = 0);
+                                 const std::map<std::string, solver::Material>& materials = {}, int index = 0,
+                                 int max_particles = solver::kMaxShapeParticles);
 // The "solver" section (a file's, or a set_solver_params command: where
 // names it) applied on top of p; capacity null refuses a "capacity" key (it
 // is fixed once a solver runs). Validation of the result is the caller's

@@ -10,14 +10,12 @@ namespace arsim::solver {
 
 namespace {
 
-// No shape holds more particles than a solver can (its capacity is at most
-// 2^26): larger requests are refused before anything is allocated.
-constexpr double kMaxShapeParticles = double(1 << 26);
-
-void check_count(double n, const char* what) {
-  if (!(n <= kMaxShapeParticles))
-    throw std::invalid_argument(std::string(what) + ": " + std::to_string(n) +
-                                " particles at this particle size, more than any solver holds (67108864)");
+// Larger requests are refused before anything is allocated.
+void check_count(double n, const char* what, int max_particles) {
+  if (!(n <= double(max_particles)))
+    throw std::invalid_argument(std::string(what) + ": " + std::to_string(int64_t(std::min(n, 1e18))) +
+                                " particles at this particle size, more than the " + std::to_string(max_particles) +
+                                " the solver holds");
 }
 
 double fitting(float extent, float spacing) { return std::max(1.0, std::floor(double(extent) / spacing + 1e-4)); }
@@ -34,12 +32,12 @@ std::vector<float> axis_samples(float half, float spacing) {
 
 }  // namespace
 
-std::vector<Vec3> box_points(Vec3 half, float spacing) {
+std::vector<Vec3> box_points(Vec3 half, float spacing, int max_particles) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("box: spacing must be > 0");
   if (!(half.x > 0.0f && half.y > 0.0f && half.z > 0.0f) || !std::isfinite(half.x + half.y + half.z))
     throw std::invalid_argument("box.half_extents: must be finite and > 0");
   check_count(fitting(2 * half.x, spacing) * fitting(2 * half.y, spacing) * fitting(2 * half.z, spacing),
-              "box.half_extents");
+              "box.half_extents", max_particles);
   std::vector<Vec3> out;
   for (float z : axis_samples(half.z, spacing))
     for (float y : axis_samples(half.y, spacing))
@@ -47,10 +45,13 @@ std::vector<Vec3> box_points(Vec3 half, float spacing) {
   return out;
 }
 
-std::vector<Vec3> sphere_points(float radius, float spacing) {
+std::vector<Vec3> sphere_points(float radius, float spacing, int max_particles) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("sphere: spacing must be > 0");
   if (!(radius > 0.0f) || !std::isfinite(radius)) throw std::invalid_argument("sphere.radius: must be finite and > 0");
-  check_count(std::pow(2.0 * std::ceil(double(radius) / spacing) + 1.0, 3.0), "sphere.radius");
+  // The ball holds about pi / 6 of its cube's lattice points: a cube of more
+  // than twice the limit cannot fit; the points are counted as they come.
+  const double cube = std::pow(2.0 * std::ceil(double(radius) / spacing) + 1.0, 3.0);
+  if (cube > 2.0 * max_particles) check_count(cube * (M_PI / 6.0), "sphere.radius", max_particles);
   std::vector<Vec3> out;
   const int k = int(std::ceil(radius / spacing));
   for (int z = -k; z <= k; ++z)
@@ -59,10 +60,12 @@ std::vector<Vec3> sphere_points(float radius, float spacing) {
         const Vec3 p{x * spacing, y * spacing, z * spacing};
         if (norm(p) <= radius - 0.5f * spacing + 1e-6f || (x == 0 && y == 0 && z == 0)) out.push_back(p);
       }
+  if (out.size() > std::size_t(max_particles)) check_count(double(out.size()), "sphere.radius", max_particles);
   return out;
 }
 
-std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std::array<int, 3>>& t, float spacing) {
+std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std::array<int, 3>>& t, float spacing,
+                              int max_particles) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("mesh: spacing must be > 0");
   if (v.empty() || t.empty()) throw std::invalid_argument("mesh: has no triangles");
   Vec3 lo{1e30f, 1e30f, 1e30f}, hi{-1e30f, -1e30f, -1e30f};
@@ -82,6 +85,11 @@ std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std:
   auto fit = [&](float e) { return std::max(1, int(std::floor(e / spacing + 1e-4f))); };
   const int nx = fit(ext.x), ny = fit(ext.y), nz = fit(ext.z);
   if (double(nx) * ny * nz > 64.0e6) throw std::invalid_argument("mesh: too large for this particle size");
+  // Each lattice row tests every triangle: a bound on that work, so that no
+  // one request (a spawn command's inline mesh) holds the server for long.
+  if (double(ny) * nz * double(t.size()) > 2.0e9)
+    throw std::invalid_argument("mesh: " + std::to_string(t.size()) + " triangles over " +
+                                std::to_string(int64_t(ny) * nz) + " lattice rows: too fine for this particle size");
   const Vec3 start = c - Vec3{0.5f * spacing * (nx - 1), 0.5f * spacing * (ny - 1), 0.5f * spacing * (nz - 1)};
   std::vector<Vec3> out;
   std::vector<float> hits;
@@ -107,6 +115,7 @@ std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std:
         const std::size_t before = std::size_t(std::upper_bound(hits.begin(), hits.end(), x) - hits.begin());
         if (before % 2 == 1) out.push_back(Vec3{x, start.y + spacing * j, start.z + spacing * k});
       }
+      if (out.size() > std::size_t(max_particles)) check_count(double(out.size()), "mesh", max_particles);
     }
   if (out.empty()) throw std::invalid_argument("mesh: encloses no particle at this particle size (is it closed?)");
   return out;
@@ -116,7 +125,7 @@ std::vector<Vec3> mesh_points(const std::vector<Vec3>& v, const std::vector<std:
 
 namespace arsim::solver {
 
-std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing) {
+std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing, int max_particles) {
   if (!(spacing > 0.0f)) throw std::invalid_argument("fluid block: spacing must be > 0");
   // Far from the origin a float step of one spacing stops advancing: a
   // kilometre is beyond any room.
@@ -124,7 +133,7 @@ std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing) {
     if (!(std::fabs(c) <= 1000.0f)) throw std::invalid_argument("fluid block: corners must be finite and within 1 km");
   double n = 1;
   for (float e : {hi.x - lo.x, hi.y - lo.y, hi.z - lo.z}) n *= std::max(0.0, std::ceil(double(e) / spacing));
-  check_count(n, "fluid block");
+  check_count(n, "fluid block", max_particles);
   std::vector<Vec3> out;
   for (float z = lo.z + 0.5f * spacing; z < hi.z; z += spacing)
     for (float y = lo.y + 0.5f * spacing; y < hi.y; y += spacing)

@@ -10,20 +10,27 @@
 
 namespace arsim::solver {
 
+// The most particles a shape may have unless the caller says fewer (a
+// solver's capacity is at most 2^26): the generators below refuse a larger
+// shape, naming the field, before they allocate anything.
+constexpr int kMaxShapeParticles = 1 << 26;
+
 // Every lattice point inside the box of these half extents (at least one
 // particle per axis, centred).
-std::vector<Vec3> box_points(Vec3 half_extents, float spacing);
+std::vector<Vec3> box_points(Vec3 half_extents, float spacing, int max_particles = kMaxShapeParticles);
 // Lattice points inside the sphere.
-std::vector<Vec3> sphere_points(float radius, float spacing);
+std::vector<Vec3> sphere_points(float radius, float spacing, int max_particles = kMaxShapeParticles);
 // Lattice points inside a closed triangle mesh (inside = an odd number of
 // crossings along +x). Throws std::invalid_argument if the mesh is empty,
-// non-finite or encloses no lattice point.
+// non-finite or encloses no lattice point, and when the rays' tests of every
+// triangle would take more than a few seconds (a mesh far too fine for the
+// particle size).
 std::vector<Vec3> mesh_points(const std::vector<Vec3>& vertices, const std::vector<std::array<int, 3>>& triangles,
-                              float spacing);
+                              float spacing, int max_particles = kMaxShapeParticles);
 
 // Fluid particle centres on the cubic lattice of `spacing` filling the box
 // [lo, hi], the first half a spacing in from lo (empty if it fits none).
-std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing);
+std::vector<Vec3> fluid_block_points(Vec3 lo, Vec3 hi, float spacing, int max_particles = kMaxShapeParticles);
 
 // Where each particle of a rigid shape lies relative to the shape's surface,
 // the per-particle signed distance field of Macklin et al. 2014 (section 5.1):

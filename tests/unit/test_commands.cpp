@@ -202,6 +202,10 @@ TEST(Commands, ASpawnIsRefusedAsTheSameObjectInAFileIs) {
       {"fluid_block", {{"min", {0, 0, 0.7}}, {"max", {0.001, 0.001, 0.701}}},
        R"({"min": [0, 0, 0.7], "max": [0.001, 0.001, 0.701]})", ""},
       {"emitter", {{"direction", {0, 1}}}, R"({"direction": [0, 1]})", ".direction"},
+      // More particles than the solver holds (200,000): refused before they are made.
+      {"rigid", {{"shape", "box"}, {"half_extents", {3, 3, 3}}}, R"({"shape": "box", "half_extents": [3, 3, 3]})", ""},
+      {"rigid", {{"shape", "sphere"}, {"radius", 3}}, R"({"shape": "sphere", "radius": 3})", ""},
+      {"fluid_block", {{"min", {-1, -1, 0}}, {"max", {1, 1, 2}}}, R"({"min": [-1, -1, 0], "max": [1, 1, 2]})", ""},
   };
   auto floor = fused_floor();
   SimRunner sim(SceneSpec{}, "");

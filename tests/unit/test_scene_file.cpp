@@ -56,18 +56,24 @@ TEST(SceneFile, MistakesNameTheirField) {
   EXPECT_NE(missing.find("objects[0].file: ./nope.obj: cannot open"), std::string::npos) << missing;
 }
 
-// Sizes a file (or a client's spawn) may state but no solver could hold are
-// refused before anything is allocated (the command fuzzer found the block).
-TEST(SceneFile, ObjectsTooLargeForAnySolverAreRefusedUpFront) {
+// Sizes a file (or a client's spawn) may state but its solver could not hold
+// are refused before anything is allocated (the command fuzzer found the
+// block, and a box of millions of particles in a solver of 20,000).
+TEST(SceneFile, ObjectsTooLargeForTheSolverAreRefusedUpFront) {
   const std::string block = error_of(json::parse(R"({"objects": [{"type": "fluid_block", "min": [-300, -300, -300], "max": [300, 300, 300]}]})"));
   EXPECT_NE(block.find("objects[0]: fluid block: "), std::string::npos) << block;
-  EXPECT_NE(block.find("more than any solver holds"), std::string::npos) << block;
+  EXPECT_NE(block.find("more than the 200000 the solver holds"), std::string::npos) << block;
   const std::string far = error_of(json::parse(R"({"objects": [{"type": "fluid_block", "min": [1e8, 0, 0], "max": [100001000, 1, 1]}]})"));
   EXPECT_NE(far.find("within 1 km"), std::string::npos) << far;
   const std::string box = error_of(json::parse(R"({"objects": [{"type": "rigid", "shape": "box", "half_extents": [100, 100, 100]}]})"));
   EXPECT_NE(box.find("objects[0]: box.half_extents: "), std::string::npos) << box;
   const std::string ball = error_of(json::parse(R"({"objects": [{"type": "rigid", "shape": "sphere", "radius": 1e6}]})"));
-  EXPECT_NE(ball.find("more than any solver holds"), std::string::npos) << ball;
+  EXPECT_NE(ball.find("more than the 200000 the solver holds"), std::string::npos) << ball;
+  // The file's own capacity is the bound: 5 x 5 x 5 boxes fit 125 and not 124.
+  const json small_box = json::parse(R"({"type": "rigid", "shape": "box", "half_extents": [0.05, 0.05, 0.05]})");
+  EXPECT_NO_THROW(parse_scene(json{{"solver", {{"capacity", 125}}}, {"objects", {small_box}}}, "."));
+  const std::string tight = error_of(json{{"solver", {{"capacity", 124}}}, {"objects", {small_box}}});
+  EXPECT_EQ(tight, "objects[0]: box.half_extents: 125 particles at this particle size, more than the 124 the solver holds");
 }
 
 TEST(SceneFile, InlineMeshesNeedNoFile) {
