@@ -2,7 +2,10 @@
 // the fused mesh with its colours and the virtual objects' particles, from
 // the server's camera or an orbit camera of its own; or, with --video, the
 // server's composited video decoded. --headless draws the same pictures
-// without a window and writes them as PNG files.
+// without a window and writes them as PNG files. --latency-csv writes, for
+// each decoded picture, when its camera frame was captured and when it was
+// decoded here (one clock: a viewer on the server's machine, or clocks kept
+// in step).
 #include <epoxy/gl.h>
 #include <GLFW/glfw3.h>
 #include <spdlog/spdlog.h>
@@ -10,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 
@@ -43,6 +47,7 @@ struct VideoFeed {
   video::DecodedPicture picture;
 #endif
   bool has_picture = false;
+  std::ofstream latency;  // --latency-csv: sequence, capture and decode times of each picture
 };
 
 // Applies one received message; returns true for something new to draw (a
@@ -57,6 +62,9 @@ bool apply(view::SceneState& s, const wire::Received& m, VideoFeed* feed) {
       if (p.codec() != "h264") throw std::runtime_error("video codec '" + p.codec() + "' is not one this viewer decodes");
       if (!feed->decoder.decode(p.data(), p.keyframe(), feed->picture)) return false;
       feed->has_picture = true;
+      if (feed->latency.is_open() && p.capture_time_ns())
+        feed->latency << p.sequence() << ',' << p.capture_time_ns() << ',' << p.publish_time_ns() << ','
+                      << wire::unix_time_ns() << '\n' << std::flush;
       return true;
     }
 #endif
@@ -222,7 +230,7 @@ int main(int argc, char** argv) {
   connect.add_to(app);
   bool headless = false, video = false;
   int frames = 0;
-  std::string save_dir, size = "640x480";
+  std::string save_dir, latency_csv, size = "640x480";
   ViewFlags v;
   app.add_flag("--headless", headless, "no window: draw offscreen (EGL) and exit after --frames");
   app.add_option("--frames", frames, "frames (state, or pictures with --video) to draw, then exit (0 = until closed)");
@@ -233,6 +241,8 @@ int main(int argc, char** argv) {
   app.add_option("--pitch", v.pitch, "orbit: radians down from level");
   app.add_option("--distance", v.distance, "orbit: metres from the scene's centre");
   app.add_flag("--video", video, "show the server's decoded video (arsim-server --stream-video) instead of the state");
+  app.add_option("--latency-csv", latency_csv,
+                 "--video: write sequence,capture_ns,publish_ns,decoded_ns for each decoded picture (unix times)");
   app.add_flag("--spheres", v.spheres, "draw every particle as a sphere (debug) instead of meshes, sheets and fluid");
   CLI11_PARSE(app, argc, argv);
   int w = 0, h = 0;
@@ -246,6 +256,10 @@ int main(int argc, char** argv) {
     return 2;
   }
 #endif
+  if (!latency_csv.empty() && !video) {
+    std::cerr << "arsim-view: --latency-csv: only with --video (it times the decoded pictures)\n";
+    return 2;
+  }
   if (headless && frames <= 0) {
     std::cerr << "arsim-view: --headless needs --frames N\n";
     return 2;
@@ -264,6 +278,11 @@ int main(int argc, char** argv) {
     std::unique_ptr<VideoFeed> feed;
     if (video) {
       feed = std::make_unique<VideoFeed>();
+      if (!latency_csv.empty()) {
+        feed->latency.open(latency_csv);
+        if (!feed->latency) throw std::runtime_error("--latency-csv: cannot write " + latency_csv);
+        feed->latency << "sequence,capture_ns,publish_ns,decoded_ns\n";
+      }
       // Joined mid-GOP: ask for a keyframe to start decoding at.
       v1::Command key;
       key.mutable_request_keyframe();

@@ -3,8 +3,10 @@
 # "Latency from capture"): the synthetic room with no objects, with
 # deploy/scenes/desk_drop.json and with deploy/scenes/desk_flood.json (about
 # 100,000 particles of water), each at the source's pace (--realtime) and
-# flat out, with the composited video on the stream. Each run's --stats JSON
-# goes to OUT_DIR, and latency.md there is the table.
+# flat out, with the composited video on the stream. A headless arsim-view on
+# this machine decodes that video beside each run (when the build has one) and
+# times each picture from its capture to its decoding. Each run's --stats JSON
+# and the viewer's CSV go to OUT_DIR, and latency.md there is the table.
 # Usage: deploy/latency.sh BUILD_DIR OUT_DIR [FRAMES [SERVER_ARGS...]]
 #   FRAMES       frames processed a run (default 60)
 #   SERVER_ARGS  more arsim-server flags for every run (e.g. --volume-dims 512 --voxel-size 0.008)
@@ -22,16 +24,34 @@ server="$build/bin/arsim-server"
 scenes="$(cd "$(dirname "$0")" && pwd)/scenes"
 mkdir -p "$out"
 
+viewer="$build/bin/arsim-view"
+run_index=0
 run() {  # NAME PACE SCENE_ARGS...
   local name=$1 pace=$2
   shift 2
   local pace_args=""
   [ "$pace" = source ] && pace_args="--realtime --loop"
+  local port=$(( 7790 + 2 * run_index ))
+  run_index=$(( run_index + 1 ))
   echo "latency: $name, $pace" >&2
+  # The viewer connects first (its requests wait for the server to bind) and
+  # decodes until it is stopped after the server's last frame.
+  local viewer_pid=""
+  rm -f "$out/$name-$pace-viewer.csv"
+  if [ -x "$viewer" ]; then
+    "$viewer" --headless --video --frames 1000000 --timeout 120000 --stream-port "$port" \
+      --command-port $(( port + 1 )) --latency-csv "$out/$name-$pace-viewer.csv" > "$out/$name-$pace-viewer.log" 2>&1 &
+    viewer_pid=$!
+  fi
   # shellcheck disable=SC2086
   "$server" --source synthetic:room --initial-pose groundtruth --frames "$frames" $pace_args "$@" \
-    --stream-video --stream-port 0 --command-port 0 --quiet --stats "$out/$name-$pace.json" "${extra[@]}" \
-    > "$out/$name-$pace.log" 2>&1
+    --stream-video --stream-port "$port" --command-port $(( port + 1 )) --quiet --stats "$out/$name-$pace.json" \
+    "${extra[@]}" > "$out/$name-$pace.log" 2>&1
+  if [ -n "$viewer_pid" ]; then
+    sleep 1  # the last packets' way to the viewer
+    kill "$viewer_pid" 2>/dev/null || true
+    wait "$viewer_pid" 2>/dev/null || true
+  fi
 }
 extra=("$@")
 for pace in source flat; do
@@ -41,8 +61,32 @@ for pace in source flat; do
 done
 
 python3 - "$out" <<'EOF'
-import json, sys, os
+import csv, json, math, sys, os
 out = sys.argv[1]
+
+# The server's conventions (core/stage_timer.h): the median of an even count
+# is the mean of the middle two, other percentiles are nearest-rank.
+def nearest_rank(values, q):
+    v = sorted(values)
+    return v[min(max(math.ceil(q * len(v)) - 1, 0), len(v) - 1)]
+
+def median(values):
+    v = sorted(values)
+    n = len(v)
+    return v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2])
+
+def decoded(name, pace):
+    path = os.path.join(out, f"{name}-{pace}-viewer.csv")
+    if not os.path.exists(path):
+        return "-"
+    rows = list(csv.DictReader(open(path)))
+    if not rows:
+        return "-"
+    ms = [(int(r["decoded_ns"]) - int(r["capture_ns"])) * 1e-6 for r in rows]
+    hop = [(int(r["decoded_ns"]) - int(r["publish_ns"])) * 1e-6 for r in rows]
+    return "%.1f / %.1f / %.1f (%d pictures; %.1f after publishing)" % (
+        median(ms), nearest_rank(ms, 0.95), nearest_rank(ms, 0.99), len(ms), median(hop))
+
 rows = []
 for name, label in [("room", "synthetic room, no objects"), ("desk_drop", "desk_drop.json"),
                     ("desk_flood", "desk_flood.json (~100k particles)")]:
@@ -56,11 +100,12 @@ for name, label in [("room", "synthetic room, no objects"), ("desk_drop", "desk_
             return "%.1f" % sum(st[n]["median_ms"] for n in names if n in st)
         fusion = med("upload", "preprocess", "track", "integrate", "raycast")
         rows.append(f"| {label} | {pace_label} | {s['processed_fps']:.2f} | {s['frames']['dropped_by_capture']} | "
-                    f"{pct('state')} | {pct('video')} | {fusion} | {med('solver')} | {med('render', 'encode')} | "
+                    f"{pct('state')} | {pct('video')} | {decoded(name, pace)} | {fusion} | {med('solver')} | {med('render', 'encode')} | "
                     f"{med('stream.frame')} |")
 head = ("| scene | pace | frames a second | dropped by capture | capture -> state published, ms p50 / p95 / p99 | "
-        "capture -> video packet published, ms p50 / p95 / p99 | fusion ms | solver ms | render + encode ms | "
-        "stream ms |\n|---|---|---|---|---|---|---|---|---|---|\n")
+        "capture -> video packet published, ms p50 / p95 / p99 | capture -> picture decoded in a viewer on this "
+        "machine, ms p50 / p95 / p99 | fusion ms | solver ms | render + encode ms | stream ms |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n")
 open(os.path.join(out, "latency.md"), "w").write(head + "\n".join(rows) + "\n")
 print(head + "\n".join(rows))
 EOF
