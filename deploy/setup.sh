@@ -14,6 +14,7 @@ packages=(
   libglfw3-dev libepoxy-dev libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
   xvfb xauth
+  clang libclang-rt-14-dev libomp-dev  # the fuzz targets (deploy/fuzz.sh)
 )
 
 missing=()
