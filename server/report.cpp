@@ -1,8 +1,10 @@
 #include "report.h"
 
-#include <algorithm>
+#include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <fstream>
 
 #include "core/backend.h"
 
@@ -13,6 +15,13 @@ StageTimes all_stage_times(const RunResult& r) {
   t.merge(r.source_times);
   if (r.fusion) t.merge(r.fusion->times());
   return t;
+}
+
+std::size_t resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  std::size_t pages_total = 0, pages_resident = 0;
+  if (!(statm >> pages_total >> pages_resident)) return 0;
+  return pages_resident * std::size_t(sysconf(_SC_PAGESIZE));
 }
 
 void print_timing_table(std::ostream& out, const StageTimes& times) {
@@ -106,6 +115,12 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
       j["tracking_model"] = {{"max_depth_m", r.fusion->tracking_model().params().max_depth_m},
                              {"memory_bytes", r.fusion->tracking_model().memory_bytes()}};
   }
+  // At the run's end, as the stats topic gives it over the run.
+  const backend::MemoryUse memory = backend::memory_use();
+  j["memory"] = {{"resident_bytes", resident_bytes()},
+                 {"device_buffer_bytes", memory.buffer_bytes},
+                 {"device_used_bytes", memory.device_used_bytes},
+                 {"device_total_bytes", memory.device_total_bytes}};
   j["config"] = config;
   return j;
 }

@@ -9,7 +9,9 @@
 #include <random>
 
 #include "arsim_version.h"
+#include "core/backend.h"
 #include "io/trajectory.h"
+#include "report.h"
 #include "wire/particle_codec.h"
 
 namespace arsim {
@@ -228,6 +230,11 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
   if (source_ && source_->dropped_frames()) (*st.mutable_dropped())["capture"] = source_->dropped_frames();
   st.set_commands_served(served_);
   st.set_commands_refused(refused_ + c.malformed + c.busy);
+  const backend::MemoryUse memory = backend::memory_use();
+  st.set_resident_bytes(resident_bytes());
+  st.set_device_buffer_bytes(memory.buffer_bytes);
+  st.set_device_used_bytes(memory.device_used_bytes);
+  st.set_device_total_bytes(memory.device_total_bytes);
   publish(Topic::Stats, st.SerializeAsString());
 }
 

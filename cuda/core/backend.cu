@@ -2,6 +2,7 @@
 #include "core/backend.h"
 #include "core/hd.h"
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <cstring>
@@ -17,6 +18,10 @@
 #endif
 
 namespace arsim::backend {
+
+namespace {
+std::atomic<std::size_t> g_buffer_bytes{0};  // held by allocate(), not yet released
+}  // namespace
 
 #if defined(ARSIM_BACKEND_CUDA)
 
@@ -45,10 +50,23 @@ std::string device_description() {
 void* allocate(std::size_t bytes) {
   void* p = nullptr;
   check(cudaMalloc(&p, bytes), "cudaMalloc");
+  g_buffer_bytes += bytes;
   return p;
 }
-void release(void* p) noexcept {
-  if (p) cudaFree(p);
+void release(void* p, std::size_t bytes) noexcept {
+  if (!p) return;
+  cudaFree(p);
+  g_buffer_bytes -= bytes;
+}
+MemoryUse memory_use() {
+  MemoryUse use;
+  use.buffer_bytes = g_buffer_bytes;
+  std::size_t free_bytes = 0, total_bytes = 0;
+  if (cudaMemGetInfo(&free_bytes, &total_bytes) == cudaSuccess) {
+    use.device_used_bytes = total_bytes - free_bytes;
+    use.device_total_bytes = total_bytes;
+  }
+  return use;
 }
 namespace {
 thread_local cudaStream_t g_stream = nullptr;  // where launches go: the default stream, or a capture's
@@ -280,9 +298,19 @@ void* allocate(std::size_t bytes) {
   std::size_t rounded = (bytes + 63) / 64 * 64;
   void* p = std::aligned_alloc(64, rounded);
   if (!p) throw std::runtime_error("out of memory allocating " + std::to_string(bytes) + " bytes");
+  g_buffer_bytes += bytes;
   return p;
 }
-void release(void* p) noexcept { std::free(p); }
+void release(void* p, std::size_t bytes) noexcept {
+  if (!p) return;
+  std::free(p);
+  g_buffer_bytes -= bytes;
+}
+MemoryUse memory_use() {
+  MemoryUse use;
+  use.buffer_bytes = g_buffer_bytes;
+  return use;
+}
 namespace {
 thread_local std::vector<std::function<void()>>* g_recording = nullptr;  // a capture's launches
 // A copy between host and device inside a capture would run once, at

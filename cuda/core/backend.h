@@ -19,8 +19,21 @@ std::string device_description();
 // backend only when a device is present).
 bool device_available();
 
+// Device memory for DeviceBuffer. release takes the size allocate was given,
+// so that memory_use() can count what the buffers hold.
 void* allocate(std::size_t bytes);
-void release(void* p) noexcept;
+void release(void* p, std::size_t bytes) noexcept;
+
+// The memory a process holds on its device: the bytes in backend buffers (on
+// the CPU backend host memory, part of the resident set), and on the GPU the
+// device's memory in use as the driver reports it (every process's, with the
+// CUDA context and Thrust's temporary storage).
+struct MemoryUse {
+  std::size_t buffer_bytes = 0;
+  std::size_t device_used_bytes = 0;   // 0 on the CPU backend
+  std::size_t device_total_bytes = 0;  // 0 on the CPU backend
+};
+MemoryUse memory_use();
 void copy_to_device(void* dst, const void* src, std::size_t bytes);
 void copy_to_host(void* dst, const void* src, std::size_t bytes);
 void copy_device_to_device(void* dst, const void* src, std::size_t bytes);

@@ -16,13 +16,13 @@ class DeviceBuffer {
  public:
   DeviceBuffer() = default;
   explicit DeviceBuffer(std::size_t n) { resize(n); }
-  ~DeviceBuffer() { backend::release(ptr_); }
+  ~DeviceBuffer() { backend::release(ptr_, bytes()); }
   DeviceBuffer(const DeviceBuffer&) = delete;
   DeviceBuffer& operator=(const DeviceBuffer&) = delete;
   DeviceBuffer(DeviceBuffer&& o) noexcept : ptr_(std::exchange(o.ptr_, nullptr)), size_(std::exchange(o.size_, 0)) {}
   DeviceBuffer& operator=(DeviceBuffer&& o) noexcept {
     if (this != &o) {
-      backend::release(ptr_);
+      backend::release(ptr_, bytes());
       ptr_ = std::exchange(o.ptr_, nullptr);
       size_ = std::exchange(o.size_, 0);
     }
@@ -34,7 +34,7 @@ class DeviceBuffer {
     if (n == size_) return;
     // A captured launch may hold the old pointer.
     if (backend::LaunchGraph::capturing()) throw std::logic_error("DeviceBuffer: resized while a LaunchGraph captures");
-    backend::release(ptr_);
+    backend::release(ptr_, bytes());
     ptr_ = n ? static_cast<T*>(backend::allocate(n * sizeof(T))) : nullptr;
     size_ = n;
   }

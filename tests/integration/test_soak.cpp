@@ -4,7 +4,7 @@
 // stays flat, and its recording holds every frame it published.
 // ARSIM_SOAK_SECONDS sets the length (120 s in CI; docs/performance.md has a
 // 30-minute run); ARSIM_SOAK_CSV, where set, gets the samples (seconds,
-// resident MiB, frames a second) for the plot.
+// frames a second, resident MiB, device buffers MiB) for the plot.
 #include <gtest/gtest.h>
 #include <signal.h>
 
@@ -70,7 +70,11 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
   // Subscribed, never read: its queue fills and the server must not wait on it.
   wire::StreamClient stalled(ctx, at);
 
-  std::vector<std::pair<double, double>> memory;  // seconds, resident MiB
+  struct MemorySample {
+    double seconds, resident_mib, device_buffer_mib;
+    double reported_resident_mib;  // the server's own figure, in its stats
+  };
+  std::vector<MemorySample> memory;
   const auto start = std::chrono::steady_clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
   int spawned = 0, viewers = 0, viewers_served = 0;
@@ -88,19 +92,27 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
     }
     previous = r.object_id();
     if (tick % 10 == 5) {
-      // A viewer joins, takes a state frame and leaves.
+      // A viewer joins, takes a state frame and the stats the server publishes
+      // once a second (its device buffers), and leaves.
       wire::StreamClient viewer(ctx, at);
       viewer.join(commands);
       ++viewers;
+      bool served = false;
+      std::optional<v1::Stats> stats;
       const auto until = std::chrono::steady_clock::now() + 10s;
-      while (std::chrono::steady_clock::now() < until) {
+      while (std::chrono::steady_clock::now() < until && !(served && stats)) {
         const auto m = viewer.receive(100);
-        if (m && m->topic == wire::Topic::State) {
-          ++viewers_served;
-          break;
+        if (m && m->topic == wire::Topic::State) served = true;
+        if (m && m->topic == wire::Topic::Stats) {
+          v1::Stats st;
+          ASSERT_TRUE(st.ParseFromString(m->payload));
+          stats = st;
         }
       }
-      memory.push_back({elapsed(), resident_mib(server.pid())});
+      viewers_served += served;
+      ASSERT_TRUE(stats) << "no stats within 10 s at " << elapsed() << " s";
+      memory.push_back({elapsed(), resident_mib(server.pid()), double(stats->device_buffer_bytes()) / (1 << 20),
+                        double(stats->resident_bytes()) / (1 << 20)});
     }
     std::this_thread::sleep_until(start + std::chrono::seconds(tick + 1));
     ASSERT_FALSE(server.exited()) << "the server ended at " << elapsed() << " s:\n" << server.output();
@@ -147,20 +159,32 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
   const double early = median_of(1, 1 + quarter), late = median_of(fps.size() - quarter, fps.size());
   // Memory: no growth beyond 10% (and 32 MiB) from the second sample to the last.
   ASSERT_GE(memory.size(), 3u);
-  const double rss_early = memory[1].second, rss_late = memory.back().second;
-  std::printf("%d spawns and removes, %d viewers; %.2f frames a second early, %.2f late; resident %.1f -> %.1f MiB\n",
-              spawned, viewers, early, late, rss_early, rss_late);
+  const double rss_early = memory[1].resident_mib, rss_late = memory.back().resident_mib;
+  const double device_early = memory[1].device_buffer_mib, device_late = memory.back().device_buffer_mib;
+  std::printf(
+      "%d spawns and removes, %d viewers; %.2f frames a second early, %.2f late; resident %.1f -> %.1f MiB; "
+      "device buffers %.2f -> %.2f MiB\n",
+      spawned, viewers, early, late, rss_early, rss_late, device_early, device_late);
   if (const char* csv = std::getenv("ARSIM_SOAK_CSV")) {
     std::ofstream out(csv);
-    out << "seconds,frames_per_second,resident_mib\n";
+    out << "seconds,frames_per_second,resident_mib,device_buffer_mib\n";
     std::size_t k = 0;
     for (std::size_t w = 0; w < fps.size(); ++w) {
-      while (k + 1 < memory.size() && memory[k + 1].first <= 10.0 * double(w) + 5) ++k;
-      out << 10 * w + 5 << "," << fps[w] << "," << memory[k].second << "\n";
+      while (k + 1 < memory.size() && memory[k + 1].seconds <= 10.0 * double(w) + 5) ++k;
+      out << 10 * w + 5 << "," << fps[w] << "," << memory[k].resident_mib << "," << memory[k].device_buffer_mib
+          << "\n";
     }
   }
   EXPECT_GT(early, 0.0);
   EXPECT_GE(late, 0.8 * early) << "frames a second fell from " << early << " to " << late;
   EXPECT_LE(rss_late - rss_early, std::max(32.0, 0.1 * rss_early))
       << "resident memory grew from " << rss_early << " to " << rss_late << " MiB";
+  // Device buffers are sized by the scene, which holds one box at a time: only
+  // the mesh's buffers follow the fused surface, by kilobytes. A mebibyte is
+  // under a kilobyte a spawn over the 30-minute run.
+  EXPECT_GT(device_early, 0.0) << "the stats give no device buffers (the volume is one)";
+  EXPECT_NEAR(memory.back().reported_resident_mib, rss_late, 0.1 * rss_late)
+      << "the stats' resident set against /proc's";
+  EXPECT_LE(device_late - device_early, 1.0)
+      << "device buffers grew from " << device_early << " to " << device_late << " MiB";
 }

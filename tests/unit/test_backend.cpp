@@ -38,6 +38,22 @@ TEST(DeviceBuffer, MoveLeavesSourceEmpty) {
   EXPECT_EQ(a.data(), nullptr);
 }
 
+TEST(DeviceBuffer, MemoryUseCountsTheBytesBuffersHold) {
+  const std::size_t before = backend::memory_use().buffer_bytes;
+  {
+    DeviceBuffer<float> a(1000);
+    DeviceBuffer<uint64_t> b(10);
+    EXPECT_EQ(backend::memory_use().buffer_bytes, before + 4000 + 80);
+    a.resize(250);  // a resize releases the old array
+    EXPECT_EQ(backend::memory_use().buffer_bytes, before + 1000 + 80);
+    DeviceBuffer<float> moved = std::move(a);  // a move holds the same bytes
+    EXPECT_EQ(backend::memory_use().buffer_bytes, before + 1000 + 80);
+    b = DeviceBuffer<uint64_t>(3);  // an assignment releases what it replaces
+    EXPECT_EQ(backend::memory_use().buffer_bytes, before + 1000 + 24);
+  }
+  EXPECT_EQ(backend::memory_use().buffer_bytes, before);
+}
+
 TEST(DeviceImage, ViewIndexesRowMajor) {
   DeviceImage<int> img(4, 3);
   std::vector<int> host(12);
