@@ -22,7 +22,7 @@ target_include_directories(arsim_eval PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_eval PUBLIC arsim_io arsim_kernels Eigen3::Eigen OpenMP::OpenMP_CXX)
 
 add_library(arsim_server_core STATIC fusion_runner.cpp config.cpp report.cpp fields.cpp scene_file.cpp sim_runner.cpp
-  commands.cpp mesh_updates.cpp stream_session.cpp)
+  commands.cpp mesh_updates.cpp stream_session.cpp process.cpp)
 target_include_directories(arsim_server_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(arsim_server_core PUBLIC arsim_fusion arsim_solver arsim_sources arsim_eval arsim_wire
   arsim_version nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt)

@@ -6,6 +6,7 @@
 
 #include "command_line.h"
 #include "pipeline.h"
+#include "process.h"
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -13,6 +14,7 @@ void on_signal(int) { g_stop.store(true); }
 }  // namespace
 
 int main(int argc, char** argv) {
+  arsim::bound_heap_growth();  // a server runs for hours
   arsim::PipelineConfig config;
   if (const auto status = arsim::parse_command_line(argc, argv, config)) return *status;
   try {

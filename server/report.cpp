@@ -1,12 +1,10 @@
 #include "report.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 
 #include "core/backend.h"
+#include "process.h"
 
 namespace arsim {
 
@@ -15,13 +13,6 @@ StageTimes all_stage_times(const RunResult& r) {
   t.merge(r.source_times);
   if (r.fusion) t.merge(r.fusion->times());
   return t;
-}
-
-std::size_t resident_bytes() {
-  std::ifstream statm("/proc/self/statm");
-  std::size_t pages_total = 0, pages_resident = 0;
-  if (!(statm >> pages_total >> pages_resident)) return 0;
-  return pages_resident * std::size_t(sysconf(_SC_PAGESIZE));
 }
 
 void print_timing_table(std::ostream& out, const StageTimes& times) {

@@ -14,9 +14,6 @@ namespace arsim {
 // All stages of a run: the source's and the pipeline's, in pipeline order.
 StageTimes all_stage_times(const RunResult& r);
 
-// The process's resident set (Linux: /proc/self/statm), 0 where unreadable.
-std::size_t resident_bytes();
-
 void print_timing_table(std::ostream& out, const StageTimes& times);
 
 struct RunEvaluation {

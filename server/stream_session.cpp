@@ -11,7 +11,7 @@
 #include "arsim_version.h"
 #include "core/backend.h"
 #include "io/trajectory.h"
-#include "report.h"
+#include "process.h"
 #include "wire/particle_codec.h"
 
 namespace arsim {
@@ -208,8 +208,17 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
     x->set_last_ms(t.last(stage));
   };
   for (const auto& stage : times.stages()) add(stage, times, stage);
-  const StageTimes own = this->times();
-  for (const auto& stage : own.stages()) add(stage, own, stage);
+  // This session's stages, read where they are kept (times() would copy
+  // every sample once a second).
+  for (const auto& stage : times_.stages()) add(stage, times_, stage);
+  if (mesh_updater_) {
+    const StageTimes mesh = mesh_updater_->times();  // one stage, a sample every mesh interval
+    for (const auto& stage : mesh.stages()) add(stage, mesh, stage);
+  }
+  {
+    std::lock_guard<std::mutex> lock(video_mutex_);
+    for (const auto& stage : video_times_.stages()) add(stage, video_times_, stage);
+  }
   for (const StageTimes* extra : extra_times_)
     for (const auto& stage : extra->stages()) add(stage, *extra, stage);
   if (sim_) {

@@ -18,20 +18,30 @@ struct StageSummary {
   double median_ms = 0, p95_ms = 0, p99_ms = 0, mean_ms = 0, max_ms = 0;
 };
 
+// Nearest-rank percentile of a sorted, non-empty sample (q in [0, 1]).
+inline double percentile_of_sorted(const std::vector<double>& sorted, double q) {
+  std::size_t rank = std::size_t(std::ceil(q * double(sorted.size())));
+  rank = rank > 0 ? rank - 1 : 0;
+  return sorted[std::min(rank, sorted.size() - 1)];
+}
+
+// The median of a sorted, non-empty sample (the mean of the middle two of an even count).
+inline double median_of_sorted(const std::vector<double>& sorted) {
+  const std::size_t n = sorted.size();
+  return n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
+}
+
 // Nearest-rank percentile of a sample (q in [0, 1]).
 inline double percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
-  std::size_t rank = std::size_t(std::ceil(q * double(v.size())));
-  rank = rank > 0 ? rank - 1 : 0;
-  return v[std::min(rank, v.size() - 1)];
+  return percentile_of_sorted(v, q);
 }
 
 inline double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  return median_of_sorted(v);
 }
 
 // Milliseconds since t0 on the steady clock (no synchronisation: for stages
@@ -71,9 +81,15 @@ class StageTimes {
     if (it == stages_.end() || it->second.count == 0) return s;
     const Stage& st = it->second;
     s.count = st.count;
-    s.median_ms = median(st.kept);
-    s.p95_ms = percentile(st.kept, 0.95);
-    s.p99_ms = percentile(st.kept, 0.99);
+    // One sorted copy for the three, in storage each thread keeps: a server
+    // summarises every stage once a second, and a fresh copy of up to 256 KB
+    // each time is the kind of churn that grows a long run's heap.
+    thread_local std::vector<double> sorted;
+    sorted.assign(st.kept.begin(), st.kept.end());
+    std::sort(sorted.begin(), sorted.end());
+    s.median_ms = median_of_sorted(sorted);
+    s.p95_ms = percentile_of_sorted(sorted, 0.95);
+    s.p99_ms = percentile_of_sorted(sorted, 0.99);
     s.mean_ms = st.sum / double(st.count);
     s.max_ms = st.max;
     return s;
