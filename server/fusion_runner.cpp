@@ -1,5 +1,7 @@
 #include "fusion_runner.h"
 
+#include <algorithm>
+
 #include "source/capture.h"
 
 namespace arsim {
@@ -45,7 +47,7 @@ FusionRun::Step FusionRun::read(source::RgbdFrame& frame) {
     }
     if (step.kind == source::SourceStep::Kind::Skipped) {
       ++r.skipped;
-      r.skip_reasons.push_back(step.reason);
+      if (r.skip_reasons.size() < RunResult::kListed) r.skip_reasons.push_back(step.reason);
       return Step::Passed;
     }
     frame = std::move(step.frame);
@@ -76,9 +78,17 @@ const fusion::FrameReport& FusionRun::fuse(const source::RgbdFrame& f) {
     r.lost_episodes.back().recovered = true;
     lost_streak_open_ = false;
   }
-  if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked)
+  if (rep.state == fusion::TrackState::Tracked) {
+    r.inlier_ratio.add(rep.inlier_ratio);
+    r.rmse_m.add(rep.rmse_m);
+    r.max_seen_through_ratio = std::max(r.max_seen_through_ratio, double(rep.seen_through_ratio));
+  }
+  if (lost_now && r.lost_frames.size() < RunResult::kListed)
+    r.lost_frames.push_back({f.index, f.timestamp, rep.state, rep.loss_reason});
+  if (options_.keep_trajectory &&
+      (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked))
     r.trajectory.push_back({f.timestamp, rep.pose});
-  r.frames.push_back({f.index, f.timestamp, rep});
+  if (options_.keep_frame_records) r.frames.push_back({f.index, f.timestamp, rep});
   return rep;
 }
 

@@ -32,6 +32,12 @@ struct RunOptions {
   // count) counted from 0: a fast motion, or a stall of the pipeline, as the
   // tracker sees it.
   int drop_first = 0, drop_count = 0;
+  // Per-frame records (RunResult::frames, ::trajectory) grow with the run: a
+  // server that runs for days keeps only what its outputs use (the counts,
+  // the tracking's bounded samples and the first lost and skipped frames are
+  // kept either way).
+  bool keep_frame_records = true;
+  bool keep_trajectory = true;
   std::function<void(const RunProgress&)> progress;
   const std::atomic<bool>* stop = nullptr;  // set from a signal handler to end cleanly
 };
@@ -50,9 +56,26 @@ struct LostEpisode {
   bool reset = false;      // it ended in a reset of the model
 };
 
+// A lost or reset frame, for the report's list.
+struct LostFrame {
+  int index = 0;
+  double timestamp = 0;
+  fusion::TrackState state = fusion::TrackState::Lost;
+  std::string reason;
+};
+
 struct RunResult {
-  std::vector<io::StampedPose> trajectory;  // camera-to-world of every frame with an estimate (not lost ones)
-  std::vector<FrameRecord> frames;
+  // With RunOptions::keep_trajectory: camera-to-world of every frame with an estimate (not lost ones).
+  std::vector<io::StampedPose> trajectory;
+  std::vector<FrameRecord> frames;  // with RunOptions::keep_frame_records: every processed frame's report
+  // Of the tracked frames, however long the run: the inlier ratio, the ICP
+  // residual's RMSE, and the highest seen-through ratio (how close they came
+  // to the loss test).
+  BoundedSample inlier_ratio, rmse_m;
+  double max_seen_through_ratio = 0;
+  // The first kListed lost frames and skip reasons (their counts are lost and skipped).
+  static constexpr std::size_t kListed = 1000;
+  std::vector<LostFrame> lost_frames;
   int read = 0, processed = 0, tracked = 0, lost = 0, skipped = 0, resets = 0, dropped = 0;
   // Frames a live source (or a paced replay) had ready while the pipeline was
   // busy and replaced by newer ones: never read, so not in `read`.

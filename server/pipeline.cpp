@@ -112,6 +112,12 @@ int Pipeline::run(const std::atomic<bool>& stop) {
   options.loop = config_.server.loop;
   options.initial_pose_from_groundtruth = config_.server.initial_pose == "groundtruth";
   options.stop = &stop;
+  // The report needs no per-frame records; the camera path is kept where a
+  // run ends or writes it (an endless one, looping or live with no frame
+  // limit, would hold a pose a frame for as long as it serves).
+  options.keep_frame_records = false;
+  const bool endless = config_.server.frames == 0 && (config_.server.loop || source_->is_live());
+  options.keep_trajectory = !endless || !config_.outputs.trajectory.empty();
   FusionRun fusion(*source_, config_.server.fusion, options);
   int status = 0;
   try {

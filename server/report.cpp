@@ -63,19 +63,10 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
   }
   j["stages"] = stages;
   j["latency"] = latency;
-  std::vector<double> inliers, rmse;
-  double seen_through_max = 0;
   json lost = json::array();
-  for (const auto& f : r.frames) {
-    if (f.report.state == fusion::TrackState::Tracked) {
-      inliers.push_back(f.report.inlier_ratio);
-      rmse.push_back(f.report.rmse_m);
-      seen_through_max = std::max(seen_through_max, double(f.report.seen_through_ratio));
-    }
-    if (f.report.state == fusion::TrackState::Lost || f.report.state == fusion::TrackState::Reset)
-      lost.push_back({{"index", f.index}, {"timestamp", f.timestamp}, {"reason", f.report.loss_reason},
-                      {"state", fusion::to_string(f.report.state)}});
-  }
+  for (const auto& f : r.lost_frames)
+    lost.push_back(
+        {{"index", f.index}, {"timestamp", f.timestamp}, {"reason", f.reason}, {"state", fusion::to_string(f.state)}});
   // Each stretch of lost frames and how it ended: the recovery a user sees.
   json episodes = json::array();
   int recovered = 0, longest = 0;
@@ -85,10 +76,10 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
     recovered += e.recovered;
     longest = std::max(longest, e.frames);
   }
-  j["tracking"] = {{"median_inlier_ratio", median(inliers)},
-                   {"median_rmse_m", median(rmse)},
+  j["tracking"] = {{"median_inlier_ratio", r.inlier_ratio.median()},
+                   {"median_rmse_m", r.rmse_m.median()},
                    // How close the tracked frames came to the seen-through loss test.
-                   {"max_seen_through_ratio", seen_through_max},
+                   {"max_seen_through_ratio", r.max_seen_through_ratio},
                    {"lost_frames", lost},
                    {"lost_episodes", episodes},
                    {"recoveries", recovered},

@@ -50,72 +50,102 @@ inline double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Each stage's count, mean, maximum and last sample are exact. Its samples
-// are kept up to kKeptSamples (a quarter of an hour of frames at 30 Hz);
-// past that, a uniform sample of all of them is kept in that space
-// (reservoir sampling, Vitter's algorithm R), so a server that runs for days
-// holds a bounded amount and its percentiles are still the whole run's,
-// estimated from kKeptSamples values.
-class StageTimes {
+// A long series of values held in bounded space: its count, mean, maximum
+// and last value exactly, its values up to kKept (a quarter of an hour of
+// frames at 30 Hz) and past that a uniform sample of all of them in that
+// space (reservoir sampling, Vitter's algorithm R), so a server that runs for
+// days holds a bounded amount and its percentiles are still the whole run's,
+// estimated from kKept values.
+class BoundedSample {
  public:
-  static constexpr std::size_t kKeptSamples = 1 << 15;
+  static constexpr std::size_t kKept = 1 << 15;
 
-  void add(const std::string& stage, double ms) {
-    auto [it, fresh] = stages_.try_emplace(stage);
-    if (fresh) order_.push_back(stage);
-    Stage& s = it->second;
-    ++s.count;
-    s.sum += ms;
-    s.max = s.count == 1 ? ms : std::max(s.max, ms);
-    s.last = ms;
-    if (s.kept.size() < kKeptSamples) {
-      s.kept.push_back(ms);
+  void add(double value) {
+    ++count_;
+    sum_ += value;
+    max_ = count_ == 1 ? value : std::max(max_, value);
+    last_ = value;
+    if (kept_.size() < kKept) {
+      kept_.push_back(value);
     } else {
-      const std::size_t j = std::size_t(random_() % s.count);
-      if (j < kKeptSamples) s.kept[j] = ms;
+      const std::size_t j = std::size_t(random_() % count_);
+      if (j < kKept) kept_[j] = value;
     }
   }
-  StageSummary summary(const std::string& stage) const {
+  // other's values after this one's: its kept values added, its count, sum
+  // and maximum taken whole.
+  void merge(const BoundedSample& other) {
+    double kept_sum = 0;
+    for (double v : other.kept_) add(v), kept_sum += v;
+    count_ += other.count_ - other.kept_.size();
+    sum_ += other.sum_ - kept_sum;
+    max_ = std::max(max_, other.max_);
+    last_ = other.last_;
+  }
+  // Median, p95 and p99 (nearest rank) of the kept values, the exact count,
+  // mean and maximum; all 0 for an empty series.
+  StageSummary summary() const {
     StageSummary s;
-    auto it = stages_.find(stage);
-    if (it == stages_.end() || it->second.count == 0) return s;
-    const Stage& st = it->second;
-    s.count = st.count;
+    if (count_ == 0) return s;
+    s.count = count_;
     // One sorted copy for the three, in storage each thread keeps: a server
     // summarises every stage once a second, and a fresh copy of up to 256 KB
     // each time is the kind of churn that grows a long run's heap.
     thread_local std::vector<double> sorted;
-    sorted.assign(st.kept.begin(), st.kept.end());
+    sorted.assign(kept_.begin(), kept_.end());
     std::sort(sorted.begin(), sorted.end());
     s.median_ms = median_of_sorted(sorted);
     s.p95_ms = percentile_of_sorted(sorted, 0.95);
     s.p99_ms = percentile_of_sorted(sorted, 0.99);
-    s.mean_ms = st.sum / double(st.count);
-    s.max_ms = st.max;
+    s.mean_ms = sum_ / double(count_);
+    s.max_ms = max_;
     return s;
+  }
+  // Nearest-rank percentile of the kept values (q in [0, 1]; 0 when empty).
+  double percentile(double q) const { return arsim::percentile(kept_, q); }
+  double median() const { return arsim::median(kept_); }
+  double last() const { return last_; }
+  std::size_t count() const { return count_; }
+
+ private:
+  std::vector<double> kept_;
+  std::size_t count_ = 0;
+  double sum_ = 0, max_ = 0, last_ = 0;
+  std::minstd_rand random_;  // fixed seed: the same values give the same summary
+};
+
+// Each stage's milliseconds as a BoundedSample, the stages in the order they
+// were first seen.
+class StageTimes {
+ public:
+  static constexpr std::size_t kKeptSamples = BoundedSample::kKept;
+
+  void add(const std::string& stage, double ms) {
+    auto [it, fresh] = stages_.try_emplace(stage);
+    if (fresh) order_.push_back(stage);
+    it->second.add(ms);
+  }
+  StageSummary summary(const std::string& stage) const {
+    auto it = stages_.find(stage);
+    return it == stages_.end() ? StageSummary{} : it->second.summary();
   }
   // Nearest-rank percentile of the stage's samples (q in [0, 1]; 0 for a
   // stage never timed).
   double percentile_ms(const std::string& stage, double q) const {
     auto it = stages_.find(stage);
-    return it == stages_.end() ? 0.0 : percentile(it->second.kept, q);
+    return it == stages_.end() ? 0.0 : it->second.percentile(q);
   }
   // The stage's latest sample (0 for a stage never timed).
   double last(const std::string& stage) const {
     auto it = stages_.find(stage);
-    return it == stages_.end() ? 0.0 : it->second.last;
+    return it == stages_.end() ? 0.0 : it->second.last();
   }
-  // other's stages into this one's: a stage in both gets other's kept
-  // samples after its own, and other's count, sum and maximum.
+  // other's stages into this one's (BoundedSample::merge for a stage in both).
   void merge(const StageTimes& other) {
     for (const auto& stage : other.stages()) {
-      const Stage& from = other.stages_.at(stage);
-      for (double ms : from.kept) add(stage, ms);
-      Stage& to = stages_.at(stage);
-      to.count += from.count - from.kept.size();
-      to.sum += from.sum - sum_of(from.kept);
-      to.max = std::max(to.max, from.max);
-      to.last = from.last;
+      auto [it, fresh] = stages_.try_emplace(stage);
+      if (fresh) order_.push_back(stage);
+      it->second.merge(other.stages_.at(stage));
     }
   }
   // Stages in the order they were first seen.
@@ -126,19 +156,8 @@ class StageTimes {
   }
 
  private:
-  struct Stage {
-    std::vector<double> kept;
-    std::size_t count = 0;
-    double sum = 0, max = 0, last = 0;
-  };
-  static double sum_of(const std::vector<double>& v) {
-    double sum = 0;
-    for (double x : v) sum += x;
-    return sum;
-  }
-  std::map<std::string, Stage> stages_;
+  std::map<std::string, BoundedSample> stages_;
   std::vector<std::string> order_;
-  std::minstd_rand random_;  // fixed seed: the same samples give the same summary
 };
 
 // Times one stage: synchronises the backend at the start and at the end.

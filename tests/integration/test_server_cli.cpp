@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_util.h"
 #include "io/ply.h"
 #include "io/trajectory.h"
 #include "test_util.h"
@@ -72,6 +73,29 @@ TEST(ServerCli, ARecordingDropsNothingAndARealtimeReplayCountsWhatItDrops) {
   const auto paced = nlohmann::json::parse(test::read_text(tmp.file("paced.json")));
   EXPECT_EQ(paced["frames"]["read"].get<int>() + paced["frames"]["dropped_by_capture"].get<int>(), 20);
   EXPECT_GE(paced["wall_seconds"].get<double>(), 19 / 30.0);
+}
+
+// A run with no end (a looping recording with no frame limit, as a live
+// camera's) keeps no pose a frame unless it is to write them: its report
+// still gives the tracking's medians, and with --trajectory every tracked
+// pose is written.
+TEST(ServerCli, AnEndlessRunKeepsTheCameraPathOnlyToWriteIt) {
+  test::TempDir tmp;
+  test::write_text(tmp.file("c.json"), R"({"synthetic": {"frames": 4}})");
+  const std::string common = std::string(ARSIM_SERVER_BINARY) + " " + test::kSmallRoom + " --config " +
+                             tmp.file("c.json") + " --no-stream --loop --frames 0";
+  auto run_for_a_while = [&](const std::string& extra, const std::string& stats) {
+    test::Background server(common + " --stats " + stats + extra, tmp.file("server.log"));
+    std::this_thread::sleep_for(std::chrono::seconds(6));
+    EXPECT_EQ(server.stop(SIGINT), 0) << server.output();
+    return nlohmann::json::parse(test::read_text(stats));
+  };
+  const auto kept_none = run_for_a_while("", tmp.file("none.json"));
+  EXPECT_GT(kept_none["frames"]["tracked"].get<int>(), 4) << "the loop did not come round";
+  EXPECT_GT(kept_none["tracking"]["median_inlier_ratio"].get<double>(), 0.5);
+  EXPECT_FALSE(kept_none.contains("ate")) << "an endless run evaluated a path it should not have kept";
+  const auto written = run_for_a_while(" --trajectory " + tmp.file("t.txt"), tmp.file("written.json"));
+  EXPECT_EQ(io::read_tum_trajectory(tmp.file("t.txt")).size(), written["frames"]["tracked"].get<std::size_t>());
 }
 
 TEST(ServerCli, RefusesBadInputWithAClearMessage) {
