@@ -53,13 +53,16 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
   const int seconds = env ? std::atoi(env) : 120;
   ASSERT_GE(seconds, 60) << "ARSIM_SOAK_SECONDS: at least 60";
   test::TempDir tmp;
-  // The small room at 160 x 120, its first 60 frames in a loop: what is
+  // The small room, its first 60 frames in a loop: what is
   // tested is the session's length, not the cost of a frame, and after the
   // first pass the fused room (and so the work a frame does) stops growing.
+  // At the Kinect's 640 x 480, the resolution tracking's defaults are for: at
+  // a quarter of it the synthetic room's frames are mostly lost, and a frame
+  // that is lost is not fused.
   test::write_text(tmp.file("loop.json"), R"({"synthetic": {"frames": 60}})");
   test::Background server(
       std::string(ARSIM_SERVER_BINARY) + " " + test::kSmallRoom + " --config " + tmp.file("loop.json") +
-          " --intrinsics 131.25,131.25,79.5,59.5,160,120 --loop --frames 0 --scene " + test::write_scene(tmp) +
+          " --loop --frames 0 --scene " + test::write_scene(tmp) +
           " --stream-port 0 --command-port 0 --record " + tmp.file("rec.mcap") + " --stats " + tmp.file("stats.json"),
       tmp.file("server.log"));
   zmq::context_t ctx(1);
@@ -125,6 +128,9 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
   // none missing; their publish times give the frame rate over the run.
   const auto stats = nlohmann::json::parse(test::read_text(tmp.file("stats.json")));
   const int processed = stats["frames"]["processed"].get<int>();
+  // The room fused throughout: the loop's jump back to its first frame is
+  // found again within a few frames, so nearly every frame tracks.
+  EXPECT_GE(stats["frames"]["tracked"].get<int>(), 0.8 * processed) << "the soak's frames were mostly lost";
   uint64_t states = 0, expected_seq = 1;
   bool in_order = true;
   std::vector<double> published_s;
