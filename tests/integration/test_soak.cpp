@@ -185,9 +185,9 @@ TEST(Soak, SpawnsRemovesAndViewersForMinutesKeepTheFrameRateMemoryAndRecording) 
   EXPECT_GE(late, 0.8 * early) << "frames a second fell from " << early << " to " << late;
   EXPECT_LE(rss_late - rss_early, std::max(32.0, 0.1 * rss_early))
       << "resident memory grew from " << rss_early << " to " << rss_late << " MiB";
-  // Device buffers are sized by the scene, which holds one box at a time: only
-  // the mesh's buffers follow the fused surface, by kilobytes. A mebibyte is
-  // under a kilobyte a spawn over the 30-minute run.
+  // Device buffers are sized by the scene, which holds one box at a time; the
+  // solver's table of objects keeps an entry of a few bytes for each removed
+  // one. A mebibyte is under a kilobyte a spawn over the 30-minute run.
   EXPECT_GT(device_early, 0.0) << "the stats give no device buffers (the volume is one)";
   EXPECT_NEAR(memory.back().reported_resident_mib, rss_late, 0.1 * rss_late)
       << "the stats' resident set against /proc's";
