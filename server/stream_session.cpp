@@ -186,11 +186,17 @@ void StreamSession::publish_mesh(v1::MeshUpdate update) {
   publish(Topic::Mesh, update.SerializeAsString());
 }
 
-StageTimes StreamSession::times() const {
-  StageTimes all = times_;
-  if (mesh_updater_) all.merge(mesh_updater_->times());
+template <class Visit>
+void StreamSession::visit_times(Visit&& visit) const {
+  visit(times_);
+  if (mesh_updater_) visit(mesh_updater_->times());  // a copy: the worker's
   std::lock_guard<std::mutex> lock(video_mutex_);
-  all.merge(video_times_);
+  visit(video_times_);
+}
+
+StageTimes StreamSession::times() const {
+  StageTimes all;
+  visit_times([&](const StageTimes& t) { all.merge(t); });
   return all;
 }
 
@@ -210,15 +216,9 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
   for (const auto& stage : times.stages()) add(stage, times, stage);
   // This session's stages, read where they are kept (times() would copy
   // every sample once a second).
-  for (const auto& stage : times_.stages()) add(stage, times_, stage);
-  if (mesh_updater_) {
-    const StageTimes mesh = mesh_updater_->times();  // one stage, a sample every mesh interval
-    for (const auto& stage : mesh.stages()) add(stage, mesh, stage);
-  }
-  {
-    std::lock_guard<std::mutex> lock(video_mutex_);
-    for (const auto& stage : video_times_.stages()) add(stage, video_times_, stage);
-  }
+  visit_times([&](const StageTimes& t) {
+    for (const auto& stage : t.stages()) add(stage, t, stage);
+  });
   for (const StageTimes* extra : extra_times_)
     for (const auto& stage : extra->stages()) add(stage, *extra, stage);
   if (sim_) {

@@ -6,11 +6,9 @@
 // recording file, every published message is also written to it.
 #include <chrono>
 #include <functional>
-#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
-#include <tuple>
 #include <vector>
 
 #include "arsim.pb.h"
@@ -83,6 +81,10 @@ class StreamSession {
   void update_mesh(const source::RgbdFrame& frame, const fusion::KinectFusion& fusion);
   void publish_mesh(v1::MeshUpdate update);
   void publish_stats(double source_time, const StageTimes& times);
+  // Calls visit with each of this session's timing tables: its own, the mesh
+  // updater's and the video's (under the video's lock).
+  template <class Visit>
+  void visit_times(Visit&& visit) const;
 
   StreamSettings settings_;
   std::string source_uri_;
