@@ -4,6 +4,7 @@ arsim_kernel_library(arsim_kernels
   fusion/preprocess.cu
   fusion/icp.cu
   fusion/dense_volume.cu
+  fusion/hashed_volume.cu
   fusion/marching_cubes_table.cpp
   synthetic/render.cu
   synthetic/room.cpp

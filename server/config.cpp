@@ -1,6 +1,6 @@
 #include "config.h"
 #include "json_util.h"
-#include "fusion/dense_grid.h"
+#include "fusion/tsdf_update.h"
 
 #include <cmath>
 #include <cstdio>
@@ -79,7 +79,8 @@ json to_json(const ServerConfig& c) {
   j["synthetic"] = {{"frames", c.source_options.synthetic_frames},
                     {"seed", c.source_options.synthetic_seed},
                     {"noise", c.source_options.synthetic_noise}};
-  j["volume"] = {{"dims", json::array({v.dims.x, v.dims.y, v.dims.z})},
+  j["volume"] = {{"kind", fusion::to_string(v.kind)},
+                 {"dims", json::array({v.dims.x, v.dims.y, v.dims.z})},
                  {"voxel_size_m", v.voxel_size_m},
                  {"center_in_first_camera_m", vec3_json(f.volume_center_in_first_camera)},
                  {"truncation_m", v.integration.truncation_m},
@@ -90,7 +91,10 @@ json to_json(const ServerConfig& c) {
                  {"perpendicular_sdf", v.integration.perpendicular_sdf},
                  {"min_incidence_cos", v.integration.min_incidence_cos},
                  {"skip_free_bricks", v.skip_free_bricks},
-                 {"smooth_collision_field", v.smooth_collision_field}};
+                 {"smooth_collision_field", v.smooth_collision_field},
+                 {"block_capacity", v.hash.block_capacity},
+                 {"hash_buckets", v.hash.bucket_count},
+                 {"hash_overflow", v.hash.overflow_capacity}};
   j["bilateral"] = {{"sigma_space_px", f.bilateral.sigma_space_px},
                     {"sigma_depth_m", f.bilateral.sigma_depth_m},
                     {"radius_px", f.bilateral.radius_px}};
@@ -160,10 +164,17 @@ void apply_json(ServerConfig& c, const json& j) {
   }
   if (j.contains("volume")) {
     const json& v = j["volume"];
-    check_keys(v, "volume", {"dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight", "depth_noise_weighting",
+    check_keys(v, "volume", {"kind", "dims", "voxel_size_m", "center_in_first_camera_m", "truncation_m", "max_weight", "depth_noise_weighting",
                              "min_depth_m", "max_depth_m", "perpendicular_sdf", "min_incidence_cos",
-                             "skip_free_bricks", "smooth_collision_field"});
+                             "skip_free_bricks", "smooth_collision_field", "block_capacity", "hash_buckets",
+                             "hash_overflow"});
     auto& vc = f.volume;
+    if (v.contains("kind")) {
+      const std::string kind = get<std::string>(v["kind"], "volume.kind");
+      if (kind == "dense") vc.kind = fusion::VolumeKind::Dense;
+      else if (kind == "hashed") vc.kind = fusion::VolumeKind::Hashed;
+      else throw ConfigError("volume.kind: \"" + kind + "\" is not one of dense, hashed");
+    }
     if (v.contains("dims")) {
       const json& d = v["dims"];
       if (d.is_number_integer()) {
@@ -190,6 +201,9 @@ void apply_json(ServerConfig& c, const json& j) {
     if (v.contains("skip_free_bricks")) vc.skip_free_bricks = get<bool>(v["skip_free_bricks"], "volume.skip_free_bricks");
     if (v.contains("smooth_collision_field"))
       vc.smooth_collision_field = get<bool>(v["smooth_collision_field"], "volume.smooth_collision_field");
+    if (v.contains("block_capacity")) vc.hash.block_capacity = get<int>(v["block_capacity"], "volume.block_capacity");
+    if (v.contains("hash_buckets")) vc.hash.bucket_count = get<int>(v["hash_buckets"], "volume.hash_buckets");
+    if (v.contains("hash_overflow")) vc.hash.overflow_capacity = get<int>(v["hash_overflow"], "volume.hash_overflow");
   }
   if (j.contains("bilateral")) {
     const json& b = j["bilateral"];
@@ -316,6 +330,10 @@ void validate(const ServerConfig& c) {
           "volume.max_depth_m: must exceed volume.min_depth_m");
   require(v.integration.min_incidence_cos >= 0 && v.integration.min_incidence_cos < 1,
           "volume.min_incidence_cos: 0 to below 1");
+  require(v.hash.block_capacity >= 1 && v.hash.block_capacity <= (1 << 22), "volume.block_capacity: 1 to 4194304 blocks");
+  require(v.hash.bucket_count >= 1 && v.hash.bucket_count <= (1 << 26), "volume.hash_buckets: 1 to 67108864");
+  require(v.hash.overflow_capacity >= 0 && v.hash.overflow_capacity <= (1 << 24),
+          "volume.hash_overflow: 0 to 16777216 entries");
   require(f.bilateral.sigma_space_px > 0, "bilateral.sigma_space_px: must be > 0");
   require(f.bilateral.sigma_depth_m > 0, "bilateral.sigma_depth_m: must be > 0");
   require(f.bilateral.radius_px >= 0 && f.bilateral.radius_px <= 15, "bilateral.radius_px: 0 to 15");

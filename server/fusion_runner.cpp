@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include <spdlog/spdlog.h>
+
 #include "source/capture.h"
 
 namespace arsim {
@@ -65,6 +67,16 @@ const fusion::FrameReport& FusionRun::fuse(const source::RgbdFrame& f) {
       r.fusion->process(f.depth.data(), f.color.empty() ? nullptr : f.color.data(), f.color_registered, f.timestamp);
   const fusion::FrameReport& rep = last_;
   ++r.processed;
+  if (!pool_full_logged_) {
+    const fusion::VolumeUse use = r.fusion->volume().use();
+    if (use.blocks_refused > 0) {
+      // Once: the model stops growing, tracking goes on against what it holds.
+      spdlog::warn("volume: frame {} needed blocks beyond volume.block_capacity ({} blocks) or volume.hash_overflow "
+                   "({} entries); the model keeps what it holds and does not grow (the stats count what was refused)",
+                   f.index, use.block_capacity, use.overflow_capacity);
+      pool_full_logged_ = true;
+    }
+  }
   if (rep.state == fusion::TrackState::First || rep.state == fusion::TrackState::Tracked) ++r.tracked;
   if (rep.state == fusion::TrackState::Lost) ++r.lost;
   if (rep.state == fusion::TrackState::Reset) ++r.lost, ++r.resets;

@@ -119,6 +119,7 @@ class FusionRun {
   fusion::FrameReport last_;
   std::optional<int> total_;
   std::chrono::steady_clock::time_point started_;
+  bool pool_full_logged_ = false;  // the volume's storage ran out, and the log said so
   bool lost_streak_open_ = false;  // the last processed frame was lost and its episode is still open
 };
 

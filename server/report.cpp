@@ -91,7 +91,14 @@ nlohmann::json stats_json(const RunResult& r, const RunEvaluation& e, const nloh
     j["surface_error"] = {{"vertices", e.surface->vertices}, {"mean_m", e.surface->mean_m}, {"rms_m", e.surface->rms_m},
                           {"median_m", e.surface->median_m}, {"p95_m", e.surface->p95_m}};
   if (r.fusion) {
+    const fusion::VolumeUse use = r.fusion->volume().use();
     j["volume"] = {{"kind", r.fusion->volume().kind()}, {"memory_bytes", r.fusion->volume().memory_bytes()}};
+    if (use.block_capacity > 0)
+      j["volume"].update({{"blocks", use.blocks},
+                          {"block_capacity", use.block_capacity},
+                          {"blocks_refused", use.blocks_refused},
+                          {"overflow_entries", use.overflow_entries},
+                          {"overflow_capacity", use.overflow_capacity}});
     // A tracking-only model (tracking.max_depth_m) is memory too.
     if (&r.fusion->tracking_model() != &r.fusion->volume())
       j["tracking_model"] = {{"max_depth_m", r.fusion->tracking_model().params().max_depth_m},

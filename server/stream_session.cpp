@@ -244,6 +244,9 @@ void StreamSession::publish_stats(double source_time, const StageTimes& times) {
   st.set_device_buffer_bytes(memory.buffer_bytes);
   st.set_device_used_bytes(memory.device_used_bytes);
   st.set_device_total_bytes(memory.device_total_bytes);
+  st.set_volume_blocks(volume_use_.blocks);
+  st.set_volume_block_capacity(volume_use_.block_capacity);
+  st.set_volume_blocks_refused(volume_use_.blocks_refused);
   publish(Topic::Stats, st.SerializeAsString());
 }
 
@@ -324,6 +327,7 @@ void StreamSession::publish_frame(const source::RgbdFrame& frame, const fusion::
     times_.add("latency.state", double(published - frame.received_unix_ns) * 1e-6);
 
   update_mesh(frame, fusion);
+  volume_use_ = fusion.volume().use();
   const auto now = std::chrono::steady_clock::now();
   if (std::chrono::duration<double>(now - last_stats_).count() >= settings_.stats_interval_s) {
     last_stats_ = now;

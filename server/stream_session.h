@@ -102,6 +102,7 @@ class StreamSession {
   StageTimes video_times_;
   uint64_t frame_seq_ = 0, mesh_seq_ = 0, registry_seq_ = 0, stats_seq_ = 0;
   std::string last_registry_;
+  fusion::VolumeUse volume_use_;  // as the last frame left it, for the stats
   std::unique_ptr<MeshUpdater> mesh_updater_;  // null: no mesh on the stream
   std::chrono::steady_clock::time_point last_mesh_, last_stats_;
   bool header_sent_ = false;

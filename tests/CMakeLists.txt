@@ -63,13 +63,14 @@ function(arsim_test name label)
   gtest_discover_tests(${name} PROPERTIES LABELS "${label}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-arsim_kernel_library(arsim_test_kernels unit/launch_graph_kernels.cu)
+arsim_kernel_library(arsim_test_kernels unit/launch_graph_kernels.cu unit/scene_query_kernels.cu)
 target_link_libraries(arsim_test_kernels PUBLIC arsim_kernels)
 arsim_test(test_kernels unit
   unit/test_backend.cpp
   unit/test_preprocess.cpp
   unit/test_icp.cpp
   unit/test_volume.cpp
+  unit/test_hashed_volume.cpp
   unit/test_marching_cubes.cpp
   unit/test_synthetic.cpp)
 target_link_libraries(test_kernels PRIVATE arsim_test_kernels)

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
@@ -90,6 +91,39 @@ RenderedFrame render(const Rigid3& T, bool noise, const synthetic::SceneDesc* sc
   synthetic::render_kinect_frame(scene ? *scene : synthetic::room_scene().scene, k, T, n, 1, frame,
                                  {clean.view(), normals.view(), depth.view(), color.view()});
   return {depth.buffer().download(), color.buffer().download()};
+}
+
+synthetic::SceneDesc sphere_scene(Vec3 center, float radius) {
+  synthetic::SceneBuilder b;
+  const int m = b.material({0.8f, 0.1f, 0.1f});
+  b.begin_group();
+  b.add(synthetic::Shape::Sphere, center, {radius, 0, 0}, m);
+  b.end_group(true);
+  return b.scene();
+}
+
+std::vector<Rigid3> views_around(Vec3 center, float distance) {
+  std::vector<Vec3> eyes = {{0, 1, 0.01f}, {0, -1, 0.01f}};
+  for (float el : {-0.785f, 0.0f, 0.785f})
+    for (int i = 0; i < 8; ++i) {
+      const float az = i * 0.785f;
+      eyes.push_back(Vec3{std::cos(el) * std::cos(az), std::sin(el), std::cos(el) * std::sin(az)});
+    }
+  std::vector<Rigid3> poses;
+  for (const Vec3& e : eyes) poses.push_back(synthetic::look_at(center + e * distance, center));
+  return poses;
+}
+
+std::string open_mesh_edge(const Mesh& m) {
+  std::map<std::pair<uint32_t, uint32_t>, int> directed;
+  for (std::size_t t = 0; t < m.triangle_count(); ++t)
+    for (int e = 0; e < 3; ++e) ++directed[{m.indices[3 * t + e], m.indices[3 * t + (e + 1) % 3]}];
+  for (const auto& [edge, count] : directed) {
+    const std::string name = std::to_string(edge.first) + "-" + std::to_string(edge.second);
+    if (count != 1) return "edge " + name + " used twice in one direction";
+    if (!directed.count({edge.second, edge.first})) return "boundary edge " + name;
+  }
+  return "";
 }
 
 Mat3 rotation(Vec3 a, float angle) {

@@ -50,6 +50,7 @@ int run_command(const std::string& command, std::string& output);
   }
 
 #include "core/intrinsics.h"
+#include "fusion/mesh.h"
 #include "synthetic/render.h"
 #include "synthetic/scene.h"
 
@@ -69,6 +70,16 @@ RenderedFrame render(const Rigid3& cam_to_world, bool noise = false, const synth
 // A depth image of two fronto-parallel walls: left_m on the image's left
 // half, right_m on its right.
 std::vector<float> two_walls_depth(const Intrinsics& k, float left_m, float right_m);
+
+// A red sphere alone, the volume tests' subject, and the 26 views of it from
+// `distance` away: rings of 8 at -45, 0 and 45 degrees elevation, and the poles.
+synthetic::SceneDesc sphere_scene(Vec3 center, float radius);
+std::vector<Rigid3> views_around(Vec3 center, float distance);
+
+// What keeps a mesh from being closed and consistently oriented (every edge
+// in exactly two triangles, once in each direction): the first such edge, or
+// empty for a closed mesh.
+std::string open_mesh_edge(const Mesh& mesh);
 
 // Rotation by angle (radians) about a unit axis.
 Mat3 rotation(Vec3 axis, float angle);

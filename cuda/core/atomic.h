@@ -21,6 +21,68 @@ ARSIM_HD inline void atomic_add(int* address, int value) {
 #endif
 }
 
+// The value before the add: a slot taken from a shared counter.
+ARSIM_HD inline int atomic_fetch_add(int* address, int value) {
+#if defined(__CUDA_ARCH__)
+  return atomicAdd(address, value);
+#else
+  return __atomic_fetch_add(address, value, __ATOMIC_RELAXED);
+#endif
+}
+
+// Compare-and-swap: stores desired where *address equals expected; returns
+// what *address held before (expected when the swap happened). The voxel
+// hash inserts its keys with these, so that threads racing for one slot
+// agree on who took it.
+ARSIM_HD inline int atomic_cas(int* address, int expected, int desired) {
+#if defined(__CUDA_ARCH__)
+  return atomicCAS(address, expected, desired);
+#else
+  __atomic_compare_exchange_n(address, &expected, desired, false, __ATOMIC_ACQ_REL, __ATOMIC_ACQUIRE);
+  return expected;
+#endif
+}
+
+ARSIM_HD inline long long atomic_cas(long long* address, long long expected, long long desired) {
+#if defined(__CUDA_ARCH__)
+  return static_cast<long long>(atomicCAS(reinterpret_cast<unsigned long long*>(address),
+                                          static_cast<unsigned long long>(expected),
+                                          static_cast<unsigned long long>(desired)));
+#else
+  __atomic_compare_exchange_n(address, &expected, desired, false, __ATOMIC_ACQ_REL, __ATOMIC_ACQUIRE);
+  return expected;
+#endif
+}
+
+// Orders this thread's earlier stores before its later ones as other
+// threads see them: an entry is written whole before a link publishes it.
+ARSIM_HD inline void store_fence() {
+#if defined(__CUDA_ARCH__)
+  __threadfence();
+#else
+  __atomic_thread_fence(__ATOMIC_RELEASE);
+#endif
+}
+
+// A read of a word other threads may be storing to in the same launch.
+template <class T>
+ARSIM_HD inline T atomic_load(const T* address) {
+#if defined(__CUDA_ARCH__)
+  return *static_cast<const volatile T*>(address);
+#else
+  return __atomic_load_n(address, __ATOMIC_ACQUIRE);
+#endif
+}
+
+template <class T>
+ARSIM_HD inline void atomic_store(T* address, T value) {
+#if defined(__CUDA_ARCH__)
+  *static_cast<volatile T*>(address) = value;
+#else
+  __atomic_store_n(address, value, __ATOMIC_RELEASE);
+#endif
+}
+
 // A vector summed in fixed point, in units of 2^-40 (about 1e-12 of a metre
 // or a newton). Float atomics round in the order the threads arrive, which
 // differs from run to run, so a frame run twice would not give the same

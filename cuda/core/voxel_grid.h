@@ -1,11 +1,14 @@
 #pragma once
-// The dense voxel grid as kernels see it: its voxels, their colours, and
-// trilinear reads of the TSDF. Fusion writes it (fusion/dense_volume.cu) and
-// the physics' scene view reads it (scene/scene_sdf.h), so it lives below both.
+// A TSDF grid as kernels see it: its voxels, their colours, and trilinear
+// reads of the TSDF. Dense (a regular array) or hashed (8^3-voxel blocks found
+// through core/voxel_hash.h); fusion writes it (fusion/dense_volume.cu,
+// fusion/hashed_volume.cu) and the physics' scene view reads it
+// (scene/scene_sdf.h), so it lives below both.
 #include <cstdint>
 
 #include "core/hd.h"
 #include "core/math.h"
+#include "core/voxel_hash.h"
 
 namespace arsim {
 
@@ -22,14 +25,63 @@ struct Rgba8 {
 
 constexpr float kTsdfScale = 32767.0f;
 
-struct DenseGridView {
+struct VoxelGridView {
+  // Dense: dims.x * dims.y * dims.z voxels, x fastest. Hashed: the block
+  // pool, kBlockVoxels a block in index_in_block order.
   Voxel* voxels;
-  Rgba8* colors;
-  Int3 dims;
+  Rgba8* colors;  // beside the voxels, or null
+  Int3 dims;      // dense: voxels per axis (hashed: unused)
   float voxel_size;
-  Vec3 origin;  // minimum corner; voxel (i,j,k) has its centre at origin + (i+0.5, j+0.5, k+0.5) * voxel_size
+  // Voxel (i,j,k) has its centre at origin + (i+0.5, j+0.5, k+0.5) *
+  // voxel_size; a dense grid's minimum corner.
+  Vec3 origin;
+  BlockHashView hash{};  // entries null: dense
 
+  ARSIM_HD bool hashed() const { return hash.entries != nullptr; }
   ARSIM_HD int index(int x, int y, int z) const { return x + dims.x * (y + dims.y * z); }
+
+  // Whether the voxels from (x - below, y - below, z - below) to (x + above,
+  // y + above, z + above) can be stored: inside a dense grid, within the
+  // coordinate range of a hashed one.
+  ARSIM_HD bool contains(int x, int y, int z, int below, int above) const {
+    if (hashed()) {
+      constexpr int l = kVoxelCoordLimit;
+      return x - below > -l && y - below > -l && z - below > -l && x + above < l && y + above < l && z + above < l;
+    }
+    return x - below >= 0 && y - below >= 0 && z - below >= 0 && x + above < dims.x && y + above < dims.y &&
+           z + above < dims.z;
+  }
+
+  // The last block a hashed read found, so that reads of neighbouring
+  // voxels (a cell's corners) look the table up once a block.
+  struct Cursor {
+    Int3 block{-2 * kBlockCoordLimit, 0, 0};  // none
+    int pool = kNoBlock;
+  };
+  ARSIM_HD long long stored_at(int x, int y, int z, Cursor& cursor) const {
+    if (!hashed()) return index(x, y, z);
+    const Int3 b = block_of_voxel(x, y, z);
+    if (b.x != cursor.block.x || b.y != cursor.block.y || b.z != cursor.block.z) {
+      cursor.block = b;
+      cursor.pool = hash.find(b);
+    }
+    return cursor.pool >= 0 ? static_cast<long long>(cursor.pool) * kBlockVoxels + index_in_block(x, y, z) : -1;
+  }
+
+  // The voxel at (x, y, z), which contains() must allow; unobserved (weight
+  // 0) where a hashed grid stores none.
+  ARSIM_HD Voxel voxel(int x, int y, int z, Cursor& cursor) const {
+    const long long i = stored_at(x, y, z, cursor);
+    return i >= 0 ? voxels[i] : Voxel{0, 0};
+  }
+  ARSIM_HD Voxel voxel(int x, int y, int z) const {
+    Cursor cursor;
+    return voxel(x, y, z, cursor);
+  }
+  ARSIM_HD Rgba8 color(int x, int y, int z, Cursor& cursor) const {
+    const long long i = stored_at(x, y, z, cursor);
+    return i >= 0 ? colors[i] : Rgba8{0, 0, 0, 0};
+  }
   ARSIM_HD Vec3 center(int x, int y, int z) const {
     return origin + Vec3{(x + 0.5f) * voxel_size, (y + 0.5f) * voxel_size, (z + 0.5f) * voxel_size};
   }
@@ -42,7 +94,8 @@ struct DenseGridView {
   // the branch that guards it), eight memory latencies in a row.
   ARSIM_HD bool corners(int x0, int y0, int z0, float c[8]) const {
     Voxel v[8];
-    for (int i = 0; i < 8; ++i) v[i] = voxels[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+    Cursor cursor;
+    for (int i = 0; i < 8; ++i) v[i] = voxel(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1), cursor);
     bool observed = true;
     for (int i = 0; i < 8; ++i) {
       observed = observed && v[i].weight != 0;
@@ -59,7 +112,7 @@ struct DenseGridView {
   ARSIM_HD bool trilinear(Vec3 p, float& tsdf) const {
     const Vec3 g = to_grid(p);
     const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
-    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    if (!contains(x0, y0, z0, 0, 1)) return false;
     const float fx = g.x - x0, fy = g.y - y0, fz = g.z - z0;
     float c[8];
     if (!corners(x0, y0, z0, c)) return false;
@@ -74,11 +127,12 @@ struct DenseGridView {
   ARSIM_HD bool trilinear_color(Vec3 p, float rgb[3]) const {
     const Vec3 g = to_grid(p);
     const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
-    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    if (!contains(x0, y0, z0, 0, 1)) return false;
     const float f[3] = {g.x - x0, g.y - y0, g.z - z0};
     float sum[3] = {0, 0, 0}, total = 0;
+    Cursor cursor;
     for (int i = 0; i < 8; ++i) {
-      const Rgba8 c = colors[index(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1))];
+      const Rgba8 c = color(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1), cursor);
       if (c.a == 0) continue;
       float w = 1.0f;
       for (int axis = 0; axis < 3; ++axis) w *= (i >> axis) & 1 ? f[axis] : 1.0f - f[axis];
@@ -94,8 +148,8 @@ struct DenseGridView {
   ARSIM_HD bool nearest(Vec3 p, float& tsdf) const {
     const Vec3 g = to_grid(p);
     const int x = int(floorf(g.x + 0.5f)), y = int(floorf(g.y + 0.5f)), z = int(floorf(g.z + 0.5f));
-    if (x < 0 || y < 0 || z < 0 || x >= dims.x || y >= dims.y || z >= dims.z) return false;
-    const Voxel v = voxels[index(x, y, z)];
+    if (!contains(x, y, z, 0, 0)) return false;
+    const Voxel v = voxel(x, y, z);
     if (v.weight == 0) return false;
     tsdf = tsdf_of(v);
     return true;
@@ -122,13 +176,14 @@ struct DenseGridView {
   ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
     const Vec3 q = to_grid(p);
     const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
-    if (x0 >= 1 && y0 >= 1 && z0 >= 1 && x0 + 2 < dims.x && y0 + 2 < dims.y && z0 + 2 < dims.z) {
+    if (contains(x0, y0, z0, 1, 2)) {
       const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
       // Corner (a, b, c) of the 4 x 4 x 4 block from (x0 - 1, y0 - 1, z0 - 1);
       // only the cross through the middle 2 x 2 x 2 is read.
       bool observed = true;
+      Cursor cursor;
       auto at = [&](int a, int b, int c) {
-        const Voxel v = voxels[index(x0 - 1 + a, y0 - 1 + b, z0 - 1 + c)];
+        const Voxel v = voxel(x0 - 1 + a, y0 - 1 + b, z0 - 1 + c, cursor);
         observed = observed && v.weight != 0;
         return tsdf_of(v);
       };
@@ -162,7 +217,7 @@ struct DenseGridView {
   ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
     const Vec3 q = to_grid(p);
     const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
-    if (x0 < 0 || y0 < 0 || z0 < 0 || x0 + 1 >= dims.x || y0 + 1 >= dims.y || z0 + 1 >= dims.z) return false;
+    if (!contains(x0, y0, z0, 0, 1)) return false;
     const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
     float c[8];
     if (!corners(x0, y0, z0, c)) return false;

@@ -30,7 +30,7 @@ struct CollisionFilter {
   struct Partial {
     float sum = 0.0f, taps = 0.0f;
   };
-  static ARSIM_HD Partial plane(const DenseGridView& g, int x, int y, int z) {
+  static ARSIM_HD Partial plane(const VoxelGridView& g, int x, int y, int z) {
     Partial p;
     if (z < 0 || z >= g.dims.z) return p;
     for (int j = -kRadius; j <= kRadius; ++j) {
@@ -42,7 +42,7 @@ struct CollisionFilter {
         const Voxel v = g.voxels[g.index(xi, yj, z)];
         if (v.weight == 0) continue;
         const float w = tap(i) * tap(j);
-        p.sum += w * DenseGridView::tsdf_of(v);
+        p.sum += w * VoxelGridView::tsdf_of(v);
         p.taps += w;
       }
     }

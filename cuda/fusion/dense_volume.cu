@@ -1,7 +1,4 @@
 // Dense TSDF grid: integration, raycast and marching cubes over a regular grid.
-#include <thrust/binary_search.h>
-#include <thrust/unique.h>
-
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -9,8 +6,9 @@
 
 #include "core/parallel.h"
 #include "fusion/collision_field.h"
-#include "fusion/dense_grid.h"
-#include "fusion/marching_cubes_table.h"
+#include "fusion/tsdf_update.h"
+#include "fusion/grid_kernels.h"
+#include "fusion/raycast.h"
 #include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 
@@ -34,52 +32,9 @@ struct DepthMinMax {
   }
 };
 
-// The marching-cubes cells of a list of bricks, brick by brick: cell i is
-// voxel i % kCells of brick bricks[i / kCells] (x fastest); false where that
-// voxel is not the base of a cell (the grid's last voxel along an axis).
-struct BrickCells {
-  static constexpr int kCells = SurfaceBricks::kSize * SurfaceBricks::kSize * SurfaceBricks::kSize;
-  const int* bricks;
-  Int3 brick_dims;
-  Int3 cell_dims;  // cells per axis: voxels - 1
-  ARSIM_HD bool operator()(int i, int& x, int& y, int& z) const {
-    constexpr int s = SurfaceBricks::kShift, m = SurfaceBricks::kSize - 1;
-    const int b = bricks[i / kCells], v = i % kCells;
-    const int bx = b % brick_dims.x, by = (b / brick_dims.x) % brick_dims.y, bz = b / (brick_dims.x * brick_dims.y);
-    x = (bx << s) + (v & m);
-    y = (by << s) + ((v >> s) & m);
-    z = (bz << s) + (v >> (2 * s));
-    return x < cell_dims.x && y < cell_dims.y && z < cell_dims.z;
-  }
-};
-
-// Case index of a marching-cubes cell (corner voxel at x, y, z), or -1 where a
-// corner is unobserved or a sign change jumps across the whole truncation band
-// (the back of a surface next to free space seen from elsewhere), which is not
-// a surface.
-struct CellClassifier {
-  DenseGridView g;
-  ARSIM_HD int operator()(int x, int y, int z) const {
-    float f[8];
-    int cube = 0;
-    for (int c = 0; c < 8; ++c) {
-      const Voxel v = g.voxels[g.index(x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1))];
-      if (v.weight == 0) return -1;
-      f[c] = DenseGridView::tsdf_of(v);
-      if (f[c] < 0.0f) cube |= 1 << c;
-    }
-    if (cube == 0 || cube == 255) return cube;
-    for (int e = 0; e < 12; ++e) {
-      const int c0 = mc_edge_base_corner(e), c1 = c0 | (1 << mc_edge_axis(e));
-      if ((f[c0] < 0.0f) != (f[c1] < 0.0f) && fabsf(f[c0] - f[c1]) > 1.0f) return -1;
-    }
-    return cube;
-  }
-};
-
 class DenseTsdfVolume final : public TsdfVolume {
  public:
-  explicit DenseTsdfVolume(const DenseVolumeConfig& c) : config_(c) {
+  explicit DenseTsdfVolume(const VolumeConfig& c) : config_(c) {
     const auto& d = c.dims;
     if (d.x < 2 || d.y < 2 || d.z < 2) throw std::invalid_argument("volume dims must be at least 2 per axis");
     if (double(d.x) * d.y * d.z > 2.0e9) throw std::invalid_argument("volume dims exceed 2^31 voxels");
@@ -92,15 +47,6 @@ class DenseTsdfVolume final : public TsdfVolume {
     brick_flags_.resize(std::size_t(bd.x) * bd.y * bd.z);
     if (c.smooth_collision_field) collision_.resize(n);
     chunk_flags_.resize(std::size_t(cd.x) * cd.y * cd.z);
-    const McTable& t = marching_cubes_table();
-    std::vector<int8_t> tri(256 * 3 * kMcMaxTriangles);
-    std::vector<uint8_t> count(256);
-    for (int i = 0; i < 256; ++i) {
-      std::copy(t.triangles[i].begin(), t.triangles[i].end(), tri.begin() + i * 3 * kMcMaxTriangles);
-      count[i] = t.triangle_count[i];
-    }
-    mc_triangles_.upload(tri);
-    mc_counts_.upload(count);
     reset();
   }
 
@@ -129,6 +75,9 @@ class DenseTsdfVolume final : public TsdfVolume {
   void raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices, ImageView<Vec3> normals,
                ImageView<Rgb8> colors, ImageView<const float> depth_hint) const override;
   Mesh extract_mesh() const override;
+  std::vector<Voxel> read_voxels(const std::vector<Int3>& coords) const override {
+    return read_grid_voxels(view(), coords);
+  }
   void sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
                   std::vector<uint8_t>& known) const override;
   // Refilters the collision field where the voxels of `changed` can reach it.
@@ -153,8 +102,8 @@ class DenseTsdfVolume final : public TsdfVolume {
   }
 
  private:
-  DenseGridView view() const {
-    return DenseGridView{const_cast<Voxel*>(voxels_.data()), const_cast<Rgba8*>(colors_.data()), config_.dims,
+  VoxelGridView view() const {
+    return VoxelGridView{const_cast<Voxel*>(voxels_.data()), const_cast<Rgba8*>(colors_.data()), config_.dims,
                          config_.voxel_size_m, config_.origin};
   }
   SurfaceBricks bricks() const {
@@ -164,7 +113,7 @@ class DenseTsdfVolume final : public TsdfVolume {
   }
   VoxelRange frustum_range(const Intrinsics& k, const Rigid3& cam_to_world, DepthRange depth) const;
 
-  DenseVolumeConfig config_;
+  VolumeConfig config_;
   DeviceBuffer<Voxel> voxels_;
   DeviceBuffer<Rgba8> colors_;
   // The TSDF filtered for physics (fusion/collision_field.h), kept up to date
@@ -172,23 +121,8 @@ class DenseTsdfVolume final : public TsdfVolume {
   mutable DeviceBuffer<Voxel> collision_;
   mutable bool collision_wanted_ = false, collision_current_ = true;
   DeviceBuffer<uint8_t> brick_flags_, chunk_flags_;
-  DeviceBuffer<int8_t> mc_triangles_;
-  DeviceBuffer<uint8_t> mc_counts_;
+  McTables mc_tables_;
 };
-
-// The measured depth where a voxel projects: bilinear between the four pixels
-// around (fu, fv) when they are valid and lie on one surface (within half a
-// truncation band), else the nearest pixel (u, v). Taking the nearest pixel
-// alone biases slanted surfaces by up to half a pixel of depth slope.
-ARSIM_HD inline float sample_depth(ImageView<const float> depth, float fu, float fv, int u, int v, float mu) {
-  const int x0 = int(floorf(fu)), y0 = int(floorf(fv));
-  if (x0 < 0 || y0 < 0 || x0 + 1 >= depth.width || y0 + 1 >= depth.height) return depth(u, v);
-  const float d00 = depth(x0, y0), d10 = depth(x0 + 1, y0), d01 = depth(x0, y0 + 1), d11 = depth(x0 + 1, y0 + 1);
-  const float lo = fminf(fminf(d00, d10), fminf(d01, d11)), hi = fmaxf(fmaxf(d00, d10), fmaxf(d01, d11));
-  if (lo <= 0.0f || hi - lo > 0.5f * mu) return depth(u, v);
-  const float ax = fu - x0, ay = fv - y0;
-  return (d00 * (1 - ax) + d10 * ax) * (1 - ay) + (d01 * (1 - ax) + d11 * ax) * ay;
-}
 
 // Voxels that can receive an update lie inside the viewing frustum between the
 // near clipping plane (free space in front of a surface is fused too, so
@@ -219,7 +153,7 @@ VoxelRange DenseTsdfVolume::frustum_range(const Intrinsics& k, const Rigid3& T, 
 
 void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rgb8> color, const Intrinsics& k,
                                 const Rigid3& cam_to_world, ImageView<const Vec3> normals) {
-  const float near = std::max(config_.integration.min_depth_m, 1e-3f), far_depth = config_.integration.max_depth_m;
+  const float far_depth = config_.integration.max_depth_m;
   DepthRange dr = transform_reduce(
       "depth_range", depth.size(),
       [=] ARSIM_DEVICE_LAMBDA(int i) -> DepthRange {
@@ -236,22 +170,17 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
   const VoxelRange r = frustum_range(k, cam_to_world, dr);
   if (r.empty()) return;
 
-  const DenseGridView g = view();
+  const VoxelGridView g = view();
   const Rigid3 world_to_cam = inverse(cam_to_world);
-  const float mu = config_.integration.truncation_m;
-  const bool noise_weighting = config_.integration.depth_noise_weighting;
-  const int max_w = config_.integration.max_weight * (noise_weighting ? kNoiseWeightUnit : 1);
+  const FrameObservation frame = frame_observation(config_.integration, depth, color, k, normals);
   const bool has_color = color.data != nullptr && config_.store_colors;
   const int nx = r.hi.x - r.lo.x, ny = r.hi.y - r.lo.y;
   const Int3 lo = r.lo;
   const int z_end = r.hi.z;
-  const bool use_normals = normals.data != nullptr;
-  const bool perpendicular = config_.integration.perpendicular_sdf;
-  const float min_cos = config_.integration.min_incidence_cos;
   const SurfaceBricks bricks = this->bricks();
   // One thread per (x, y) column walking z: consecutive threads touch
-  // consecutive voxels, and the camera-frame position advances by a constant.
-  const float far = dr.hi + mu;
+  // consecutive voxels.
+  const float near = frame.near_m, far = dr.hi + frame.mu;
   parallel_for_2d("tsdf_integrate", nx, ny, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
     const int x = lo.x + cx, y = lo.y + cy;
     const Vec3 p0 = world_to_cam * g.center(x, y, lo.z);
@@ -277,48 +206,20 @@ void DenseTsdfVolume::integrate(ImageView<const float> depth, ImageView<const Rg
     if (i_lo >= i_hi) return;
     const int z_first = lo.z + int(floorf(i_lo));
     const int z_clip = lo.z + int(ceilf(i_hi)) + 1, z_last = z_clip < z_end ? z_clip : z_end;
-    Vec3 p = p0 + step * float(z_first - lo.z);
-    for (int z = z_first; z < z_last; ++z, p += step) {
-      if (p.z < near) continue;
-      const float fu = k.u(p), fv = k.v(p);
-      const int u = int(floorf(fu + 0.5f));
-      const int v = int(floorf(fv + 0.5f));
-      if (u < 0 || v < 0 || u >= depth.width || v >= depth.height) continue;
-      const float d = sample_depth(depth, fu, fv, u, v, mu);
-      if (!(d >= near && d <= far_depth)) continue;  // beyond this volume's range (or invalid)
-      float sdf = d - p.z;
-      // Behind the surface only a band of mu along the ray is assumed solid,
-      // whatever the incidence: deeper along a slanted ray may be free space.
-      if (sdf < -mu) continue;
-      if (use_normals) {
-        const Vec3 n = normals(u, v);
-        if (is_valid(n)) {
-          const float ray_len = norm(p) / p.z;  // metres along the ray per metre of depth
-          const float c = fabsf(dot(n, p)) / (p.z * ray_len);
-          if (c < min_cos) continue;
-          if (perpendicular) sdf *= ray_len * c;
-        }
-      }
+    for (int z = z_first; z < z_last; ++z) {
+      // Each voxel's position from its own centre (not a running sum along
+      // the column), so that a hashed volume fed the same frame computes the
+      // same value for it.
+      const Vec3 p = world_to_cam * g.center(x, y, z);
       const int idx = g.index(x, y, z);
       const Voxel old = g.voxels[idx];
-      const int observation_weight = noise_weighting ? noise_observation_weight(d) : 1;
-      const Voxel fused = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_w, observation_weight);
+      Voxel fused = old;
+      bool entered_band;
+      if (!frame.fuse(p, fused, has_color ? g.colors + idx : nullptr, entered_band)) continue;
       // Free space seen again at full weight changes nothing: skip the store.
       if (fused.tsdf != old.tsdf || fused.weight != old.weight) g.voxels[idx] = fused;
       // A voxel entering the band marks its bricks; one already in it did so before.
-      const bool was_band = old.weight != 0 && old.tsdf < int16_t(kTsdfScale);
-      if (fused.tsdf < int16_t(kTsdfScale) && !was_band) bricks.mark_around(x, y, z);
-      if (has_color && fabsf(sdf) < 0.5f * mu) {
-        const Rgb8 c = color(u, v);
-        Rgba8 o = g.colors[idx];
-        const float w = float(o.a);  // colour observations, capped at 255
-        const float inv = 1.0f / (w + 1.0f);
-        o.r = uint8_t(lrintf((o.r * w + c.r) * inv));
-        o.g = uint8_t(lrintf((o.g * w + c.g) * inv));
-        o.b = uint8_t(lrintf((o.b * w + c.b) * inv));
-        o.a = uint8_t(o.a < 255 ? o.a + 1 : 255);
-        g.colors[idx] = o;
-      }
+      if (entered_band) bricks.mark_around(x, y, z);
     }
   });
   if (config_.smooth_collision_field) {
@@ -340,7 +241,7 @@ void DenseTsdfVolume::update_collision_field(VoxelRange changed) const {
   const Int3 lo{std::max(changed.lo.x - reach, 0), std::max(changed.lo.y - reach, 0), std::max(changed.lo.z - reach, 0)};
   const Int3 hi{std::min(changed.hi.x + reach, d.x), std::min(changed.hi.y + reach, d.y),
                 std::min(changed.hi.z + reach, d.z)};
-  const DenseGridView g = view();
+  const VoxelGridView g = view();
   Voxel* out = collision_.data();
   const SurfaceBricks bricks = this->bricks();
   parallel_for_2d("collision_field", hi.x - lo.x, hi.y - lo.y, [=] ARSIM_DEVICE_LAMBDA(int cx, int cy) {
@@ -372,7 +273,7 @@ void DenseTsdfVolume::update_collision_field(VoxelRange changed) const {
 
 void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, ImageView<Vec3> vertices,
                               ImageView<Vec3> normals, ImageView<Rgb8> colors, ImageView<const float> depth_hint) const {
-  const DenseGridView g = view();
+  const VoxelGridView g = view();
   const Box b = bounds();
   const float mu = config_.integration.truncation_m;
   const float near = config_.integration.min_depth_m, far = config_.integration.max_depth_m;
@@ -419,209 +320,56 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
       const float d = depth_hint(x, y);
       if (d > 0.0f) start = fmaxf(t0, (d - 2.0f * mu) * ray_len);
     }
-    for (int attempt = 0; attempt < 2; ++attempt) {
-      float t = start, t_prev = start, f_prev = 1.0f;
-      bool have_prev = false, behind = false;
-      while (t < t1) {
-        float f;
-        const Vec3 p = o + dir * t;
-        if (skip) {
-          const float run = bricks.free_run(g.to_grid(p), dir);
-          if (run > 0.0f) {
-            // Every sample up to there is +1 or unobserved: nothing to find.
-            // Past it the field is still +1 wherever the last sample was seen.
-            t += (run + 1e-3f) * g.voxel_size;
-            t_prev = t;
-            f_prev = 1.0f;
-            continue;
-          }
-        }
-        if (!g.nearest(p, f)) {
-          have_prev = false;
-          t += mu;  // unobserved space: big steps are safe
-          continue;
-        }
-        // Inside the band the sign test uses the interpolated field: the
-        // nearest voxel's value can put the crossing up to a voxel off.
-        if (f < 1.0f) {
-          float fi;
-          if (g.trilinear(p, fi)) f = fi;
-        }
-        if (f < 0.0f) {
-          if (!have_prev) {
-            behind = true;  // started behind a surface
-            break;
-          }
-          // Zero crossing between t_prev and t: a secant step, then one more
-          // on whichever side the field at the first estimate lies.
-          float ts = t_prev + (t - t_prev) * f_prev / (f_prev - f);
-          float fs;
-          if (g.trilinear(o + dir * ts, fs)) {
-            if (fs > 0.0f) ts = ts + (t - ts) * fs / (fs - f);
-            else if (fs < 0.0f) ts = t_prev + (ts - t_prev) * f_prev / (f_prev - fs);
-          }
-          const Vec3 hit = o + dir * ts;
-          Vec3 grad;
-          if (!g.gradient(hit, grad)) return;
-          const float gn = norm(grad);
-          if (gn <= 0.0f) return;
-          vertices(x, y) = hit;
-          normals(x, y) = grad / gn;
-          if (want_color) {
-            float rgb[3];
-            if (g.trilinear_color(hit, rgb))
-              colors(x, y) = Rgb8{uint8_t(lrintf(rgb[0])), uint8_t(lrintf(rgb[1])), uint8_t(lrintf(rgb[2]))};
-          }
-          return;
-        }
-        have_prev = true;
-        t_prev = t;
-        f_prev = f;
-        // The TSDF bounds the distance to the nearest surface from below; step
-        // at most 0.8 of it, and never less than one voxel.
-        t += fmaxf(0.8f * f * mu, g.voxel_size);
-      }
-      // A hinted search that reaches the far side found what the frame just
-      // fused: free space. Only one that started behind a surface (something
-      // in the model before the measurement) searches the whole ray again.
-      if (!behind || start == t0) return;
-      start = t0;
-    }
+    const auto free_bricks = [&](Vec3 p, Vec3 ray) {
+      return SkipRun{skip ? bricks.free_run(g.to_grid(p), ray) : 0.0f, true};
+    };
+    RayHit hit;
+    if (!cast_ray(g, free_bricks, o, dir, t0, t1, start, mu, want_color, hit)) return;
+    vertices(x, y) = hit.vertex;
+    normals(x, y) = hit.normal;
+    if (want_color) colors(x, y) = hit.color;
   });
 }
 
 Mesh DenseTsdfVolume::extract_mesh() const {
-  const DenseGridView g = view();
-  const Int3 d = config_.dims;
-  const int8_t* tri = mc_triangles_.data();
-  const uint8_t* tri_count = mc_counts_.data();
-
-  const CellClassifier cell_case{g};
-
   // Only the cells of marked bricks are visited: a cell with a sign change
   // has a corner that left the free-space value, and that corner marked the
   // bricks of every voxel within one of it, the cell's base voxel among them
   // (fusion/surface_bricks.h). The same triangles as a march over the whole
   // grid, at the cost of the bricks near a surface.
+  static_assert(SurfaceBricks::kSize == kBlockSide, "bricks are marching cubes' blocks");
   const SurfaceBricks surface = bricks();
   const int brick_count = surface.dims.x * surface.dims.y * surface.dims.z;
   DeviceBuffer<int> marked(brick_count);
   const int marked_count = select_indices(
       "mc_bricks", brick_count, [=] ARSIM_DEVICE_LAMBDA(int b) { return surface.flags[b] != 0; }, marked.data());
-  const BrickCells cell_of{marked.data(), surface.dims, Int3{d.x - 1, d.y - 1, d.z - 1}};
-  const int cells = marked_count * BrickCells::kCells;
-
-  DeviceBuffer<int> offsets(cells);
-  int* off = offsets.data();
-  parallel_for("mc_count", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    int x, y, z;
-    const int cube = cell_of(i, x, y, z) ? cell_case(x, y, z) : -1;
-    off[i] = cube < 0 ? 0 : tri_count[cube];
+  DeviceBuffer<Int3> origins(std::max(marked_count, 1));
+  Int3* origin = origins.data();
+  const int* brick = marked.data();
+  const Int3 bd = surface.dims;
+  parallel_for("mc_brick_origins", marked_count, [=] ARSIM_DEVICE_LAMBDA(int i) {
+    const int b = brick[i];
+    origin[i] = Int3{(b % bd.x) << kBlockShift, ((b / bd.x) % bd.y) << kBlockShift, (b / (bd.x * bd.y)) << kBlockShift};
   });
-  const int triangles = exclusive_scan_total("mc_scan", off, cells);
-  Mesh mesh;
-  if (triangles == 0) return mesh;
-
-  // Each triangle corner names its grid edge by 3 * (base voxel index) + axis,
-  // so cells sharing an edge share the vertex.
-  DeviceBuffer<long long> corner_edges(std::size_t(triangles) * 3);
-  long long* ce = corner_edges.data();
-  parallel_for("mc_emit", cells, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    int x, y, z;
-    if (!cell_of(i, x, y, z)) return;
-    const int cube = cell_case(x, y, z);
-    if (cube <= 0 || cube == 255) return;
-    const int n = tri_count[cube];
-    const int8_t* tr = tri + cube * 3 * kMcMaxTriangles;
-    for (int j = 0; j < 3 * n; ++j) {
-      const int e = tr[j];
-      const int axis = mc_edge_axis(e), c0 = mc_edge_base_corner(e);
-      const long long base = g.index(x + (c0 & 1), y + ((c0 >> 1) & 1), z + ((c0 >> 2) & 1));
-      ce[3ll * off[i] + j] = 3 * base + axis;
-    }
-  });
-
-  DeviceBuffer<long long> unique_edges(corner_edges.size());
-  backend::copy_device_to_device(unique_edges.data(), ce, corner_edges.bytes());
-  long long* ue = unique_edges.data();
-  thrust::sort(thrust::device, ue, ue + corner_edges.size());
-  const int vertices = int(thrust::unique(thrust::device, ue, ue + corner_edges.size()) - ue);
-  check_launch("mc_unique");
-
-  DeviceBuffer<uint32_t> indices(corner_edges.size());
-  thrust::lower_bound(thrust::device, ue, ue + vertices, ce, ce + corner_edges.size(), indices.data());
-  check_launch("mc_index");
-
-  DeviceBuffer<Vec3> positions(vertices);
-  DeviceBuffer<Rgb8> colors(vertices);
-  Vec3* pos = positions.data();
-  Rgb8* col = colors.data();
-  const int sx = 1, sy = d.x, sz = d.x * d.y;
-  parallel_for("mc_vertices", vertices, [=] ARSIM_DEVICE_LAMBDA(int i) {
-    const long long id = ue[i];
-    const int axis = int(id % 3);
-    const int a = int(id / 3);
-    const int b = a + (axis == 0 ? sx : (axis == 1 ? sy : sz));
-    const float fa = DenseGridView::tsdf_of(g.voxels[a]), fb = DenseGridView::tsdf_of(g.voxels[b]);
-    const float s = fa / (fa - fb);
-    const int x = a % d.x, y = (a / d.x) % d.y, z = a / (d.x * d.y);
-    const Vec3 ca = g.center(x, y, z);
-    Vec3 off3{0, 0, 0};
-    if (axis == 0) off3.x = g.voxel_size;
-    if (axis == 1) off3.y = g.voxel_size;
-    if (axis == 2) off3.z = g.voxel_size;
-    pos[i] = ca + off3 * s;
-    if (!g.colors) {
-      col[i] = Rgb8{0, 0, 0};
-      return;
-    }
-    const Rgba8 qa = g.colors[a], qb = g.colors[b];
-    col[i] = Rgb8{uint8_t(lrintf(qa.r + (qb.r - qa.r) * s)), uint8_t(lrintf(qa.g + (qb.g - qa.g) * s)),
-                  uint8_t(lrintf(qa.b + (qb.b - qa.b) * s))};
-  });
-
-  mesh.positions = positions.download();
-  mesh.colors = colors.download();
-  mesh.indices = indices.download();
-  // Area-weighted vertex normals from the faces (cheap on the host, and well
-  // defined even where the TSDF gradient is not).
-  mesh.normals.assign(mesh.positions.size(), Vec3{0, 0, 0});
-  for (std::size_t t = 0; t + 2 < mesh.indices.size(); t += 3) {
-    const uint32_t i0 = mesh.indices[t], i1 = mesh.indices[t + 1], i2 = mesh.indices[t + 2];
-    const Vec3 n = cross(mesh.positions[i1] - mesh.positions[i0], mesh.positions[i2] - mesh.positions[i0]);
-    mesh.normals[i0] += n;
-    mesh.normals[i1] += n;
-    mesh.normals[i2] += n;
-  }
-  for (auto& n : mesh.normals) n = normalized(n);
-  return mesh;
+  const Int3 d = config_.dims;
+  return march_blocks(view(), origins.data(), marked_count, Int3{d.x - 1, d.y - 1, d.z - 1}, mc_tables_);
 }
 
 void DenseTsdfVolume::sample_sdf(const std::vector<Vec3>& points, std::vector<float>& sdf_m,
                                  std::vector<uint8_t>& known) const {
-  DeviceBuffer<Vec3> p;
-  p.upload(points);
-  DeviceBuffer<float> d(points.size());
-  DeviceBuffer<uint8_t> k(points.size());
-  const Vec3* pp = p.data();
-  float* dp = d.data();
-  uint8_t* kp = k.data();
-  const DenseGridView g = view();
-  const float mu = config_.integration.truncation_m;
-  parallel_for("tsdf_sample", int(points.size()), [=] ARSIM_DEVICE_LAMBDA(int i) {
-    float f = 0.0f;
-    const bool ok = g.trilinear(pp[i], f);
-    dp[i] = ok ? f * mu : 0.0f;
-    kp[i] = ok ? 1 : 0;
-  });
-  sdf_m = d.download();
-  known = k.download();
+  sample_grid(view(), config_.integration.truncation_m, points, sdf_m, known);
 }
 
 }  // namespace
 
-std::unique_ptr<TsdfVolume> make_dense_volume(const DenseVolumeConfig& config) {
+std::unique_ptr<TsdfVolume> make_dense_volume(const VolumeConfig& config) {
   return std::make_unique<DenseTsdfVolume>(config);
+}
+
+const char* to_string(VolumeKind kind) { return kind == VolumeKind::Hashed ? "hashed" : "dense"; }
+
+std::unique_ptr<TsdfVolume> make_volume(const VolumeConfig& config) {
+  return config.kind == VolumeKind::Hashed ? make_hashed_volume(config) : make_dense_volume(config);
 }
 
 }  // namespace arsim::fusion

@@ -2,7 +2,9 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
+#include <string>
 
 namespace arsim::fusion {
 
@@ -63,25 +65,36 @@ KinectFusion::KinectFusion(const KinfuConfig& config, const Intrinsics& k, const
     throw std::invalid_argument("KinectFusion: invalid intrinsics");
   if (k.width % (1 << (kPyramidLevels - 1)) || k.height % (1 << (kPyramidLevels - 1)))
     throw std::invalid_argument("KinectFusion: image size must be divisible by 4 for the pyramid");
-  DenseVolumeConfig vc = config_.volume;
+  VolumeConfig vc = config_.volume;
   if (config_.place_volume_from_first_camera) {
     const Vec3 c = initial_pose * config_.volume_center_in_first_camera;
     const Vec3 half = Vec3{float(vc.dims.x), float(vc.dims.y), float(vc.dims.z)} * (0.5f * vc.voxel_size_m);
     vc.origin = c - half;
   }
   config_.volume = vc;
-  volume_ = make_dense_volume(vc);
+  if (vc.kind == VolumeKind::Hashed) {
+    const std::size_t need = blocks_for_one_frame(vc, k);
+    if (std::size_t(vc.hash.block_capacity) < need) {
+      char message[256];
+      std::snprintf(message, sizeof message,
+                    "volume.block_capacity: %d blocks cannot hold one frame: a wall across the view at "
+                    "volume.max_depth_m (%.2f m) needs %zu",
+                    vc.hash.block_capacity, vc.integration.max_depth_m, need);
+      throw std::invalid_argument(message);
+    }
+  }
+  volume_ = make_volume(vc);
   const IntegrationParams& ip = vc.integration;
   const float track_max = config_.tracking.max_depth_m;
   const bool shorter = track_max > 0.0f && track_max < ip.max_depth_m;
   const bool model_weighting = config_.tracking.model_depth_noise_weighting || ip.depth_noise_weighting;
   if (shorter || model_weighting != ip.depth_noise_weighting) {
-    DenseVolumeConfig tc = vc;
+    VolumeConfig tc = vc;
     if (shorter) tc.integration.max_depth_m = track_max;
     tc.integration.depth_noise_weighting = model_weighting;
     tc.smooth_collision_field = false;
     tc.store_colors = photometric();
-    tracking_volume_ = make_dense_volume(tc);
+    tracking_volume_ = make_volume(tc);
   }
   raw_depth_.resize(k.width, k.height);
   raycast_hint_.resize(k.width, k.height);

@@ -100,7 +100,7 @@ enum class RecoveryPolicy {
 };
 
 struct KinfuConfig {
-  DenseVolumeConfig volume;
+  VolumeConfig volume;
   // Where the volume goes: its centre at this point of the first camera's
   // frame. The default volume (3.84 m at 1 cm) reaches from 0.42 m behind
   // the camera to 3.42 m ahead of it and 1.92 m to each side: what a

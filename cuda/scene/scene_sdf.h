@@ -11,7 +11,7 @@
 namespace arsim::scene {
 
 struct SceneSdf {
-  DenseGridView grid{};
+  VoxelGridView grid{};
   float truncation_m = 0.0f;  // distances saturate at +-truncation
   bool present = false;       // false: no scene to collide with
 

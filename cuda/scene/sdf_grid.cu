@@ -8,7 +8,7 @@ namespace arsim::scene {
 
 // Writes the clamped, scaled distance of every voxel centre (a free function:
 // nvcc does not allow a device lambda inside a constructor).
-void bake_scene_sdf(const synthetic::SceneDesc& scene, DenseGridView g, float mu, int count) {
+void bake_scene_sdf(const synthetic::SceneDesc& scene, VoxelGridView g, float mu, int count) {
   const synthetic::SceneDesc s = scene;
   parallel_for("sdf_grid_bake", count, [=] ARSIM_DEVICE_LAMBDA(int i) {
     const int x = i % g.dims.x, y = (i / g.dims.x) % g.dims.y, z = i / (g.dims.x * g.dims.y);
@@ -26,13 +26,13 @@ SdfGrid::SdfGrid(const synthetic::SceneDesc& scene, Int3 dims, float voxel_m, Ve
   if (!(voxel_m > 0.0f)) throw std::invalid_argument("SdfGrid: voxel size must be > 0");
   if (!(truncation_m >= voxel_m)) throw std::invalid_argument("SdfGrid: truncation must be at least one voxel");
   voxels_.resize(std::size_t(dims.x) * dims.y * dims.z);
-  bake_scene_sdf(scene, DenseGridView{voxels_.data(), nullptr, dims, voxel_m, origin}, truncation_m,
+  bake_scene_sdf(scene, VoxelGridView{voxels_.data(), nullptr, dims, voxel_m, origin}, truncation_m,
                  int(voxels_.size()));
 }
 
 SceneSdf SdfGrid::view() const {
   SceneSdf s;
-  s.grid = DenseGridView{const_cast<Voxel*>(voxels_.data()), nullptr, dims_, voxel_m_, origin_};
+  s.grid = VoxelGridView{const_cast<Voxel*>(voxels_.data()), nullptr, dims_, voxel_m_, origin_};
   s.truncation_m = truncation_m_;
   s.present = true;
   return s;

@@ -10,7 +10,7 @@
 
 namespace arsim::scene {
 
-void bake_scene_sdf(const synthetic::SceneDesc& scene, DenseGridView grid, float truncation_m, int voxels);
+void bake_scene_sdf(const synthetic::SceneDesc& scene, VoxelGridView grid, float truncation_m, int voxels);
 
 class SdfGrid {
  public:

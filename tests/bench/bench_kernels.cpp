@@ -30,13 +30,13 @@ struct Fixture {
     synthetic::KinectNoise noise;
     synthetic::render_kinect_frame(synthetic::room_scene().scene, k, pose, noise, 1, 0,
                                    {clean.view(), scratch_n.view(), depth.view(), color.view()});
-    DenseVolumeConfig c;
+    VolumeConfig c;
     c.dims = Int3{512, 512, 512};
     c.voxel_size_m = 0.008f;
     c.integration.truncation_m = 0.024f;
     const Vec3 centre = pose * Vec3{0, 0, 2.0f};
     c.origin = centre - Vec3{2.048f, 2.048f, 2.048f};
-    volume = make_dense_volume(c);
+    volume = make_volume(c);
     bilateral_filter(depth.view(), filtered.view(), BilateralParams{});
     vertex_map(filtered.view(), k, vertices.view());
     normal_map(vertices.view(), normals.view(), 0.05f);

@@ -25,12 +25,12 @@ namespace {
 // A fused wall 1 m in front of a camera at the origin (z = 1); gravity
 // points at it, so it is the floor the objects land on.
 std::unique_ptr<fusion::TsdfVolume> fused_floor() {
-  fusion::DenseVolumeConfig c;
+  fusion::VolumeConfig c;
   c.dims = Int3{128, 128, 128};
   c.voxel_size_m = 0.01f;
   c.origin = Vec3{-0.64f, -0.64f, 0.0f};
   c.integration.truncation_m = 0.04f;
-  auto vol = fusion::make_dense_volume(c);
+  auto vol = fusion::make_volume(c);
   const Intrinsics k = test::kinect_intrinsics();
   DeviceImage<float> depth(k.width, k.height);
   depth.buffer().upload(std::vector<float>(std::size_t(k.width) * k.height, 1.0f));

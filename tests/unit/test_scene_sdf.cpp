@@ -24,7 +24,7 @@ struct SlantedFloor {
   explicit SlantedFloor(float cos_incidence) {
     const Int3 dims{24, 24, 24};
     voxels.resize(std::size_t(dims.x) * std::size_t(dims.y) * std::size_t(dims.z));
-    DenseGridView g{voxels.data(), nullptr, dims, kVoxel, Vec3{0, 0, 0}};
+    VoxelGridView g{voxels.data(), nullptr, dims, kVoxel, Vec3{0, 0, 0}};
     for (int z = 0; z < dims.z; ++z)
       for (int y = 0; y < dims.y; ++y)
         for (int x = 0; x < dims.x; ++x) {
@@ -37,7 +37,7 @@ struct SlantedFloor {
   // Rewrites the band from `from` above the floor on: t(voxel centre, height above the floor).
   template <class F>
   void rewrite_band(float from, F t) {
-    const DenseGridView& g = sdf.grid;
+    const VoxelGridView& g = sdf.grid;
     for (int z = 0; z < g.dims.z; ++z)
       for (int y = 0; y < g.dims.y; ++y)
         for (int x = 0; x < g.dims.x; ++x) {
@@ -121,7 +121,7 @@ TEST(DenseGrid, TheGradientIsTheCentralDifferenceOfTrilinearSamples) {
   // trilinear field T, h one voxel; elsewhere the cell's own gradient.
   const Int3 dims{8, 8, 8};
   std::vector<Voxel> voxels(512);
-  DenseGridView g{voxels.data(), nullptr, dims, 0.02f, Vec3{-0.05f, 0.1f, 0.2f}};
+  VoxelGridView g{voxels.data(), nullptr, dims, 0.02f, Vec3{-0.05f, 0.1f, 0.2f}};
   for (int z = 0; z < 8; ++z)
     for (int y = 0; y < 8; ++y)
       for (int x = 0; x < 8; ++x)

@@ -5,11 +5,10 @@
 
 #include <cmath>
 #include <algorithm>
-#include <map>
 #include <random>
 
 #include "fusion/collision_field.h"
-#include "fusion/dense_grid.h"
+#include "fusion/tsdf_update.h"
 #include "fusion/surface_bricks.h"
 #include "fusion/volume.h"
 #include "synthetic/room.h"
@@ -20,8 +19,8 @@ using namespace arsim::fusion;
 
 namespace {
 
-DenseVolumeConfig small_volume(float voxel = 0.01f, int n = 128) {
-  DenseVolumeConfig c;
+VolumeConfig small_volume(float voxel = 0.01f, int n = 128) {
+  VolumeConfig c;
   c.dims = Int3{n, n, n};
   c.voxel_size_m = voxel;
   c.origin = Vec3{-n * voxel / 2, -n * voxel / 2, -n * voxel / 2};
@@ -32,31 +31,15 @@ DenseVolumeConfig small_volume(float voxel = 0.01f, int n = 128) {
 const Vec3 kCenter{0.0f, 0.0f, 0.0f};
 constexpr float kRadius = 0.3f;
 
-synthetic::SceneDesc sphere_scene() {
-  synthetic::SceneBuilder b;
-  const int m = b.material({0.8f, 0.1f, 0.1f});
-  b.begin_group();
-  b.add(synthetic::Shape::Sphere, kCenter, {kRadius, 0, 0}, m);
-  b.end_group(true);
-  return b.scene();
-}
-
 // Integrates the sphere seen from 26 directions at 1 m (rings of 8 at -45, 0
 // and 45 degrees elevation, and the poles).
 std::unique_ptr<TsdfVolume> observed_sphere(float voxel = 0.01f, bool skip_free_bricks = true) {
-  DenseVolumeConfig config = small_volume(voxel);
+  VolumeConfig config = small_volume(voxel);
   config.skip_free_bricks = skip_free_bricks;
-  auto vol = make_dense_volume(config);
-  const synthetic::SceneDesc scene = sphere_scene();
+  auto vol = make_volume(config);
+  const synthetic::SceneDesc scene = test::sphere_scene(kCenter, kRadius);
   const Intrinsics k = test::kinect_intrinsics();
-  std::vector<Vec3> eyes = {{0, 1, 0.01f}, {0, -1, 0.01f}};
-  for (float el : {-0.785f, 0.0f, 0.785f})
-    for (int i = 0; i < 8; ++i) {
-      const float az = i * 0.785f;
-      eyes.push_back(Vec3{std::cos(el) * std::cos(az), std::sin(el), std::cos(el) * std::sin(az)});
-    }
-  for (const Vec3& e : eyes) {
-    const Rigid3 T = synthetic::look_at(e, kCenter);
+  for (const Rigid3& T : test::views_around(kCenter, 1.0f)) {
     const auto f = test::render(T, false, &scene);
     DeviceImage<float> d(k.width, k.height);
     DeviceImage<Rgb8> c(k.width, k.height);
@@ -70,7 +53,7 @@ std::unique_ptr<TsdfVolume> observed_sphere(float voxel = 0.01f, bool skip_free_
 }  // namespace
 
 TEST(DenseVolume, IntegratedPlaneHasTheTruncatedSignedDistance) {
-  auto vol = make_dense_volume(small_volume());
+  auto vol = make_volume(small_volume());
   const Intrinsics k = test::kinect_intrinsics();
   // A wall 0.5 m in front of a camera at z = -0.5 looking along +z: the wall is z = 0.
   const Rigid3 T{mat3_identity(), Vec3{0, 0, -0.5f}};
@@ -111,7 +94,7 @@ TEST(DepthNoiseWeighting, HandDerivedObservationWeights) {
   const Voxel near_view{0, uint16_t(kNoiseWeightUnit)};
   const Voxel both = fuse_observation(near_view, 1.0f, 128 * kNoiseWeightUnit, noise_observation_weight(2.0f));
   EXPECT_EQ(both.weight, 281);
-  EXPECT_NEAR(DenseGridView::tsdf_of(both), 25.0f / 281.0f, 1e-4f);
+  EXPECT_NEAR(VoxelGridView::tsdf_of(both), 25.0f / 281.0f, 1e-4f);
   // Capped at max_weight observations at 1 m.
   EXPECT_EQ(fuse_observation(Voxel{0, uint16_t(128 * kNoiseWeightUnit - 3)}, 0.0f, 128 * kNoiseWeightUnit, 256).weight,
             128 * kNoiseWeightUnit);
@@ -125,13 +108,13 @@ TEST(DenseVolume, NoiseWeightingKeepsASurfaceSeenNearWhereTheNearViewsPutIt) {
   // of it (1.5 cm).
   const Intrinsics k = test::kinect_intrinsics();
   auto wall_at = [&](bool weighting) {
-    DenseVolumeConfig c = small_volume();
+    VolumeConfig c = small_volume();
     c.integration.truncation_m = 0.03f;
     c.integration.depth_noise_weighting = weighting;
     c.integration.max_depth_m = 4.0f;
     c.dims = Int3{128, 128, 400};
     c.origin = Vec3{-0.64f, -0.64f, -3.8f};
-    auto vol = make_dense_volume(c);
+    auto vol = make_volume(c);
     DeviceImage<float> d(k.width, k.height);
     d.buffer().upload(std::vector<float>(k.width * k.height, 1.0f));
     vol->integrate(d.view(), ImageView<const Rgb8>{}, k, Rigid3{mat3_identity(), Vec3{0, 0, -1.0f}});
@@ -156,12 +139,12 @@ TEST(DenseVolume, FusesOnlyDepthWithinItsRange) {
   // a volume fused to 2.55 m holds the near wall and leaves the far one
   // unobserved, though its voxels lie inside the grid.
   const Intrinsics k = test::kinect_intrinsics();
-  DenseVolumeConfig c = small_volume();
+  VolumeConfig c = small_volume();
   c.integration.truncation_m = 0.03f;
   c.integration.max_depth_m = 2.55f;
   c.dims = Int3{128, 128, 160};
   c.origin = Vec3{-0.64f, -0.64f, 1.6f};
-  auto vol = make_dense_volume(c);
+  auto vol = make_volume(c);
   DeviceImage<float> d(k.width, k.height);
   d.buffer().upload(test::two_walls_depth(k, 2.0f, 3.0f));
   vol->integrate(d.view(), ImageView<const Rgb8>{}, k, rigid_identity());
@@ -249,14 +232,14 @@ std::vector<Voxel> grid_of(Int3 dims, F f, O observed) {
 }
 
 // The filtered voxel at (x, y, z), as update_collision_field computes it.
-Voxel filtered_at(const DenseGridView& g, int x, int y, int z) {
+Voxel filtered_at(const VoxelGridView& g, int x, int y, int z) {
   CollisionFilter::Partial planes[2 * CollisionFilter::kRadius + 1];
   for (int k = 0; k <= 2 * CollisionFilter::kRadius; ++k)
     planes[k] = CollisionFilter::plane(g, x, y, z + k - CollisionFilter::kRadius);
   return CollisionFilter::filtered(g.voxels[g.index(x, y, z)], planes);
 }
 
-float tsdf(Voxel v) { return DenseGridView::tsdf_of(v); }
+float tsdf(Voxel v) { return VoxelGridView::tsdf_of(v); }
 
 }  // namespace
 
@@ -275,7 +258,7 @@ TEST(CollisionFilter, LeavesATiltedPlaneWhereItIs) {
   const Int3 dims{16, 16, 16};
   auto plane = [](int x, int y, int z) { return 0.03f * (x - 8) + 0.05f * (y - 8) - 0.02f * (z - 8); };
   std::vector<Voxel> v = grid_of(dims, plane, [](int, int, int) { return true; });
-  const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+  const VoxelGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
   for (int z = 2; z < 14; ++z)
     for (int y = 2; y < 14; ++y)
       for (int x = 2; x < 14; ++x) EXPECT_NEAR(tsdf(filtered_at(g, x, y, z)), plane(x, y, z), 2e-4f);
@@ -291,7 +274,7 @@ TEST(CollisionFilter, CancelsReliefOfTwoVoxelsAndQuartersOneOfFour) {
       return 0.25f * (y - 8) + 0.1f * std::cos(2.0f * 3.14159265f * x / float(wavelength));
     };
     std::vector<Voxel> v = grid_of(dims, floor, [](int, int, int) { return true; });
-    const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+    const VoxelGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
     const float kept = wavelength == 2 ? 0.0f : 0.25f;
     for (int x = 2; x < 14; ++x) {
       const float relief = tsdf(filtered_at(g, x, 8, 8));  // the floor's own part is 0 at y = 8
@@ -308,7 +291,7 @@ TEST(CollisionFilter, ReadsOnlyWhatWasObservedAndKeepsTheUnobservedUnknown) {
   const Int3 dims{16, 16, 16};
   auto plane = [](int, int y, int) { return 0.25f * (y - 8); };
   std::vector<Voxel> v = grid_of(dims, plane, [](int x, int, int) { return x < 8; });
-  const DenseGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
+  const VoxelGridView g{v.data(), nullptr, dims, 0.01f, Vec3{0, 0, 0}};
   for (int x = 2; x < 8; ++x) EXPECT_NEAR(tsdf(filtered_at(g, x, 7, 8)), plane(x, 7, 8), 2e-4f) << x;
   EXPECT_EQ(filtered_at(g, 9, 7, 8).weight, 0);
   // At the grid's border the same holds (taps outside the grid take no part).
@@ -435,13 +418,7 @@ TEST(DenseVolume, MarchingCubesMeshIsClosedOrientedAndOnTheSurface) {
   ASSERT_GT(m.triangle_count(), 5000u);
   ASSERT_EQ(m.positions.size(), m.colors.size());
   // Closed: every edge belongs to exactly two triangles, once in each direction.
-  std::map<std::pair<uint32_t, uint32_t>, int> directed;
-  for (std::size_t t = 0; t < m.triangle_count(); ++t)
-    for (int e = 0; e < 3; ++e) ++directed[{m.indices[3 * t + e], m.indices[3 * t + (e + 1) % 3]}];
-  for (const auto& [edge, count] : directed) {
-    ASSERT_EQ(count, 1) << "edge used twice in one direction";
-    ASSERT_EQ(directed.count({edge.second, edge.first}), 1u) << "boundary edge " << edge.first << "-" << edge.second;
-  }
+  EXPECT_EQ(test::open_mesh_edge(m), "");
   double sum = 0;
   int outward = 0;
   for (std::size_t i = 0; i < m.positions.size(); ++i) {
@@ -461,10 +438,10 @@ TEST(DenseVolume, ResetForgetsEverything) {
 }
 
 TEST(DenseVolume, RejectsInvalidConfiguration) {
-  DenseVolumeConfig c = small_volume();
+  VolumeConfig c = small_volume();
   c.voxel_size_m = 0;
-  EXPECT_THROW(make_dense_volume(c), std::invalid_argument);
+  EXPECT_THROW(make_volume(c), std::invalid_argument);
   c = small_volume();
   c.dims = Int3{1, 10, 10};
-  EXPECT_THROW(make_dense_volume(c), std::invalid_argument);
+  EXPECT_THROW(make_volume(c), std::invalid_argument);
 }
