@@ -331,7 +331,8 @@ void validate(const ServerConfig& c) {
   require(v.integration.min_incidence_cos >= 0 && v.integration.min_incidence_cos < 1,
           "volume.min_incidence_cos: 0 to below 1");
   require(v.hash.block_capacity >= 1 && v.hash.block_capacity <= (1 << 22), "volume.block_capacity: 1 to 4194304 blocks");
-  require(v.hash.bucket_count >= 1 && v.hash.bucket_count <= (1 << 26), "volume.hash_buckets: 1 to 67108864");
+  require(v.hash.bucket_count >= 1 && v.hash.bucket_count <= (1 << 26) && (v.hash.bucket_count & (v.hash.bucket_count - 1)) == 0,
+          "volume.hash_buckets: a power of two, 1 to 67108864");
   require(v.hash.overflow_capacity >= 0 && v.hash.overflow_capacity <= (1 << 24),
           "volume.hash_overflow: 0 to 16777216 entries");
   require(f.bilateral.sigma_space_px > 0, "bilateral.sigma_space_px: must be > 0");

@@ -11,6 +11,15 @@
 #define ARSIM_DEVICE_LAMBDA
 #endif
 
+// For the small functions of per-element loops, which the host compiler's
+// heuristics otherwise leave as calls once their callers grow (a call per
+// voxel costs a fusion frame tens of milliseconds on the CPU).
+#if defined(__CUDACC__)
+#define ARSIM_INLINE __forceinline__
+#else
+#define ARSIM_INLINE inline __attribute__((always_inline))
+#endif
+
 #if defined(__CUDACC__) && !defined(ARSIM_BACKEND_CPU)
 #define ARSIM_BACKEND_CUDA 1
 #endif

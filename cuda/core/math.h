@@ -67,6 +67,14 @@ ARSIM_HD inline Vec3 vabs(Vec3 a) { return {fabsf(a.x), fabsf(a.y), fabsf(a.z)};
 ARSIM_HD inline float max_component(Vec3 a) { return fmaxf(a.x, fmaxf(a.y, a.z)); }
 ARSIM_HD inline bool is_finite(Vec3 a) { return std::isfinite(a.x) && std::isfinite(a.y) && std::isfinite(a.z); }
 ARSIM_HD inline float clampf(float v, float lo, float hi) { return fminf(fmaxf(v, lo), hi); }
+
+// Minimum, maximum and clamp of operands that are never NaN, for per-voxel
+// and per-sample loops: a comparison the host compiler inlines, where fminf
+// and fmaxf are calls into libm (for their rules on NaN); on the GPU the same
+// instruction as fminf.
+ARSIM_HD inline float min_finite(float a, float b) { return a < b ? a : b; }
+ARSIM_HD inline float max_finite(float a, float b) { return a > b ? a : b; }
+ARSIM_HD inline float clamp_finite(float v, float lo, float hi) { return v < lo ? lo : (v > hi ? hi : v); }
 ARSIM_HD inline int clampi(int v, int lo, int hi) { return v < lo ? lo : (v > hi ? hi : v); }
 
 // Row-major 3x3 matrix.

@@ -43,7 +43,7 @@ struct VoxelGridView {
   // Whether the voxels from (x - below, y - below, z - below) to (x + above,
   // y + above, z + above) can be stored: inside a dense grid, within the
   // coordinate range of a hashed one.
-  ARSIM_HD bool contains(int x, int y, int z, int below, int above) const {
+  ARSIM_HD ARSIM_INLINE bool contains(int x, int y, int z, int below, int above) const {
     if (hashed()) {
       constexpr int l = kVoxelCoordLimit;
       return x - below > -l && y - below > -l && z - below > -l && x + above < l && y + above < l && z + above < l;
@@ -58,7 +58,7 @@ struct VoxelGridView {
     Int3 block{-2 * kBlockCoordLimit, 0, 0};  // none
     int pool = kNoBlock;
   };
-  ARSIM_HD long long stored_at(int x, int y, int z, Cursor& cursor) const {
+  ARSIM_HD ARSIM_INLINE long long stored_at(int x, int y, int z, Cursor& cursor) const {
     if (!hashed()) return index(x, y, z);
     const Int3 b = block_of_voxel(x, y, z);
     if (b.x != cursor.block.x || b.y != cursor.block.y || b.z != cursor.block.z) {
@@ -70,7 +70,7 @@ struct VoxelGridView {
 
   // The voxel at (x, y, z), which contains() must allow; unobserved (weight
   // 0) where a hashed grid stores none.
-  ARSIM_HD Voxel voxel(int x, int y, int z, Cursor& cursor) const {
+  ARSIM_HD ARSIM_INLINE Voxel voxel(int x, int y, int z, Cursor& cursor) const {
     const long long i = stored_at(x, y, z, cursor);
     return i >= 0 ? voxels[i] : Voxel{0, 0};
   }
@@ -92,9 +92,8 @@ struct VoxelGridView {
   // are read before any is tested: a test between two reads would make each
   // read wait for the one before it (a GPU does not issue a load ahead of
   // the branch that guards it), eight memory latencies in a row.
-  ARSIM_HD bool corners(int x0, int y0, int z0, float c[8]) const {
+  ARSIM_HD ARSIM_INLINE bool corners(int x0, int y0, int z0, float c[8], Cursor& cursor) const {
     Voxel v[8];
-    Cursor cursor;
     for (int i = 0; i < 8; ++i) v[i] = voxel(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1), cursor);
     bool observed = true;
     for (int i = 0; i < 8; ++i) {
@@ -109,13 +108,13 @@ struct VoxelGridView {
 
   // Trilinear TSDF at a world point; false where any of the eight voxels
   // around it is outside the grid or was never observed.
-  ARSIM_HD bool trilinear(Vec3 p, float& tsdf) const {
+  ARSIM_HD ARSIM_INLINE bool trilinear(Vec3 p, float& tsdf, Cursor& cursor) const {
     const Vec3 g = to_grid(p);
     const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
     if (!contains(x0, y0, z0, 0, 1)) return false;
     const float fx = g.x - x0, fy = g.y - y0, fz = g.z - z0;
     float c[8];
-    if (!corners(x0, y0, z0, c)) return false;
+    if (!corners(x0, y0, z0, c, cursor)) return false;
     tsdf = blend(c, fx, fy, fz);
     return true;
   }
@@ -124,13 +123,12 @@ struct VoxelGridView {
   // (a > 0), renormalised over them; false where none has. A surface's
   // texture then varies smoothly across voxels, as the photometric term's
   // image gradients need.
-  ARSIM_HD bool trilinear_color(Vec3 p, float rgb[3]) const {
+  ARSIM_HD bool trilinear_color(Vec3 p, float rgb[3], Cursor& cursor) const {
     const Vec3 g = to_grid(p);
     const int x0 = int(floorf(g.x)), y0 = int(floorf(g.y)), z0 = int(floorf(g.z));
     if (!contains(x0, y0, z0, 0, 1)) return false;
     const float f[3] = {g.x - x0, g.y - y0, g.z - z0};
     float sum[3] = {0, 0, 0}, total = 0;
-    Cursor cursor;
     for (int i = 0; i < 8; ++i) {
       const Rgba8 c = color(x0 + (i & 1), y0 + ((i >> 1) & 1), z0 + ((i >> 2) & 1), cursor);
       if (c.a == 0) continue;
@@ -145,11 +143,11 @@ struct VoxelGridView {
   }
 
   // Nearest voxel's TSDF; false if outside or unobserved.
-  ARSIM_HD bool nearest(Vec3 p, float& tsdf) const {
+  ARSIM_HD ARSIM_INLINE bool nearest(Vec3 p, float& tsdf, Cursor& cursor) const {
     const Vec3 g = to_grid(p);
     const int x = int(floorf(g.x + 0.5f)), y = int(floorf(g.y + 0.5f)), z = int(floorf(g.z + 0.5f));
     if (!contains(x, y, z, 0, 0)) return false;
-    const Voxel v = voxel(x, y, z);
+    const Voxel v = voxel(x, y, z, cursor);
     if (v.weight == 0) return false;
     tsdf = tsdf_of(v);
     return true;
@@ -173,7 +171,7 @@ struct VoxelGridView {
   // the cells beside p's, so the six of them read the 32 voxels of p's cell
   // and the layers either side of it along each axis once each (48 reads as
   // six separate lookups): most of a scene query's cost.
-  ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
+  ARSIM_HD bool gradient(Vec3 p, Vec3& g, Cursor& cursor) const {
     const Vec3 q = to_grid(p);
     const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
     if (contains(x0, y0, z0, 1, 2)) {
@@ -181,7 +179,6 @@ struct VoxelGridView {
       // Corner (a, b, c) of the 4 x 4 x 4 block from (x0 - 1, y0 - 1, z0 - 1);
       // only the cross through the middle 2 x 2 x 2 is read.
       bool observed = true;
-      Cursor cursor;
       auto at = [&](int a, int b, int c) {
         const Voxel v = voxel(x0 - 1 + a, y0 - 1 + b, z0 - 1 + c, cursor);
         observed = observed && v.weight != 0;
@@ -208,19 +205,19 @@ struct VoxelGridView {
         return true;
       }
     }
-    if (!cell_gradient(p, g)) return false;
+    if (!cell_gradient(p, g, cursor)) return false;
     g = g / voxel_size;
     return true;
   }
 
   // Per voxel (the blend's derivatives along its cell's unit axes).
-  ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
+  ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g, Cursor& cursor) const {
     const Vec3 q = to_grid(p);
     const int x0 = int(floorf(q.x)), y0 = int(floorf(q.y)), z0 = int(floorf(q.z));
     if (!contains(x0, y0, z0, 0, 1)) return false;
     const float fx = q.x - x0, fy = q.y - y0, fz = q.z - z0;
     float c[8];
-    if (!corners(x0, y0, z0, c)) return false;
+    if (!corners(x0, y0, z0, c, cursor)) return false;
     // Partial derivatives of the trilinear blend of the eight corners.
     const float dx = (1 - fy) * (1 - fz) * (c[1] - c[0]) + fy * (1 - fz) * (c[3] - c[2]) +
                      (1 - fy) * fz * (c[5] - c[4]) + fy * fz * (c[7] - c[6]);
@@ -230,6 +227,34 @@ struct VoxelGridView {
                      (1 - fx) * fy * (c[6] - c[2]) + fx * fy * (c[7] - c[3]);
     g = Vec3{dx, dy, dz};
     return true;
+  }
+
+  // The reads above with a cursor of their own, for a single read; a walk
+  // through neighbouring points (a ray, a query's stencils) passes one
+  // cursor to them all and looks a block up once.
+  ARSIM_HD bool corners(int x0, int y0, int z0, float c[8]) const {
+    Cursor cursor;
+    return corners(x0, y0, z0, c, cursor);
+  }
+  ARSIM_HD bool trilinear(Vec3 p, float& tsdf) const {
+    Cursor cursor;
+    return trilinear(p, tsdf, cursor);
+  }
+  ARSIM_HD bool trilinear_color(Vec3 p, float rgb[3]) const {
+    Cursor cursor;
+    return trilinear_color(p, rgb, cursor);
+  }
+  ARSIM_HD bool nearest(Vec3 p, float& tsdf) const {
+    Cursor cursor;
+    return nearest(p, tsdf, cursor);
+  }
+  ARSIM_HD bool gradient(Vec3 p, Vec3& g) const {
+    Cursor cursor;
+    return gradient(p, g, cursor);
+  }
+  ARSIM_HD bool cell_gradient(Vec3 p, Vec3& g) const {
+    Cursor cursor;
+    return cell_gradient(p, g, cursor);
   }
 };
 

@@ -75,10 +75,12 @@ struct BlockHashView {
   // bucket's slots and overflow list (for tests of its collision handling).
   bool single_bucket = false;
 
+  // bucket_count is a power of two: the hash's low bits pick the bucket
+  // (a mask, where a modulo would be an integer division a lookup).
   ARSIM_HD int bucket_of(Int3 b) const {
     if (single_bucket) return 0;
     const unsigned h = (unsigned(b.x) * 73856093u) ^ (unsigned(b.y) * 19349669u) ^ (unsigned(b.z) * 83492791u);
-    return int(h % unsigned(bucket_count));
+    return int(h & unsigned(bucket_count - 1));
   }
   ARSIM_HD HashEntry* overflow() const { return entries + std::size_t(bucket_count) * kSlots; }
 

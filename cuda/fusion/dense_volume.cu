@@ -320,7 +320,7 @@ void DenseTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, I
       const float d = depth_hint(x, y);
       if (d > 0.0f) start = fmaxf(t0, (d - 2.0f * mu) * ray_len);
     }
-    const auto free_bricks = [&](Vec3 p, Vec3 ray) {
+    const auto free_bricks = [&](Vec3 p, Vec3 ray, VoxelGridView::Cursor&) {
       return SkipRun{skip ? bricks.free_run(g.to_grid(p), ray) : 0.0f, true};
     };
     RayHit hit;

@@ -108,11 +108,11 @@ ARSIM_HD void blocks_on_segment(Vec3 a, Vec3 b, int max_blocks, const Visit& vis
 // of every trilinear sample) leaves the block.
 struct UnstoredBlocks {
   VoxelGridView g;
-  ARSIM_HD SkipRun operator()(Vec3 p, Vec3 dir) const {
+  ARSIM_HD SkipRun operator()(Vec3 p, Vec3 dir, VoxelGridView::Cursor& cursor) const {
     const Vec3 q = g.to_grid(p);
     const int x = int(floorf(q.x)), y = int(floorf(q.y)), z = int(floorf(q.z));
     if (!g.contains(x, y, z, 0, 0)) return SkipRun{0.0f, false};
-    if (g.hash.find(block_of_voxel(x, y, z)) >= 0) return SkipRun{0.0f, false};
+    if (g.stored_at(x, y, z, cursor) >= 0) return SkipRun{0.0f, false};
     return SkipRun{SurfaceBricks::exit_distance(q, dir, kBlockShift), false};
   }
 };
@@ -125,8 +125,8 @@ class HashedTsdfVolume final : public TsdfVolume {
     if (!(c.integration.truncation_m > 0.0f)) throw std::invalid_argument("volume.truncation_m: must be positive");
     if (h.block_capacity < 1 || h.block_capacity > (1 << 22))
       throw std::invalid_argument("volume.block_capacity: 1 to 4194304 blocks");
-    if (h.bucket_count < 1 || h.bucket_count > (1 << 26))
-      throw std::invalid_argument("volume.hash_buckets: 1 to 67108864");
+    if (h.bucket_count < 1 || h.bucket_count > (1 << 26) || (h.bucket_count & (h.bucket_count - 1)) != 0)
+      throw std::invalid_argument("volume.hash_buckets: a power of two, 1 to 67108864");
     if (h.overflow_capacity < 0 || h.overflow_capacity > (1 << 24))
       throw std::invalid_argument("volume.hash_overflow: 0 to 16777216 entries");
     entries_.resize(std::size_t(h.bucket_count) * BlockHashView::kSlots + std::size_t(h.overflow_capacity));

@@ -14,7 +14,8 @@
 
 namespace arsim::fusion {
 
-// What a Skip tells the march at a point: how far (in voxels along the ray)
+// A Skip is called as skip(p, dir, cursor) with the march's cursor
+// (core/voxel_grid.h). What it tells the march at a point: how far (in voxels along the ray)
 // it can go before the field may hold a surface, and whether the space it
 // crosses is observed free space (+1 throughout) or unobserved.
 struct SkipRun {
@@ -33,13 +34,16 @@ struct RayHit {
 template <class Skip>
 ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 dir, float t0, float t1, float start,
                        float mu, bool want_color, RayHit& hit_out) {
+  // Consecutive samples mostly lie in one block: one cursor for the march
+  // finds a hashed grid's block once.
+  VoxelGridView::Cursor cursor;
   for (int attempt = 0; attempt < 2; ++attempt) {
     float t = start, t_prev = start, f_prev = 1.0f;
     bool have_prev = false, behind = false;
     while (t < t1) {
       float f;
       const Vec3 p = o + dir * t;
-      const SkipRun run = skip(p, dir);
+      const SkipRun run = skip(p, dir, cursor);
       if (run.voxels > 0.0f) {
         // Every sample up to there is +1 or unobserved: nothing to find.
         // Past observed free space the field is still +1 wherever the last
@@ -50,7 +54,7 @@ ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 di
         if (!run.observed) have_prev = false;
         continue;
       }
-      if (!g.nearest(p, f)) {
+      if (!g.nearest(p, f, cursor)) {
         have_prev = false;
         t += mu;  // unobserved space: big steps are safe
         continue;
@@ -59,7 +63,7 @@ ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 di
       // nearest voxel's value can put the crossing up to a voxel off.
       if (f < 1.0f) {
         float fi;
-        if (g.trilinear(p, fi)) f = fi;
+        if (g.trilinear(p, fi, cursor)) f = fi;
       }
       if (f < 0.0f) {
         if (!have_prev) {
@@ -70,7 +74,7 @@ ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 di
         // on whichever side the field at the first estimate lies.
         float ts = t_prev + (t - t_prev) * f_prev / (f_prev - f);
         float fs;
-        if (g.trilinear(o + dir * ts, fs)) {
+        if (g.trilinear(o + dir * ts, fs, cursor)) {
           if (fs > 0.0f)
             ts = ts + (t - ts) * fs / (fs - f);
           else if (fs < 0.0f)
@@ -78,14 +82,14 @@ ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 di
         }
         const Vec3 hit = o + dir * ts;
         Vec3 grad;
-        if (!g.gradient(hit, grad)) return false;
+        if (!g.gradient(hit, grad, cursor)) return false;
         const float gn = norm(grad);
         if (gn <= 0.0f) return false;
         hit_out.vertex = hit;
         hit_out.normal = grad / gn;
         if (want_color) {
           float rgb[3];
-          if (g.trilinear_color(hit, rgb))
+          if (g.trilinear_color(hit, rgb, cursor))
             hit_out.color = Rgb8{uint8_t(lrintf(rgb[0])), uint8_t(lrintf(rgb[1])), uint8_t(lrintf(rgb[2]))};
         }
         return true;
@@ -95,7 +99,7 @@ ARSIM_HD bool cast_ray(const VoxelGridView& g, const Skip& skip, Vec3 o, Vec3 di
       f_prev = f;
       // The TSDF bounds the distance to the nearest surface from below; step
       // at most 0.8 of it, and never less than one voxel.
-      t += fmaxf(0.8f * f * mu, g.voxel_size);
+      t += max_finite(0.8f * f * mu, g.voxel_size);
     }
     // A hinted search that reaches the far side found what the frame just
     // fused: free space. Only one that started behind a surface (something

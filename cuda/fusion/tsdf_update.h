@@ -24,11 +24,11 @@ using arsim::Voxel;
 // max_weight); weights in the grid's units (one per observation, or
 // kNoiseWeightUnit per observation at the sensor's best range when
 // observations are weighted by their depth noise).
-ARSIM_HD inline Voxel fuse_observation(Voxel v, float observed_tsdf, int max_weight, int observation_weight = 1) {
+ARSIM_HD ARSIM_INLINE Voxel fuse_observation(Voxel v, float observed_tsdf, int max_weight, int observation_weight = 1) {
   const float w = float(v.weight), w_obs = float(observation_weight);
   const float fused = (VoxelGridView::tsdf_of(v) * w + observed_tsdf * w_obs) / (w + w_obs);
   Voxel out;
-  out.tsdf = int16_t(lrintf(clampf(fused, -1.0f, 1.0f) * kTsdfScale));
+  out.tsdf = int16_t(lrintf(clamp_finite(fused, -1.0f, 1.0f) * kTsdfScale));
   const int total = int(v.weight) + observation_weight;
   out.weight = uint16_t(total > max_weight ? max_weight : total);
   return out;
@@ -44,7 +44,7 @@ constexpr int kNoiseWeightUnit = 256;
 // An observation's weight in those units: kNoiseWeightUnit at 1 m and
 // nearer, times the ratio of the noise variances beyond.
 ARSIM_HD inline int noise_observation_weight(float depth_m) {
-  const int units = int(lrintf(float(kNoiseWeightUnit) * kinect_noise_weight_rel_1m(fmaxf(depth_m, 1.0f))));
+  const int units = int(lrintf(float(kNoiseWeightUnit) * kinect_noise_weight_rel_1m(max_finite(depth_m, 1.0f))));
   return units > 1 ? units : 1;
 }
 
@@ -52,11 +52,12 @@ ARSIM_HD inline int noise_observation_weight(float depth_m) {
 // around (fu, fv) when they are valid and lie on one surface (within half a
 // truncation band), else the nearest pixel (u, v). Taking the nearest pixel
 // alone biases slanted surfaces by up to half a pixel of depth slope.
-ARSIM_HD inline float sample_depth(ImageView<const float> depth, float fu, float fv, int u, int v, float mu) {
+ARSIM_HD ARSIM_INLINE float sample_depth(ImageView<const float> depth, float fu, float fv, int u, int v, float mu) {
   const int x0 = int(floorf(fu)), y0 = int(floorf(fv));
   if (x0 < 0 || y0 < 0 || x0 + 1 >= depth.width || y0 + 1 >= depth.height) return depth(u, v);
   const float d00 = depth(x0, y0), d10 = depth(x0 + 1, y0), d01 = depth(x0, y0 + 1), d11 = depth(x0 + 1, y0 + 1);
-  const float lo = fminf(fminf(d00, d10), fminf(d01, d11)), hi = fmaxf(fmaxf(d00, d10), fmaxf(d01, d11));
+  const float lo = min_finite(min_finite(d00, d10), min_finite(d01, d11));
+  const float hi = max_finite(max_finite(d00, d10), max_finite(d01, d11));
   if (lo <= 0.0f || hi - lo > 0.5f * mu) return depth(u, v);
   const float ax = fu - x0, ay = fv - y0;
   return (d00 * (1 - ax) + d10 * ax) * (1 - ay) + (d01 * (1 - ax) + d11 * ax) * ay;
@@ -80,7 +81,7 @@ struct FrameObservation {
   // depth range, or deeper than the band behind the surface). voxel and
   // color (null: none stored) are updated in place; entered_band is set
   // when the voxel left the free-space value with this observation.
-  ARSIM_HD bool fuse(Vec3 p, Voxel& voxel, Rgba8* color_out, bool& entered_band) const {
+  ARSIM_HD ARSIM_INLINE bool fuse(Vec3 p, Voxel& voxel, Rgba8* color_out, bool& entered_band) const {
     entered_band = false;
     if (p.z < near_m) return false;
     const float fu = k.u(p), fv = k.v(p);
@@ -104,7 +105,7 @@ struct FrameObservation {
     }
     const Voxel old = voxel;
     const int observation_weight = noise_weighting ? noise_observation_weight(d) : 1;
-    voxel = fuse_observation(old, clampf(sdf / mu, -1.0f, 1.0f), max_weight, observation_weight);
+    voxel = fuse_observation(old, clamp_finite(sdf / mu, -1.0f, 1.0f), max_weight, observation_weight);
     const bool was_band = old.weight != 0 && old.tsdf < int16_t(kTsdfScale);
     entered_band = voxel.tsdf < int16_t(kTsdfScale) && !was_band;
     if (color_out && color.data && fabsf(sdf) < 0.5f * mu) {

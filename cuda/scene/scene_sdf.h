@@ -38,12 +38,14 @@ struct SceneSdf {
   // (most particles of a tank are far from its walls).
   ARSIM_HD bool query_within(Vec3 p, float reach, float& distance, Vec3& normal) const {
     if (!present) return false;
+    // A hashed grid finds the block of a query's samples once.
+    VoxelGridView::Cursor cursor;
     float t;
-    if (!grid.trilinear(p, t)) return false;
+    if (!grid.trilinear(p, t, cursor)) return false;
     const float stored = t * truncation_m;  // never less than the metric distance
     if (stored >= reach * kMaxStretch) return false;
     Vec3 g;
-    if (!grid.gradient(p, g)) return false;
+    if (!grid.gradient(p, g, cursor)) return false;
     const float len = norm(g);
     if (!(len > 1e-6f)) return false;
     normal = g / len;
@@ -52,7 +54,7 @@ struct SceneSdf {
     // either face, and there the stored value is the nearer one: a distance
     // measured along rays is never shorter than the metric one, on either
     // side of the surface.
-    float along_normal = distance_to_crossing(p, t, normal, len);
+    float along_normal = distance_to_crossing(p, t, normal, len, cursor);
     // Beyond half the band the field's direction is its weakest: there the
     // frames that saw the surface at a slant had clamped their samples at
     // the truncation, and the mean of clamped and unclamped values bends it
@@ -64,7 +66,7 @@ struct SceneSdf {
     if (fabsf(t) > 0.5f) {
       const Vec3 foot = p - normal * along_normal;
       Vec3 g_foot;
-      if (grid.gradient(foot, g_foot)) {
+      if (grid.gradient(foot, g_foot, cursor)) {
         const float len_foot = norm(g_foot);
         if (len_foot > 1e-6f && dot(g_foot, normal) > 0.0f) {
           normal = g_foot / len_foot;
@@ -81,13 +83,14 @@ struct SceneSdf {
   // field's slope at p; the next ones use the slope between the last two
   // samples (secant steps), which near the crossing is the crossing's own.
   // Where a sample leaves the observed band, the last estimate stands.
-  ARSIM_HD float distance_to_crossing(Vec3 p, float t, Vec3 n, float gradient_len) const {
+  ARSIM_HD float distance_to_crossing(Vec3 p, float t, Vec3 n, float gradient_len,
+                                      VoxelGridView::Cursor& cursor) const {
     float s0 = 0.0f, f0 = t;
-    float slope = fminf(fmaxf(stretch_along(p, t, n, gradient_len), 1.0f), kMaxStretch) / truncation_m;
+    float slope = fminf(fmaxf(stretch_along(p, t, n, gradient_len, cursor), 1.0f), kMaxStretch) / truncation_m;
     float s1 = t / slope;
     for (int step = 0; step < 3; ++step) {
       float f1;
-      if (!grid.trilinear(p - n * s1, f1) || fabsf(f1) >= 0.999f) break;
+      if (!grid.trilinear(p - n * s1, f1, cursor) || fabsf(f1) >= 0.999f) break;
       if (fabsf(f1) * truncation_m < 1e-5f) break;  // within 10 microns of the crossing
       if (fabsf(f0) < 0.999f && f0 != f1) {
         const float secant = (f0 - f1) / (s1 - s0);
@@ -102,11 +105,11 @@ struct SceneSdf {
   // How much the field overstates distance at p along the normal n: its
   // slope there times the truncation distance, from samples half a voxel
   // either side (one-sided where one has saturated), else the gradient's.
-  ARSIM_HD float stretch_along(Vec3 p, float t, Vec3 n, float gradient_len) const {
+  ARSIM_HD float stretch_along(Vec3 p, float t, Vec3 n, float gradient_len, VoxelGridView::Cursor& cursor) const {
     const float h = 0.5f * grid.voxel_size;
     float above = 0.0f, below = 0.0f;
-    const bool up = grid.trilinear(p + n * h, above) && fabsf(above) < 0.999f;
-    const bool down = grid.trilinear(p - n * h, below) && fabsf(below) < 0.999f;
+    const bool up = grid.trilinear(p + n * h, above, cursor) && fabsf(above) < 0.999f;
+    const bool down = grid.trilinear(p - n * h, below, cursor) && fabsf(below) < 0.999f;
     const float slope = up && down ? (above - below) / (2.0f * h)
                         : up       ? (above - t) / h
                         : down     ? (t - below) / h

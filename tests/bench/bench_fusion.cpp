@@ -101,8 +101,8 @@ int main(int argc, char** argv) {
   std::ostringstream md;
   md << "| run | voxel mm | dims | ICP iters | ATE cm | " << (splits.empty() ? "" : "parts ATE cm | ")
      << "surface err mm | lost (longest run, recovered) | preprocess ms | track ms | integrate ms | "
-        "raycast ms | track+integrate+raycast ms |\n|---|---|---|---|---|"
-     << (splits.empty() ? "" : "---|") << "---|---|---|---|---|---|---|\n";
+        "raycast ms | track+integrate+raycast ms | volumes MiB (blocks stored) |\n|---|---|---|---|---|"
+     << (splits.empty() ? "" : "---|") << "---|---|---|---|---|---|---|---|\n";
   std::cerr << "backend " << backend::name() << ": " << backend::device_description() << "\n";
   // Each run: a label for the table and the configuration it uses.
   std::vector<std::pair<std::string, ServerConfig>> runs;
@@ -192,13 +192,27 @@ int main(int argc, char** argv) {
                     tr["recoveries"].get<int>(), r.lost_episodes.size());
       j["track_integrate_raycast_ms"] = core;
       results.push_back(j);
-      char row[800];
-      std::snprintf(row, sizeof row, "| %s | %.1f | %dx%dx%d | %d,%d,%d | %s | %s%s%s | %s | %.2f | %.2f | %.2f | %.2f | %.2f |\n",
-                    label.c_str(), vol.voxel_size_m * 1000, vol.dims.x, vol.dims.y, vol.dims.z, its[0], its[1], its[2],
+      // What the volume and the tracking model hold: a dense grid all its
+      // voxels, a hashed one its pool and table (and the blocks in use).
+      const fusion::TsdfVolume& volume = r.fusion->volume();
+      const fusion::TsdfVolume& model = r.fusion->tracking_model();
+      std::size_t bytes = volume.memory_bytes(), blocks = volume.use().blocks;
+      if (&model != &volume) bytes += model.memory_bytes(), blocks += model.use().blocks;
+      char memory_cell[64];
+      if (vol.kind == fusion::VolumeKind::Hashed)
+        std::snprintf(memory_cell, sizeof memory_cell, "%.0f (%zu)", double(bytes) / (1 << 20), blocks);
+      else
+        std::snprintf(memory_cell, sizeof memory_cell, "%.0f", double(bytes) / (1 << 20));
+      char dims_cell[48];
+      if (vol.kind == fusion::VolumeKind::Hashed) std::snprintf(dims_cell, sizeof dims_cell, "hashed");
+      else std::snprintf(dims_cell, sizeof dims_cell, "%dx%dx%d", vol.dims.x, vol.dims.y, vol.dims.z);
+      char row[900];
+      std::snprintf(row, sizeof row, "| %s | %.1f | %s | %d,%d,%d | %s | %s%s%s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %s |\n",
+                    label.c_str(), vol.voxel_size_m * 1000, dims_cell, its[0], its[1], its[2],
                     ev.ate ? std::to_string(ev.ate->rmse_m * 100).substr(0, 5).c_str() : "n/a",
                     parts_cell.c_str(), splits.empty() ? "" : " | ",
                     ev.surface ? std::to_string(ev.surface->mean_m * 1000).substr(0, 5).c_str() : "n/a", lost_cell,
-                    ms("preprocess"), ms("track"), ms("integrate"), ms("raycast"), core);
+                    ms("preprocess"), ms("track"), ms("integrate"), ms("raycast"), core, memory_cell);
       md << row;
       std::cerr << row;
     } catch (const std::exception& e) {
