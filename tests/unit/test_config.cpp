@@ -92,3 +92,20 @@ TEST(Config, FileErrorsNameTheFile) {
   }
   EXPECT_THROW(load_config_file(tmp.file("absent.json")), ConfigError);
 }
+
+TEST(Config, TheVolumesKindAndAHashedVolumesStorageAreChecked) {
+  ServerConfig c;
+  apply_json(c, {{"volume", {{"kind", "hashed"}, {"block_capacity", 200000}, {"hash_buckets", 131072}}}});
+  validate(c);
+  EXPECT_EQ(c.fusion.volume.kind, fusion::VolumeKind::Hashed);
+  EXPECT_EQ(c.fusion.volume.hash.block_capacity, 200000);
+  EXPECT_EQ(to_json(c)["volume"]["kind"], "hashed");
+  ServerConfig d;
+  apply_json(d, to_json(c));
+  EXPECT_EQ(to_json(d), to_json(c));
+  EXPECT_EQ(error_of({{"volume", {{"kind", "octree"}}}}), "volume.kind: \"octree\" is not one of dense, hashed");
+  EXPECT_NE(error_of({{"volume", {{"block_capacity", 0}}}}).find("volume.block_capacity: 1 to"), std::string::npos);
+  EXPECT_NE(error_of({{"volume", {{"hash_buckets", 100000}}}}).find("volume.hash_buckets: a power of two"),
+            std::string::npos);
+  EXPECT_NE(error_of({{"volume", {{"hash_overflow", -1}}}}).find("volume.hash_overflow"), std::string::npos);
+}

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "fusion/kinfu.h"
 #include "fusion/volume.h"
 #include "scene/scene_sdf.h"
 #include "scene_query_kernels.h"
@@ -340,4 +341,26 @@ TEST(HashedVolume, RefusesAStorageItCannotHave) {
   c = config_of(VolumeKind::Hashed);
   c.hash.bucket_count = 0;
   EXPECT_THROW(make_volume(c), std::invalid_argument);
+}
+
+// One frame of Kinect v1 at 5 mm: a wall across the view at 4 m spans
+// 640 * 4 / 525 = 4.88 m by 3.66 m, 123 by 93 blocks of 4 cm (counting the
+// partial one at each side), and its band of 2 x 3 cm crosses three layers
+// of them: 34,317 blocks, which a pool of 1,000 cannot hold.
+TEST(HashedVolume, APoolThatCannotHoldOneFrameIsRefusedWithTheNumberItNeeds) {
+  KinfuConfig c;
+  c.volume.kind = VolumeKind::Hashed;
+  c.volume.voxel_size_m = 0.005f;
+  c.volume.hash.block_capacity = 1000;
+  EXPECT_EQ(blocks_for_one_frame(c.volume, test::kinect_intrinsics()), 34317u);
+  try {
+    KinectFusion fusion(c, test::kinect_intrinsics());
+    FAIL() << "a pool of 1000 blocks was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "volume.block_capacity: 1000 blocks cannot hold one frame: a wall across the view at "
+                 "volume.max_depth_m (4.00 m) needs 34317");
+  }
+  c.volume.hash.block_capacity = 34317;
+  EXPECT_NO_THROW(KinectFusion(c, test::kinect_intrinsics()));
 }
