@@ -29,10 +29,21 @@ namespace {
 constexpr int kUnusedSlot = int(0x80808080u);
 
 struct Counters {
-  int overflow_used;   // overflow entries handed out (BlockHashView::overflow_used points here)
-  int blocks_taken;    // pool slots handed out
-  int blocks_refused;  // this frame: blocks the pool or the overflow list could not hold
+  int overflow_used;        // overflow entries handed out (BlockHashView::overflow_used points here)
+  int blocks_taken;         // pool slots handed out
+  int blocks_refused;       // this frame: blocks the pool or the overflow list could not hold
+  int chunk_overflow_used;  // the chunk table's
+  int chunks_incomplete;    // a chunk with a stored block could not be entered in the chunk table
 };
+
+// Chunks of 8^3 blocks (64^3 voxels, 32 cm at 5 mm). A second table holds
+// every chunk with a stored block, so that a ray through space the volume
+// never stored crosses it a chunk at a time: rays that meet no surface (no
+// depth there, or beyond the sensor's range; a third of them on real frames)
+// otherwise looked the table up block by block all the way to the range's end,
+// two thirds of the raycast's time on TUM fr2/desk at 5 mm.
+constexpr int kChunkShift = 3;  // blocks a chunk's edge, as a shift
+ARSIM_HD inline Int3 chunk_of_block(Int3 b) { return Int3{b.x >> kChunkShift, b.y >> kChunkShift, b.z >> kChunkShift}; }
 
 struct BlockBounds {
   Int3 lo, hi;
@@ -57,6 +68,8 @@ struct BlockClaim {
   int* blocks_refused;
   Int3* block_coords;
   int capacity;
+  BlockHashView chunks;
+  int* chunks_incomplete;
   ARSIM_HD void operator()(HashEntry* entry, Int3 block) const {
     if (atomic_load(&entry->block) != kNoBlock) return;
     if (atomic_cas(&entry->block, kNoBlock, kClaiming) != kNoBlock) return;
@@ -68,6 +81,7 @@ struct BlockClaim {
       return;
     }
     block_coords[slot] = block;
+    if (!chunks.insert(chunk_of_block(block))) atomic_store(chunks_incomplete, 1);
     store_fence();
     atomic_store(&entry->block, slot);
   }
@@ -106,13 +120,18 @@ ARSIM_HD void blocks_on_segment(Vec3 a, Vec3 b, int max_blocks, const Visit& vis
 // The march's Skip (fusion/raycast.h): a block the table does not store is
 // unobserved; a ray crosses it in one step, until its floor voxel (the base
 // of every trilinear sample) leaves the block.
+// Where the chunk holds no stored block, to the chunk's end.
 struct UnstoredBlocks {
   VoxelGridView g;
+  BlockHashView chunks;
+  bool use_chunks;  // false once a chunk could not be entered: then the chunk table may miss one
   ARSIM_HD SkipRun operator()(Vec3 p, Vec3 dir, VoxelGridView::Cursor& cursor) const {
     const Vec3 q = g.to_grid(p);
     const int x = int(floorf(q.x)), y = int(floorf(q.y)), z = int(floorf(q.z));
     if (!g.contains(x, y, z, 0, 0)) return SkipRun{0.0f, false};
     if (g.stored_at(x, y, z, cursor) >= 0) return SkipRun{0.0f, false};
+    if (use_chunks && !chunks.find_entry(chunk_of_block(block_of_voxel(x, y, z))))
+      return SkipRun{SurfaceBricks::exit_distance(q, dir, kBlockShift + kChunkShift), false};
     return SkipRun{SurfaceBricks::exit_distance(q, dir, kBlockShift), false};
   }
 };
@@ -130,6 +149,10 @@ class HashedTsdfVolume final : public TsdfVolume {
     if (h.overflow_capacity < 0 || h.overflow_capacity > (1 << 24))
       throw std::invalid_argument("volume.hash_overflow: 0 to 16777216 entries");
     entries_.resize(std::size_t(h.bucket_count) * BlockHashView::kSlots + std::size_t(h.overflow_capacity));
+    // A chunk holds up to 512 blocks; surfaces fill a few dozen of a chunk's.
+    chunk_buckets_ = std::max(h.bucket_count >> 4, 1);
+    chunk_overflow_ = std::max(h.overflow_capacity >> 4, 64);
+    chunk_entries_.resize(std::size_t(chunk_buckets_) * BlockHashView::kSlots + std::size_t(chunk_overflow_));
     counters_.resize(1);
     voxels_.resize(std::size_t(h.block_capacity) * kBlockVoxels);
     if (c.store_colors) colors_.resize(std::size_t(h.block_capacity) * kBlockVoxels);
@@ -152,8 +175,8 @@ class HashedTsdfVolume final : public TsdfVolume {
   }
   float voxel_size() const override { return config_.voxel_size_m; }
   std::size_t memory_bytes() const override {
-    return entries_.bytes() + counters_.bytes() + voxels_.bytes() + colors_.bytes() + block_coords_.bytes() +
-           listed_.bytes();
+    return entries_.bytes() + chunk_entries_.bytes() + counters_.bytes() + voxels_.bytes() + colors_.bytes() +
+           block_coords_.bytes() + listed_.bytes();
   }
   VolumeUse use() const override {
     VolumeUse u;
@@ -168,6 +191,8 @@ class HashedTsdfVolume final : public TsdfVolume {
 
   void reset() override {
     backend::fill_bytes(entries_.data(), 0xFF, entries_.bytes());  // empty keys, no blocks, no links
+    backend::fill_bytes(chunk_entries_.data(), 0xFF, chunk_entries_.bytes());
+    chunks_incomplete_ = false;
     counters_.fill_zero();
     voxels_.fill_zero();
     colors_.fill_zero();
@@ -211,6 +236,14 @@ class HashedTsdfVolume final : public TsdfVolume {
     g.hash = hash_view();
     return g;
   }
+  BlockHashView chunk_view() const {
+    BlockHashView h;
+    h.entries = const_cast<HashEntry*>(chunk_entries_.data());
+    h.overflow_used = &const_cast<Counters*>(counters_.data())->chunk_overflow_used;
+    h.bucket_count = chunk_buckets_;
+    h.overflow_capacity = chunk_overflow_;
+    return h;
+  }
   BlockHashView hash_view() const {
     BlockHashView h;
     h.entries = const_cast<HashEntry*>(entries_.data());
@@ -223,6 +256,9 @@ class HashedTsdfVolume final : public TsdfVolume {
 
   VolumeConfig config_;
   DeviceBuffer<HashEntry> entries_;
+  DeviceBuffer<HashEntry> chunk_entries_;  // the chunks with a stored block
+  int chunk_buckets_ = 1, chunk_overflow_ = 0;
+  bool chunks_incomplete_ = false;
   DeviceBuffer<Counters> counters_;
   DeviceBuffer<Voxel> voxels_;
   DeviceBuffer<Rgba8> colors_;
@@ -246,8 +282,12 @@ void HashedTsdfVolume::allocate(ImageView<const float> depth, const Intrinsics& 
   const FrameObservation frame = frame_observation(config_.integration, depth, {}, k, normals);
   const BlockHashView hash = hash_view();
   Counters* counters = counters_.data();
-  const BlockClaim claim{&counters->blocks_taken, &counters->blocks_refused, block_coords_.data(),
-                         config_.hash.block_capacity};
+  const BlockClaim claim{&counters->blocks_taken,
+                         &counters->blocks_refused,
+                         block_coords_.data(),
+                         config_.hash.block_capacity,
+                         chunk_view(),
+                         &counters->chunks_incomplete};
   const float block_m = kBlockSide * config_.voxel_size_m;
   const Vec3 origin = config_.origin;
   const Rigid3 T = cam_to_world;
@@ -334,6 +374,7 @@ void HashedTsdfVolume::integrate(ImageView<const float> depth, ImageView<const R
   backend::copy_to_host(&c, counters_.data(), sizeof c);
   blocks_ = std::min(c.blocks_taken, config_.hash.block_capacity);
   overflow_used_ = c.overflow_used;
+  chunks_incomplete_ = c.chunks_incomplete != 0;
   if (c.blocks_refused > 0) {
     blocks_refused_ += std::size_t(c.blocks_refused);
     const int zero = 0;
@@ -384,7 +425,7 @@ void HashedTsdfVolume::raycast(const Intrinsics& k, const Rigid3& cam_to_world, 
   const Rigid3 T = cam_to_world;
   const bool want_color = colors.data != nullptr && config_.store_colors;
   const bool have_hint = depth_hint.data != nullptr;
-  const UnstoredBlocks skip{g};
+  const UnstoredBlocks skip{g, chunk_view(), !chunks_incomplete_};
   parallel_for_2d("hash_raycast", vertices.width, vertices.height, [=] ARSIM_DEVICE_LAMBDA(int x, int y) {
     vertices(x, y) = invalid_vec3();
     normals(x, y) = invalid_vec3();
