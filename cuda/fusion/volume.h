@@ -1,7 +1,7 @@
 #pragma once
-// The TSDF volume behind an interface: KinectFusion talks to this, so a sparse
-// voxel-block hash (Niessner et al. 2013; InfiniTAM) can replace the dense grid
-// without touching tracking or the pipeline.
+// The TSDF volume behind an interface: KinectFusion talks to this, so the
+// dense grid and the voxel-block hash (Niessner et al. 2013; InfiniTAM) serve
+// tracking and the pipeline alike (VolumeConfig::kind chooses).
 #include <cstddef>
 #include <memory>
 #include <string>
@@ -110,7 +110,7 @@ class TsdfVolume {
   virtual std::vector<Voxel> read_voxels(const std::vector<Int3>& coords) const = 0;
 
   // The view physics collides with (valid while the volume lives and is not
-  // resized). A sparse volume would return its own view type here.
+  // resized); a hashed volume's view carries its hash (core/voxel_grid.h).
   virtual scene::SceneSdf scene_sdf() const = 0;
 };
 

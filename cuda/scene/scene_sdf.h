@@ -3,7 +3,8 @@
 // free space) and its gradient at any point, by trilinear lookup in the fused
 // TSDF grid, measured to the field's zero crossing (a metric distance where
 // fusion measured it along slanted rays). The solver reads the scene only through this view, never the
-// volume's storage; a sparse volume would hand out its own view of this shape.
+// volume's storage; a hashed volume's view carries its hash, and the reads
+// cross its blocks' borders as a dense grid's cross voxels.
 #include "core/hd.h"
 #include "core/math.h"
 #include "core/voxel_grid.h"
