@@ -114,6 +114,12 @@ std::vector<Rigid3> views_around(Vec3 center, float distance) {
   return poses;
 }
 
+std::vector<Vec3> raycast_vertices(const fusion::TsdfVolume& volume, const Intrinsics& k, const Rigid3& T) {
+  DeviceImage<Vec3> vertices(k.width, k.height), normals(k.width, k.height);
+  volume.raycast(k, T, vertices.view(), normals.view(), ImageView<Rgb8>{});
+  return vertices.buffer().download();
+}
+
 std::string open_mesh_edge(const Mesh& m) {
   std::map<std::pair<uint32_t, uint32_t>, int> directed;
   for (std::size_t t = 0; t < m.triangle_count(); ++t)

@@ -51,6 +51,7 @@ int run_command(const std::string& command, std::string& output);
 
 #include "core/intrinsics.h"
 #include "fusion/mesh.h"
+#include "fusion/volume.h"
 #include "synthetic/render.h"
 #include "synthetic/scene.h"
 
@@ -75,6 +76,10 @@ std::vector<float> two_walls_depth(const Intrinsics& k, float left_m, float righ
 // `distance` away: rings of 8 at -45, 0 and 45 degrees elevation, and the poles.
 synthetic::SceneDesc sphere_scene(Vec3 center, float radius);
 std::vector<Rigid3> views_around(Vec3 center, float distance);
+
+// The world-frame vertices a volume's raycast finds from cam_to_world (NaN
+// where it finds none).
+std::vector<Vec3> raycast_vertices(const fusion::TsdfVolume& volume, const Intrinsics& k, const Rigid3& cam_to_world);
 
 // What keeps a mesh from being closed and consistently oriented (every edge
 // in exactly two triangles, once in each direction): the first such edge, or

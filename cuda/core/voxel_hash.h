@@ -12,7 +12,7 @@
 // entry is written whole and then linked to the end of its bucket's list by a
 // compare-and-swap of the last link, and a thread that loses that race walks
 // on and finds the winner's entry if it holds the same key. Entries are never
-// removed: a block moved to host memory keeps its entry, marked swapped out.
+// removed, so a free slot ends a bucket's search.
 #include <cstdint>
 
 #include "core/atomic.h"
@@ -38,12 +38,6 @@ ARSIM_HD inline long long block_key(Int3 block) {
          (static_cast<long long>(block.x) + offset);
 }
 
-ARSIM_HD inline Int3 block_of_key(long long key) {
-  constexpr long long mask = (1ll << 17) - 1;
-  return Int3{int(key & mask) - kBlockCoordLimit, int((key >> 17) & mask) - kBlockCoordLimit,
-              int(key >> 34) - kBlockCoordLimit};
-}
-
 // The block holding a voxel, and the voxel's place in it (x fastest).
 ARSIM_HD inline Int3 block_of_voxel(int x, int y, int z) {
   return Int3{x >> kBlockShift, y >> kBlockShift, z >> kBlockShift};  // arithmetic shifts floor
@@ -62,7 +56,6 @@ struct HashEntry {
 constexpr long long kEmptyKey = -1;
 constexpr int kNoBlock = -1;      // a known key without storage (the pool was full when it was seen)
 constexpr int kClaiming = -2;     // a thread is taking storage for it
-constexpr int kSwappedBase = -3;  // kSwappedBase - s: the block's voxels are at slot s of host memory
 
 struct BlockHashView {
   static constexpr int kSlots = 4;  // per bucket, before its overflow list
@@ -99,7 +92,7 @@ struct BlockHashView {
     return nullptr;
   }
 
-  // Where block b's voxels are in the pool; negative (kNoBlock, swapped out)
+  // Where block b's voxels are in the pool; negative (kNoBlock, kClaiming)
   // where they are not there.
   ARSIM_HD int find(Int3 b) const {
     const HashEntry* e = find_entry(b);

@@ -156,13 +156,7 @@ TEST(HashedVolume, EveryBlockInOneBucketChangesNoVoxel) {
   EXPECT_EQ(differ, 0);
   // And what it raycasts.
   const Rigid3 T = synthetic::look_at(Vec3{0.6f, 0.4f, 0.7f}, kCenter);
-  std::vector<Vec3> hits[2];
-  int i = 0;
-  for (const TsdfVolume* v : {a.get(), b.get()}) {
-    DeviceImage<Vec3> vert(k.width, k.height), norm_image(k.width, k.height);
-    v->raycast(k, T, vert.view(), norm_image.view(), ImageView<Rgb8>{});
-    hits[i++] = vert.buffer().download();
-  }
+  const std::vector<Vec3> hits[2] = {test::raycast_vertices(*a, k, T), test::raycast_vertices(*b, k, T)};
   int found = 0;
   for (std::size_t p = 0; p < hits[0].size(); ++p) {
     ASSERT_EQ(is_valid(hits[0][p]), is_valid(hits[1][p]));
@@ -316,12 +310,10 @@ TEST(HashedVolume, AFullPoolKeepsWhatItHasAndCountsWhatItCannotHold) {
   integrate_views({poses[3], poses[4]}, &scene, false, k, {vol.get()});
   EXPECT_EQ(vol->use().blocks, 60u);
   EXPECT_GT(vol->use().blocks_refused, 1000u);
-  DeviceImage<Vec3> v(k.width, k.height), n(k.width, k.height);
-  vol->raycast(k, poses[3], v.view(), n.view(), ImageView<Rgb8>{});
   // What it holds is where it was: on the sphere but at the edges of the
   // blocks it holds, where a cell's other corners are missing.
   int hits = 0, off = 0;
-  for (const Vec3& p : v.buffer().download())
+  for (const Vec3& p : test::raycast_vertices(*vol, k, poses[3]))
     if (is_valid(p)) {
       ++hits;
       off += std::fabs(norm(p - kCenter) - kRadius) > 0.005f;

@@ -367,13 +367,7 @@ TEST(DenseVolume, BrickSkippingRaycastFindsWhatTheFullMarchFinds) {
   const Intrinsics k = test::kinect_intrinsics();
   for (const Vec3 eye : {Vec3{0.6f, 0.4f, 0.7f}, Vec3{-0.2f, -0.5f, -0.55f}}) {
     const Rigid3 T = synthetic::look_at(eye, kCenter);
-    std::vector<Vec3> verts[2];
-    int i = 0;
-    for (const TsdfVolume* vol : {skipping.get(), marching.get()}) {
-      DeviceImage<Vec3> v(k.width, k.height), n(k.width, k.height);
-      vol->raycast(k, T, v.view(), n.view(), ImageView<Rgb8>{});
-      verts[i++] = v.buffer().download();
-    }
+    const std::vector<Vec3> verts[2] = {test::raycast_vertices(*skipping, k, T), test::raycast_vertices(*marching, k, T)};
     int hits[2] = {0, 0}, one_only = 0, apart = 0;
     double max_radial_error = 0;
     for (std::size_t p = 0; p < verts[0].size(); ++p) {
